@@ -1,0 +1,121 @@
+//! Mixing-length eddy viscosity (Prandtl; as used in SPH by Violeau, Piccon & Chabard 2002).
+//!
+//! ```text
+//! ν_t,i = L_m² |S_i|,        |S| = sqrt(2 S:S),   S = ½(∇u + ∇uᵀ)      (seed eqs. 2.5–2.7; PHYSICS.md §2.1)
+//! ```
+//! The closure only computes ν_t; the host's shared viscous operator (Morris or Monaghan–Cleary form)
+//! applies ν + ν_t, and the viscous time-step limit uses ν + max ν_t.
+//!
+//! Reference: D. Violeau, S. Piccon, J.-P. Chabard (2002), "Two attempts of turbulence modelling in
+//! smoothed particle hydrodynamics", Advances in Fluid Modeling and Turbulence Measurements, 339–346;
+//! D. Violeau & R. Issa (2007), IJNMF 53:277–304, eq. for ν_t = L_m² S.
+//!
+//! | key             | default | unit | meaning                                                    |
+//! |-----------------|---------|------|------------------------------------------------------------|
+//! | `mixing_length` | 0.0     | m    | L_m, used when `mixing_length_dx` is absent or 0            |
+//! | `mixing_length_dx` | 0.0  | -    | L_m as a multiple of the particle spacing Δx (overrides if > 0) |
+//! | `gradient`      | "plain" | -    | velocity gradient: "plain" or "corrected" (Bonet & Lok 1999) |
+//!
+//! ```toml
+//! [closure]
+//! name = "eddy_viscosity"
+//! [closure.params]
+//! mixing_length = 0.01
+//! ```
+//!
+//! See also: `glm` (the Langevin model built on the same mixing length).
+
+use tsph_sdk::prelude::*;
+
+/// Parameters of the mixing-length model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Params {
+    /// Mixing length L_m (m).
+    pub mixing_length: f64,
+    /// Mixing length in units of Δx; overrides `mixing_length` when > 0.
+    pub mixing_length_dx: f64,
+    /// "plain" or "corrected".
+    pub gradient: String,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params { mixing_length: 0.0, mixing_length_dx: 0.0, gradient: "plain".into() }
+    }
+}
+
+/// The mixing-length closure.
+pub struct EddyViscosity {
+    lm2: f64,
+    gradient: Gradient,
+}
+
+impl Closure for EddyViscosity {
+    type Params = Params;
+    const NAME: &'static str = "eddy_viscosity";
+    const DESCRIPTION: &'static str = "Mixing-length eddy viscosity, nu_t = L_m^2 |S|";
+    const REFERENCE: &'static str = "Violeau, Piccon & Chabard (2002); Violeau & Issa (2007) IJNMF 53:277, nu_t = L_m^2 S";
+    const HAS_PRE: bool = true;
+
+    fn param_docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc::new("mixing_length", "m", "mixing length L_m"),
+            ParamDoc::new("mixing_length_dx", "-", "L_m in units of the particle spacing (overrides mixing_length if > 0)"),
+            ParamDoc::new("gradient", "-", "velocity gradient operator: \"plain\" or \"corrected\""),
+        ]
+    }
+
+    fn new(p: Params, scene: &Scene) -> Result<Self, String> {
+        let lm = if p.mixing_length_dx > 0.0 { p.mixing_length_dx * scene.dx } else { p.mixing_length };
+        if !(lm >= 0.0 && lm.is_finite()) {
+            return Err(format!("mixing_length must be finite and >= 0, got {lm}"));
+        }
+        if !(p.mixing_length_dx >= 0.0) {
+            return Err(format!("mixing_length_dx must be >= 0, got {}", p.mixing_length_dx));
+        }
+        let gradient = match p.gradient.as_str() {
+            "plain" => Gradient::Plain,
+            "corrected" => Gradient::Corrected,
+            g => return Err(format!("gradient must be \"plain\" or \"corrected\", got \"{g}\"")),
+        };
+        Ok(EddyViscosity { lm2: lm * lm, gradient })
+    }
+
+    fn spec(&self) -> Spec {
+        Spec {
+            needs: Needs { velocity_gradient: self.gradient, ..Needs::default() },
+            eddy_viscosity: true,
+            host_pressure: true,
+            host_viscosity: true,
+            ..Spec::default()
+        }
+    }
+
+    #[inline(always)]
+    fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
+        out.nu_t = self.lm2 * i.strain_norm();
+    }
+}
+
+tsph_sdk::export_closure!(EddyViscosity);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_unknown_key_is_rejected_by_name() {
+        let e = tsph_sdk::parse_params::<EddyViscosity>("mixing_lenght = 0.1").unwrap_err();
+        assert!(e.contains("mixing_lenght"), "{e}");
+        let p = tsph_sdk::parse_params::<EddyViscosity>("mixing_length = 0.1").unwrap();
+        assert_eq!(p.mixing_length, 0.1);
+    }
+
+    #[test]
+    fn negative_mixing_length_is_an_error() {
+        let s = Scene { dx: 0.02, ..Scene::default() };
+        let p = Params { mixing_length: -1.0, ..Params::default() };
+        assert!(EddyViscosity::new(p, &s).is_err());
+    }
+}

@@ -1,0 +1,701 @@
+//! # tsph-sdk: the API boundary between the tsph host and turbulence-closure plugins
+//!
+//! A closure author writes one crate against this SDK: a parameter struct, one [`Closure`] impl
+//! and one [`export_closure!`] line. The crate builds as a `cdylib` that the host loads at run time
+//! (and as an `rlib`, so tests can link it in-process).
+//!
+//! ## The contract, and why
+//! - **The host owns the loop; the closure owns the formula.** The host sorts particles, builds
+//!   neighbour lists, evaluates the kernel once per pair (`W`, `∇W`), computes the derived fields a
+//!   closure declares in [`Needs`], and integrates in time. A closure never evaluates a kernel or
+//!   searches for neighbours.
+//! - **Phases.** Per right-hand-side evaluation the host calls `pre` (per particle, after density
+//!   and derived fields, before the host's pair loop), `pair` (per neighbour pair, after the host's
+//!   forces), `post` (per particle, after all forces) and `dt_max`. SWIFT calls these
+//!   `hydro_init_part` / `runner_iact_*` / `hydro_end_force`; PySPH `initialize` / `loop` /
+//!   `post_loop`.
+//! - **Gather form.** Every phase writes to particle `i` only ([`Out`]), so the host runs chunks on
+//!   its rayon pool without locks. Plugins never spawn threads.
+//! - **Chunked calls.** The boundary is crossed once per chunk of particles per phase. The loop
+//!   over the chunk and its neighbours is generic code of this crate, monomorphised inside the
+//!   plugin, so the author's `pair` inlines into it.
+//! - **Dimension-generic.** Phases are generic over [`Dim`]; the export macro instantiates 2D and
+//!   3D, so a 2D scene runs 2D code.
+//! - **No panic crosses the boundary.** Every exported entry point runs under `catch_unwind` and
+//!   returns an error string; the host reports it with the closure's name.
+//! - **Determinism.** Random numbers come from [`Particle::normal`], a counter-based stream keyed by
+//!   (seed, step, particle id, stream), independent of thread count and chunking.
+//!
+//! Sign conventions: `x_ij = x_i − x_j`, `v_ij = v_i − v_j`, `∇W = ∇_i W_ij = x_ij F` with
+//! `F = (1/r) dW/dr ≤ 0`.
+
+#![deny(missing_docs)]
+#![allow(non_local_definitions)]
+
+pub mod abi;
+pub mod dim;
+pub mod meta;
+mod rng;
+
+pub use abi_stable;
+pub use dim::{Dim, Matrix, Vector, D2, D3};
+pub use glam;
+pub use meta::{
+    phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, Info, Needs, ParamDoc, Requires, Scene, Spec,
+};
+pub use serde;
+pub use toml;
+
+use abi::{ChunkIn, ChunkOut, ClosureBox, ClosureFfi, ClosureFfi_TO, ClosureLib, ClosureLib_Ref, StepInfo};
+use abi_stable::{
+    prefix_type::PrefixTypeTrait,
+    sabi_trait::TD_Opaque,
+    std_types::{RErr, ROk, RResult, RStr, RString},
+};
+use serde::{de::DeserializeOwned, Serialize};
+use std::marker::PhantomData;
+
+/// Everything a closure file usually needs.
+pub mod prelude {
+    pub use crate::{
+        export_closure, Closure, Dim, FieldDecl, FieldKind, Gradient, Matrix, Needs, Out, Pair, ParamDoc, Particle,
+        Requires, Scene, Spec, Vector,
+    };
+    pub use serde::{Deserialize, Serialize};
+}
+
+/// The version of this SDK; plugins and host must share the same minor version.
+pub const SDK_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Most field components a closure may own in total (e.g. 10 scalars and 3 vectors in 3D).
+pub const MAX_FIELD_COMPONENTS: usize = 32;
+
+/// A turbulence closure. Implement this, then call [`export_closure!`].
+///
+/// Only `new` and `spec` are required; each phase has an empty default, and a phase runs only if
+/// its `HAS_*` constant is true (so the host does not cross the boundary for nothing).
+pub trait Closure: Sized + Send + Sync + 'static {
+    /// Parameters, read from the case's `[closure.params]` table. Unknown keys are rejected by the
+    /// SDK; absent keys take `Default` values.
+    type Params: Serialize + DeserializeOwned + Default;
+    /// Name used in case files; also the library stem (`lib<NAME>.so`).
+    const NAME: &'static str;
+    /// One-line description.
+    const DESCRIPTION: &'static str;
+    /// Paper and equation.
+    const REFERENCE: &'static str;
+    /// `pre` is implemented.
+    const HAS_PRE: bool = false;
+    /// `pair` is implemented.
+    const HAS_PAIR: bool = false;
+    /// `post` is implemented.
+    const HAS_POST: bool = false;
+    /// `dt_max` is implemented.
+    const HAS_DT: bool = false;
+
+    /// Units and meaning of each parameter (defaults are taken from `Params::default()`).
+    fn param_docs() -> Vec<ParamDoc> {
+        Vec::new()
+    }
+    /// Builds the closure; an `Err` is reported to the user with the closure's name.
+    fn new(params: Self::Params, scene: &Scene) -> Result<Self, String>;
+    /// Declares needs, own fields, requirements and the host terms to keep.
+    fn spec(&self) -> Spec;
+    /// Per particle, before the host's pair loop.
+    #[allow(unused_variables)]
+    fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
+    /// Per neighbour pair (`j` ≠ `i`), writing to `i` only.
+    #[allow(unused_variables)]
+    fn pair<D: Dim>(&self, i: &Particle<'_, D>, j: &Particle<'_, D>, pair: &Pair<D>, out: &mut Out<D>) {}
+    /// Per particle, after all forces.
+    #[allow(unused_variables)]
+    fn post<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
+    /// The largest stable time step for particle `i` (s).
+    #[allow(unused_variables)]
+    fn dt_max<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
+        f64::INFINITY
+    }
+}
+
+/// Read access to the arrays of one chunk call, typed for dimension `D`.
+pub struct View<'a, D: Dim> {
+    info: StepInfo,
+    id: &'a [u64],
+    pos: &'a [D::V],
+    vel: &'a [D::V],
+    rho: &'a [f64],
+    p: &'a [f64],
+    mass: &'a [f64],
+    nu_t: &'a [f64],
+    acc: &'a [D::V],
+    nbr_start: &'a [u32],
+    nbr_j: &'a [u32],
+    nbr_geom: &'a [f64],
+    grad_v: &'a [D::M],
+    smoothed_v: &'a [D::V],
+    grad_smoothed_v: &'a [D::M],
+    grad_rho: &'a [D::V],
+    fields: Vec<(&'a [f64], usize)>,
+}
+
+fn cast<'a, T: bytemuck::Pod>(s: &'a [f64], what: &str) -> Result<&'a [T], String> {
+    bytemuck::try_cast_slice(s).map_err(|e| format!("host passed a malformed `{what}` array: {e}"))
+}
+
+impl<'a, D: Dim> View<'a, D> {
+    fn new(inp: &'a ChunkIn<'a>, ncomp: &[usize]) -> Result<Self, String> {
+        let n = inp.info.n as usize;
+        let v = View {
+            info: inp.info,
+            id: inp.id.as_slice(),
+            pos: cast(inp.pos.as_slice(), "pos")?,
+            vel: cast(inp.vel.as_slice(), "vel")?,
+            rho: inp.rho.as_slice(),
+            p: inp.p.as_slice(),
+            mass: inp.mass.as_slice(),
+            nu_t: inp.nu_t.as_slice(),
+            acc: cast(inp.acc.as_slice(), "acc")?,
+            nbr_start: inp.nbr_start.as_slice(),
+            nbr_j: inp.nbr_j.as_slice(),
+            nbr_geom: inp.nbr_geom.as_slice(),
+            grad_v: cast(inp.grad_v.as_slice(), "grad_v")?,
+            smoothed_v: cast(inp.smoothed_v.as_slice(), "smoothed_v")?,
+            grad_smoothed_v: cast(inp.grad_smoothed_v.as_slice(), "grad_smoothed_v")?,
+            grad_rho: cast(inp.grad_rho.as_slice(), "grad_rho")?,
+            fields: inp.fields.as_slice().iter().zip(ncomp).map(|(s, &c)| (s.as_slice(), c)).collect(),
+        };
+        let ok = v.id.len() == n
+            && v.pos.len() == n
+            && v.vel.len() == n
+            && v.rho.len() == n
+            && v.p.len() == n
+            && v.mass.len() == n
+            && v.nbr_start.len() == n + 1
+            && v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3)
+            && v.fields.len() == ncomp.len()
+            && v.fields.iter().all(|(s, c)| s.len() == n * c)
+            && inp.end as usize <= n
+            && inp.start <= inp.end;
+        if ok {
+            Ok(v)
+        } else {
+            Err("host passed arrays of inconsistent length (host/SDK mismatch?)".into())
+        }
+    }
+}
+
+fn missing(what: &str, key: &str) -> ! {
+    panic!("the closure read `{what}` without declaring it (set `{key}` in its Spec)")
+}
+
+/// One particle as seen by a closure: read-only accessors into the host's arrays.
+pub struct Particle<'a, D: Dim> {
+    v: &'a View<'a, D>,
+    i: usize,
+}
+
+impl<'a, D: Dim> Particle<'a, D> {
+    /// Index in the current (cell-sorted) order; changes between steps. Use [`Self::id`] to key state.
+    #[inline(always)]
+    pub fn index(&self) -> usize {
+        self.i
+    }
+    /// Persistent particle id.
+    #[inline(always)]
+    pub fn id(&self) -> u64 {
+        self.v.id[self.i]
+    }
+    /// Position (m).
+    #[inline(always)]
+    pub fn pos(&self) -> D::V {
+        self.v.pos[self.i]
+    }
+    /// Velocity (m/s).
+    #[inline(always)]
+    pub fn vel(&self) -> D::V {
+        self.v.vel[self.i]
+    }
+    /// Density (kg/m³).
+    #[inline(always)]
+    pub fn rho(&self) -> f64 {
+        self.v.rho[self.i]
+    }
+    /// Pressure (Pa).
+    #[inline(always)]
+    pub fn p(&self) -> f64 {
+        self.v.p[self.i]
+    }
+    /// Mass (kg).
+    #[inline(always)]
+    pub fn mass(&self) -> f64 {
+        self.v.mass[self.i]
+    }
+    /// Volume `m/ρ` (m³).
+    #[inline(always)]
+    pub fn volume(&self) -> f64 {
+        self.v.mass[self.i] / self.v.rho[self.i]
+    }
+    /// Eddy viscosity written in `pre` (m²/s); 0 if the closure does not declare one.
+    #[inline(always)]
+    pub fn nu_t(&self) -> f64 {
+        self.v.nu_t.get(self.i).copied().unwrap_or(0.0)
+    }
+    /// The host's acceleration (pressure, viscosity, body force), in `post` and `dt_max` only.
+    #[inline(always)]
+    pub fn host_acc(&self) -> D::V {
+        match self.v.acc.get(self.i) {
+            Some(a) => *a,
+            None => panic!("host_acc() is available in the post and dt phases only"),
+        }
+    }
+    /// Velocity gradient `∂u_α/∂x_β` (1/s).
+    #[inline(always)]
+    pub fn grad_v(&self) -> D::M {
+        match self.v.grad_v.get(self.i) {
+            Some(g) => *g,
+            None => missing("grad_v", "needs.velocity_gradient"),
+        }
+    }
+    /// Strain rate `S = ½(∇u + ∇uᵀ)` (1/s).
+    #[inline(always)]
+    pub fn strain_rate(&self) -> D::M {
+        self.grad_v().sym()
+    }
+    /// Strain magnitude `|S| = sqrt(2 S:S)` (1/s), the Smagorinsky norm.
+    #[inline(always)]
+    pub fn strain_norm(&self) -> f64 {
+        let s = self.strain_rate();
+        (2.0 * s.ddot(&s)).sqrt()
+    }
+    /// Vorticity (1/s): in 2D only `z` is non-zero.
+    #[inline(always)]
+    pub fn vorticity(&self) -> glam::DVec3 {
+        let g = self.grad_v();
+        if D::D == 2 {
+            glam::DVec3::new(0.0, 0.0, g.at(1, 0) - g.at(0, 1))
+        } else {
+            glam::DVec3::new(g.at(2, 1) - g.at(1, 2), g.at(0, 2) - g.at(2, 0), g.at(1, 0) - g.at(0, 1))
+        }
+    }
+    /// Kernel-smoothed velocity `⟨u⟩ = Σ V_j u_j W_ij` (m/s).
+    #[inline(always)]
+    pub fn smoothed_v(&self) -> D::V {
+        match self.v.smoothed_v.get(self.i) {
+            Some(g) => *g,
+            None => missing("smoothed_v", "needs.smoothed_velocity"),
+        }
+    }
+    /// Gradient of `⟨u⟩` (1/s).
+    #[inline(always)]
+    pub fn grad_smoothed_v(&self) -> D::M {
+        match self.v.grad_smoothed_v.get(self.i) {
+            Some(g) => *g,
+            None => missing("grad_smoothed_v", "needs.smoothed_velocity_gradient"),
+        }
+    }
+    /// Density gradient (kg/m⁴).
+    #[inline(always)]
+    pub fn grad_rho(&self) -> D::V {
+        match self.v.grad_rho.get(self.i) {
+            Some(g) => *g,
+            None => missing("grad_rho", "needs.density_gradient"),
+        }
+    }
+    /// Component 0 of own field `k` (declaration order).
+    #[inline(always)]
+    pub fn field(&self, k: usize) -> f64 {
+        let (s, c) = self.v.fields[k];
+        s[self.i * c]
+    }
+    /// Component `c` of own field `k`.
+    #[inline(always)]
+    pub fn field_comp(&self, k: usize, c: usize) -> f64 {
+        let (s, n) = self.v.fields[k];
+        s[self.i * n + c]
+    }
+    /// Own vector field `k`.
+    #[inline(always)]
+    pub fn field_vec(&self, k: usize) -> D::V {
+        let (s, c) = self.v.fields[k];
+        D::V::from_slice_(&s[self.i * c..])
+    }
+    /// Number of neighbours (self excluded).
+    #[inline(always)]
+    pub fn neighbours(&self) -> usize {
+        (self.v.nbr_start[self.i + 1] - self.v.nbr_start[self.i]) as usize
+    }
+    /// Step index.
+    #[inline(always)]
+    pub fn step(&self) -> u64 {
+        self.v.info.step
+    }
+    /// Time (s).
+    #[inline(always)]
+    pub fn t(&self) -> f64 {
+        self.v.info.t
+    }
+    /// Time step of the step being taken (s).
+    #[inline(always)]
+    pub fn dt(&self) -> f64 {
+        self.v.info.dt
+    }
+    /// A standard-normal number from the counter-based stream keyed by (seed, step, id, `stream`).
+    /// The same key always gives the same number, whatever the thread count or chunking.
+    #[inline]
+    pub fn normal(&self, stream: u64) -> f64 {
+        rng::normal(self.v.info.seed, self.v.info.step, self.id(), stream)
+    }
+}
+
+/// Geometry of one neighbour pair, computed once per step by the host.
+#[derive(Clone, Copy, Debug)]
+pub struct Pair<D: Dim> {
+    /// `x_i − x_j`, minimum image (m).
+    pub dx: D::V,
+    /// `v_i − v_j` (m/s).
+    pub dv: D::V,
+    /// `|x_ij|` (m).
+    pub r: f64,
+    /// `W(r, h)` (1/m^d).
+    pub w: f64,
+    /// `F = (1/r) dW/dr` (1/m^(d+2)), so `∇_i W_ij = F x_ij`.
+    pub f: f64,
+}
+
+impl<D: Dim> Pair<D> {
+    /// `∇_i W_ij` (1/m^(d+1)).
+    #[inline(always)]
+    pub fn grad_w(&self) -> D::V {
+        self.dx * self.f
+    }
+}
+
+/// What a closure writes for particle `i` in one phase. Everything is accumulated except
+/// computed fields, which start from their current value.
+pub struct Out<D: Dim> {
+    /// Acceleration added to the host's (m/s²).
+    pub acc: D::V,
+    /// Density rate added to the host's (kg/m³/s).
+    pub drho: f64,
+    /// Correction added to the advection velocity: `dx/dt = v + shift` (m/s).
+    pub shift: D::V,
+    /// Eddy viscosity (m²/s), if declared; read by the host's viscous operator.
+    pub nu_t: f64,
+    vals: [f64; MAX_FIELD_COMPONENTS],
+    offsets: *const usize,
+    _d: PhantomData<D>,
+}
+
+impl<D: Dim> Out<D> {
+    #[inline(always)]
+    fn off(&self, k: usize) -> usize {
+        // SAFETY: `offsets` points at the adapter's offset table, which outlives every Out and has
+        // one entry per declared field plus one; `k` is checked against it by the slice below.
+        unsafe { *self.offsets.add(k) }
+    }
+    /// Sets component 0 of own field `k` (value of a computed field, rate of an integrated one).
+    #[inline(always)]
+    pub fn set(&mut self, k: usize, x: f64) {
+        let o = self.off(k);
+        self.vals[o] = x;
+    }
+    /// Adds to component 0 of own field `k`.
+    #[inline(always)]
+    pub fn add(&mut self, k: usize, x: f64) {
+        let o = self.off(k);
+        self.vals[o] += x;
+    }
+    /// Reads what has been written to component 0 of own field `k` so far.
+    #[inline(always)]
+    pub fn get(&self, k: usize) -> f64 {
+        self.vals[self.off(k)]
+    }
+    /// Sets own vector field `k`.
+    #[inline(always)]
+    pub fn set_vec(&mut self, k: usize, v: D::V) {
+        let o = self.off(k);
+        for c in 0..D::D {
+            self.vals[o + c] = v.get(c);
+        }
+    }
+    /// Adds to own vector field `k`.
+    #[inline(always)]
+    pub fn add_vec(&mut self, k: usize, v: D::V) {
+        let o = self.off(k);
+        for c in 0..D::D {
+            self.vals[o + c] += v.get(c);
+        }
+    }
+    /// Sets own symmetric-tensor field `k` from the symmetric part of `m` (order xx, yy, (zz), xy, (xz, yz)).
+    #[inline(always)]
+    pub fn set_sym(&mut self, k: usize, m: D::M) {
+        let o = self.off(k);
+        let s = m.sym();
+        for c in 0..D::D {
+            self.vals[o + c] = s.at(c, c);
+        }
+        if D::D == 2 {
+            self.vals[o + 2] = s.at(0, 1);
+        } else {
+            self.vals[o + 3] = s.at(0, 1);
+            self.vals[o + 4] = s.at(0, 2);
+            self.vals[o + 5] = s.at(1, 2);
+        }
+    }
+}
+
+/// The adapter that turns a [`Closure`] into the ABI object. Public for the export macro only.
+#[doc(hidden)]
+pub struct Adapter<C: Closure> {
+    closure: C,
+    spec: Spec,
+    params_toml: String,
+    ncomp2: Vec<usize>,
+    ncomp3: Vec<usize>,
+    offsets2: Vec<usize>,
+    offsets3: Vec<usize>,
+}
+
+fn offsets_of(ncomp: &[usize]) -> Vec<usize> {
+    let mut o = vec![0];
+    for c in ncomp {
+        o.push(o.last().unwrap() + c);
+    }
+    o
+}
+
+/// Runs `f`, turning an error or a panic into an `RErr` with the panic message.
+fn guarded<T, F: FnOnce() -> Result<T, String>>(f: F) -> RResult<T, RString> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(Ok(x)) => ROk(x),
+        Ok(Err(e)) => RErr(e.into()),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic payload".into());
+            RErr(format!("panicked: {msg}").into())
+        }
+    }
+}
+
+impl<C: Closure> Adapter<C> {
+    fn run<D: Dim>(&self, inp: &ChunkIn<'_>, out: &mut ChunkOut<'_>) -> Result<f64, String> {
+        let (ncomp, offsets) = if D::D == 2 { (&self.ncomp2, &self.offsets2) } else { (&self.ncomp3, &self.offsets3) };
+        let view = View::<D>::new(inp, ncomp)?;
+        let (start, end) = (inp.start as usize, inp.end as usize);
+        let len = end - start;
+        let phase = inp.info.phase;
+        if phase == phase::DT {
+            let mut dt = f64::INFINITY;
+            for i in start..end {
+                dt = dt.min(self.closure.dt_max(&Particle { v: &view, i }));
+            }
+            return Ok(dt);
+        }
+        let acc: &mut [D::V] = bytemuck::try_cast_slice_mut(out.acc.as_mut_slice()).map_err(|e| e.to_string())?;
+        let shift: &mut [D::V] = bytemuck::try_cast_slice_mut(out.shift.as_mut_slice()).map_err(|e| e.to_string())?;
+        let drho = out.drho.as_mut_slice();
+        let nu_t = out.nu_t.as_mut_slice();
+        let has_nu_t = self.spec.eddy_viscosity;
+        let mut fields: Vec<&mut [f64]> = out.fields.as_mut_slice().iter_mut().map(|s| s.as_mut_slice()).collect();
+        if acc.len() != len || shift.len() != len || drho.len() != len || (has_nu_t && nu_t.len() != len) {
+            return Err("host passed output arrays of inconsistent length".into());
+        }
+        if fields.len() != ncomp.len() || fields.iter().zip(ncomp).any(|(f, c)| f.len() != len * c) {
+            return Err("host passed field output arrays of inconsistent length".into());
+        }
+        let stride = D::D + 3;
+        for l in 0..len {
+            let i = start + l;
+            let mut o = Out::<D> {
+                acc: D::V::ZERO,
+                drho: 0.0,
+                shift: D::V::ZERO,
+                nu_t: if has_nu_t { nu_t[l] } else { 0.0 },
+                vals: [0.0; MAX_FIELD_COMPONENTS],
+                offsets: offsets.as_ptr(),
+                _d: PhantomData,
+            };
+            for (k, f) in fields.iter().enumerate() {
+                let c = ncomp[k];
+                o.vals[offsets[k]..offsets[k] + c].copy_from_slice(&f[l * c..(l + 1) * c]);
+            }
+            let pi = Particle { v: &view, i };
+            match phase {
+                phase::PRE => self.closure.pre(&pi, &mut o),
+                phase::PAIR => {
+                    let (a, b) = (view.nbr_start[i] as usize, view.nbr_start[i + 1] as usize);
+                    let vi = view.vel[i];
+                    for k in a..b {
+                        let j = view.nbr_j[k] as usize;
+                        let g = &view.nbr_geom[k * stride..(k + 1) * stride];
+                        let pair = Pair::<D> {
+                            dx: D::V::from_slice_(g),
+                            dv: vi - view.vel[j],
+                            r: g[D::D],
+                            w: g[D::D + 1],
+                            f: g[D::D + 2],
+                        };
+                        self.closure.pair(&pi, &Particle { v: &view, i: j }, &pair, &mut o);
+                    }
+                }
+                phase::POST => self.closure.post(&pi, &mut o),
+                p => return Err(format!("unknown phase {p}")),
+            }
+            acc[l] += o.acc;
+            shift[l] += o.shift;
+            drho[l] += o.drho;
+            if has_nu_t {
+                nu_t[l] = o.nu_t;
+            }
+            for (k, f) in fields.iter_mut().enumerate() {
+                let c = ncomp[k];
+                f[l * c..(l + 1) * c].copy_from_slice(&o.vals[offsets[k]..offsets[k] + c]);
+            }
+        }
+        Ok(f64::INFINITY)
+    }
+}
+
+impl<C: Closure> ClosureFfi for Adapter<C> {
+    fn spec_json(&self) -> RString {
+        serde_json::to_string(&self.spec).unwrap_or_default().into()
+    }
+    fn params_toml(&self) -> RString {
+        self.params_toml.clone().into()
+    }
+    fn run_chunk(&self, input: &ChunkIn<'_>, out: &mut ChunkOut<'_>) -> RResult<f64, RString> {
+        guarded(|| match input.info.dim {
+            2 => self.run::<D2>(input, out),
+            3 => self.run::<D3>(input, out),
+            d => Err(format!("unsupported dimension {d}")),
+        })
+    }
+}
+
+/// The closure's `Info` (parameters documented with their defaults).
+pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
+    let defaults = toml::Table::try_from(C::Params::default()).map_err(|e| format!("Params::default() is not a TOML table: {e}"))?;
+    let mut params = C::param_docs();
+    for p in &mut params {
+        if let Some(v) = defaults.get(&p.key) {
+            p.default = v.to_string();
+        }
+    }
+    for (k, v) in &defaults {
+        if !params.iter().any(|p| &p.key == k) {
+            params.push(ParamDoc { key: k.clone(), default: v.to_string(), unit: "?".into(), description: String::new() });
+        }
+    }
+    Ok(Info {
+        name: C::NAME.into(),
+        version: version.into(),
+        description: C::DESCRIPTION.into(),
+        reference: C::REFERENCE.into(),
+        sdk_version: SDK_VERSION.into(),
+        params,
+    })
+}
+
+/// Parses a closure's parameter table: unknown keys are errors naming the key.
+pub fn parse_params<C: Closure>(params_toml: &str) -> Result<C::Params, String> {
+    let given: toml::Table = toml::from_str(params_toml).map_err(|e| format!("parameters are not valid TOML: {e}"))?;
+    let defaults = toml::Table::try_from(C::Params::default()).map_err(|e| e.to_string())?;
+    for k in given.keys() {
+        if !defaults.contains_key(k) {
+            let known: Vec<&str> = defaults.keys().map(|s| s.as_str()).collect();
+            return Err(format!(
+                "unknown parameter `{k}` (known: {})",
+                if known.is_empty() { "none".to_string() } else { known.join(", ") }
+            ));
+        }
+    }
+    let mut merged = defaults;
+    merged.extend(given);
+    C::Params::deserialize(toml::Value::Table(merged)).map_err(|e| format!("invalid parameter: {}", e.message()))
+}
+
+use serde::Deserialize as _;
+
+/// Creates the ABI object for closure `C`. Public for the export macro and in-process tests.
+pub fn create<C: Closure>(params_toml: &str, scene_json: &str) -> Result<ClosureBox, String> {
+    let scene: Scene = serde_json::from_str(scene_json).map_err(|e| format!("host sent an unreadable scene: {e}"))?;
+    let params = parse_params::<C>(params_toml)?;
+    let params_toml = toml::to_string(&params).unwrap_or_default();
+    let closure = C::new(params, &scene)?;
+    let mut spec = closure.spec();
+    spec.phases = (C::HAS_PRE as u32) | (C::HAS_PAIR as u32) << 1 | (C::HAS_POST as u32) << 2 | (C::HAS_DT as u32) << 3;
+    let ncomp2: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(2)).collect();
+    let ncomp3: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(3)).collect();
+    if ncomp3.iter().sum::<usize>() > MAX_FIELD_COMPONENTS {
+        return Err(format!("declares more than {MAX_FIELD_COMPONENTS} field components"));
+    }
+    let adapter = Adapter {
+        closure,
+        spec,
+        params_toml,
+        offsets2: offsets_of(&ncomp2),
+        offsets3: offsets_of(&ncomp3),
+        ncomp2,
+        ncomp3,
+    };
+    Ok(ClosureFfi_TO::from_value(adapter, TD_Opaque))
+}
+
+/// Version string of the closure crate that invoked `export_closure!`, kept by the macro.
+#[doc(hidden)]
+pub struct ModuleFns<C>(PhantomData<C>);
+
+#[doc(hidden)]
+pub trait VersionOf {
+    const VERSION: &'static str;
+}
+
+extern "C" fn info_json_fn<C: Closure + VersionOf>() -> RResult<RString, RString> {
+    guarded(|| info_of::<C>(C::VERSION).and_then(|i| serde_json::to_string(&i).map_err(|e| e.to_string())).map(RString::from))
+}
+
+extern "C" fn create_fn<C: Closure + VersionOf>(params: RStr<'_>, scene: RStr<'_>) -> RResult<ClosureBox, RString> {
+    guarded(|| create::<C>(params.as_str(), scene.as_str()))
+}
+
+/// The root module of closure `C` (what the plugin exports; tests can use it in-process).
+pub fn module_for<C: Closure + VersionOf>() -> ClosureLib_Ref {
+    ClosureLib { info_json: info_json_fn::<C>, create: create_fn::<C> }.leak_into_prefix()
+}
+
+/// Exports a [`Closure`] as a tsph plugin: `tsph_sdk::export_closure!(MyClosure);`.
+///
+/// Generates the abi_stable root-module symbol the host looks up, and a `pub fn root_module()`
+/// that returns the same module for in-process use (tests linking the plugin as an rlib).
+#[macro_export]
+macro_rules! export_closure {
+    ($t:ty) => {
+        impl $crate::VersionOf for $t {
+            const VERSION: &'static str = env!("CARGO_PKG_VERSION");
+        }
+
+        /// This plugin's root module, for in-process use.
+        pub fn root_module() -> $crate::abi::ClosureLib_Ref {
+            $crate::module_for::<$t>()
+        }
+
+        // Equivalent of `#[abi_stable::export_root_module]`, spelled with `$crate` paths so the
+        // plugin crate does not need abi_stable as a direct dependency.
+        #[doc(hidden)]
+        #[no_mangle]
+        pub static _1as_0lib_1header_0root_bmodule_bloader: $crate::abi_stable::library::LibHeader = {
+            pub extern "C" fn _sabi_erased_module() -> $crate::abi_stable::library::RootModuleResult {
+                $crate::abi_stable::library::__call_root_module_loader(root_module)
+            }
+            unsafe {
+                $crate::abi_stable::library::LibHeader::from_constructor::<$crate::abi::ClosureLib_Ref>(
+                    _sabi_erased_module,
+                    $crate::abi_stable::library::CheckTypeLayout::Yes,
+                )
+            }
+        };
+    };
+}
