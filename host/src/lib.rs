@@ -1,1 +1,353 @@
+//! tsph host library: the run pipeline (case → particles → neighbours → phases → integrate →
+//! output). `main.rs` is only the CLI; tests drive this library in-process.
 
+pub mod bench;
+pub mod case;
+pub mod closures;
+pub mod kernel;
+pub mod neighbours;
+pub mod output;
+pub mod physics;
+pub mod sim;
+
+use case::{FlowKind, LoadedCase};
+use closures::{library_file, Plugin, SearchPath};
+use output::{diagnostics, Diag, EnergyCsv, Snapshots};
+use serde_json::{json, Value};
+use sim::Sim;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tsph_sdk::abi::ClosureLib_Ref;
+use tsph_sdk::{Dim, Vector, D2, D3};
+
+/// Options of `tsph run`.
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// `--set` overrides.
+    pub sets: Vec<String>,
+    /// `--plugin-dir` folders.
+    pub plugin_dirs: Vec<PathBuf>,
+    /// Overwrite an earlier run's output.
+    pub force: bool,
+    /// Show a progress bar (when stderr is a terminal).
+    pub progress: bool,
+    /// A closure module linked in-process, used instead of searching for the case's library.
+    pub linked: Option<ClosureLib_Ref>,
+}
+
+/// How a run ended.
+#[derive(Debug)]
+pub enum RunError {
+    /// Bad input (case, plugin, parameters): nothing was run.
+    Input(String),
+    /// The run started and failed (blow-up, closure error); outputs so far are kept and
+    /// `summary.json` says `status: "unstable"` or `"failed"`.
+    Run(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Input(s) | RunError::Run(s) => f.write_str(s),
+        }
+    }
+}
+
+/// Finds and loads the closure a case names (None: standard SPH).
+pub fn resolve_plugin(lc: &LoadedCase, plugin_dirs: &[PathBuf], linked: Option<ClosureLib_Ref>) -> Result<Option<Plugin>, String> {
+    let Some(sel) = &lc.case.closure else { return Ok(None) };
+    if let Some(m) = linked {
+        let p = Plugin::from_module(m, None)?;
+        if let Some(name) = &sel.name {
+            if &p.info.name != name {
+                return Err(format!("case names closure `{name}` but the linked module is `{}`", p.info.name));
+            }
+        }
+        return Ok(Some(p));
+    }
+    let search = SearchPath::new(Some(&lc.dir), plugin_dirs);
+    let path = match (&sel.name, &sel.library) {
+        (Some(name), _) => search.find(&library_file(name))?,
+        (None, Some(lib)) if lib.contains('/') => {
+            let p = lc.dir.join(lib);
+            if !p.is_file() {
+                return Err(format!("plugin {} not found (library paths with a folder are relative to the case file)", p.display()));
+            }
+            p
+        }
+        (None, Some(lib)) => search.find(lib)?,
+        (None, None) => return Err("table `closure` needs `name` or `library`".into()),
+    };
+    let p = Plugin::load(&path)?;
+    if let Some(name) = &sel.name {
+        if &p.info.name != name {
+            return Err(format!("{} provides closure `{}`, not `{name}`", path.display(), p.info.name));
+        }
+    }
+    Ok(Some(p))
+}
+
+/// Loads a case and its closure and builds the initial state, without running.
+pub fn prepare(case_path: &Path, opts: &RunOptions) -> Result<(LoadedCase, Option<Plugin>), String> {
+    let lc = case::load(case_path, &opts.sets)?;
+    let plugin = resolve_plugin(&lc, &opts.plugin_dirs, opts.linked)?;
+    Ok((lc, plugin))
+}
+
+/// Validates a case completely (case keys, plugin, parameters, requirements) without running.
+pub fn check(case_path: &Path, opts: &RunOptions) -> Result<String, String> {
+    let (lc, plugin) = prepare(case_path, opts)?;
+    match lc.case.dimension {
+        2 => check_dim::<D2>(&lc, plugin.as_ref()),
+        _ => check_dim::<D3>(&lc, plugin.as_ref()),
+    }
+}
+
+fn check_dim<D: Dim>(lc: &LoadedCase, plugin: Option<&Plugin>) -> Result<String, String> {
+    let mut sim = Sim::<D>::new(&lc.case)?;
+    let closure = match plugin {
+        Some(p) => {
+            let inst = p.create(&lc.case.closure.as_ref().unwrap().params, &sim.scene)?;
+            let name = inst.info.name.clone();
+            sim.attach(inst)?;
+            name
+        }
+        None => "none".into(),
+    };
+    Ok(format!("{}: ok ({}D, {} particles, closure {closure})", lc.path.display(), D::D, sim.n()))
+}
+
+/// Runs a case to `t_end`, writing outputs to `opts.out`. Returns `summary.json`'s content.
+pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
+    let (lc, plugin) = prepare(case_path, opts).map_err(RunError::Input)?;
+    // The whole time loop runs on a pool worker: every parallel loop is then a fork-join inside
+    // the pool, not a hand-off from a foreign thread (which cost ~20% at 2500 particles).
+    let pool = rayon::ThreadPoolBuilder::new().build().map_err(|e| RunError::Input(e.to_string()))?;
+    pool.install(|| match lc.case.dimension {
+        2 => run_dim::<D2>(&lc, plugin, opts),
+        _ => run_dim::<D3>(&lc, plugin, opts),
+    })
+}
+
+fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
+    if out.exists() {
+        let used = ["summary.json", "energy.csv", "snapshots.pvd"].iter().any(|f| out.join(f).exists());
+        if used && !force {
+            return Err(format!("{} holds an earlier run's output; choose another --out or pass --force to overwrite", out.display()));
+        }
+        if used {
+            for e in std::fs::read_dir(out).map_err(|e| e.to_string())?.flatten() {
+                let p = e.path();
+                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let ours = name == "summary.json" || name == "energy.csv" || name == "snapshots.pvd" || name.ends_with(".vtu") || name.ends_with(".partial");
+                if ours && p.is_file() {
+                    let _ = std::fs::remove_file(&p);
+                }
+            }
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create output folder {}: {e}", out.display()))
+}
+
+/// The exact kinetic energy of the case at time t, where one is known.
+fn exact_energy(case: &case::Case, t: f64) -> Option<f64> {
+    match case.flow.kind {
+        FlowKind::TaylorGreen2d => {
+            let kk = 2.0 * std::f64::consts::PI * case.flow.modes as f64 / case.flow.length;
+            let b = -2.0 * kk * kk * sim::nu_of(case);
+            Some(case.flow.velocity.powi(2) / 4.0 * (2.0 * b * t).exp())
+        }
+        FlowKind::TaylorGreen3d => None,
+    }
+}
+
+/// Least-squares slope of `y` against `x`.
+pub fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -> Result<Value, RunError> {
+    let case = &lc.case;
+    let mut sim = Sim::<D>::new(case).map_err(RunError::Input)?;
+    if let Some(p) = &plugin {
+        let inst = p.create(&case.closure.as_ref().unwrap().params, &sim.scene).map_err(RunError::Input)?;
+        sim.attach(inst).map_err(RunError::Input)?;
+    }
+    prepare_out(&opts.out, opts.force).map_err(RunError::Input)?;
+    let out = &opts.out;
+    let mut energy = EnergyCsv::create(out, D::D).map_err(RunError::Input)?;
+    let mut snaps = Snapshots::new(out);
+    let closure_json = sim.closure.as_ref().map(|c| {
+        json!({
+            "name": c.info.name, "version": c.info.version, "sdk_version": c.info.sdk_version,
+            "library": c.path.as_ref().map(|p| p.display().to_string()),
+            "params": toml::from_str::<toml::Table>(&c.effective_params).ok(),
+        })
+    });
+
+    let wall0 = Instant::now();
+    let mut rows: Vec<Diag> = Vec::new();
+    let failure = (|| -> Result<(), String> {
+        sim.evaluate(0.0)?;
+        let d = diagnostics(&sim, exact_energy(case, 0.0), 0.0);
+        energy.row(&d)?;
+        rows.push(d);
+        if case.output.snapshots {
+            snaps.write(&sim)?;
+        }
+        let every = case.output.every;
+        let snap_every = case.output.snapshot_every;
+        let mut next_out = 1u64;
+        let mut next_snap = 1u64;
+        let dt0 = sim.compute_dt();
+        let progress = ProgressLazy::new(opts.progress, case.t_end);
+        while sim.t < case.t_end * (1.0 - 1e-12) {
+            if case.time.max_steps > 0 && sim.step >= case.time.max_steps {
+                break;
+            }
+            let mut dt = sim.compute_dt();
+            if !dt.is_finite() || dt <= 0.0 {
+                return Err(format!("unstable at step {}, t = {:.6}: non-finite velocity or acceleration (dt = {dt})", sim.step, sim.t));
+            }
+            if dt < 1e-6 * dt0 {
+                return Err(format!("unstable at step {}, t = {:.6}: dt collapsed to {dt:.3e} (initial {dt0:.3e})", sim.step, sim.t));
+            }
+            // Land exactly on output times and on t_end.
+            let target = ((next_out as f64) * every).min(case.t_end);
+            if sim.t + dt >= target - 1e-12 * target.max(1.0) {
+                dt = target - sim.t;
+            } else if sim.t + 2.0 * dt > target {
+                // Two equal steps rather than one full step and a sliver.
+                dt = 0.5 * (target - sim.t);
+            }
+            sim.advance(dt)?;
+            let t_out = Instant::now();
+            let at_out = sim.t >= (next_out as f64) * every - 1e-12 || sim.t >= case.t_end * (1.0 - 1e-12);
+            if at_out {
+                while (next_out as f64) * every <= sim.t + 1e-12 {
+                    next_out += 1;
+                }
+                let d = diagnostics(&sim, exact_energy(case, sim.t), dt);
+                if !d.kinetic_energy.is_finite() {
+                    return Err(format!("unstable at step {}, t = {:.6}: kinetic energy is not finite", sim.step, sim.t));
+                }
+                energy.row(&d)?;
+                rows.push(d);
+            }
+            if case.output.snapshots && snap_every > 0.0 && sim.t >= (next_snap as f64) * snap_every - 1e-12 && sim.t < case.t_end * (1.0 - 1e-12) {
+                while (next_snap as f64) * snap_every <= sim.t + 1e-12 {
+                    next_snap += 1;
+                }
+                snaps.write(&sim)?;
+            }
+            sim.times.output += t_out.elapsed().as_secs_f64();
+            progress.tick(sim.t, sim.step);
+        }
+        progress.finish();
+        if case.output.snapshots {
+            snaps.write(&sim)?;
+        }
+        Ok(())
+    })();
+    energy.sync();
+    let wall = wall0.elapsed().as_secs_f64();
+    let n = sim.n() as f64;
+    let steps = sim.step as f64;
+    let complete = failure.is_ok() && sim.t >= case.t_end * (1.0 - 1e-12);
+    let mut errors = serde_json::Map::new();
+    if complete && case.flow.kind == FlowKind::TaylorGreen2d && rows.len() >= 3 {
+        let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
+        let ln_e: Vec<f64> = rows.iter().map(|r| r.kinetic_energy.ln()).collect();
+        let kk = 2.0 * std::f64::consts::PI * case.flow.modes as f64 / case.flow.length;
+        let exact_rate = -4.0 * kk * kk * sim::nu_of(case);
+        if exact_rate != 0.0 {
+            errors.insert("decay_rate".into(), json!((slope(&t, &ln_e) - exact_rate) / exact_rate.abs()));
+        }
+        let last = rows.last().unwrap();
+        errors.insert("kinetic_energy".into(), json!(last.kinetic_energy / last.kinetic_energy_exact - 1.0));
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..sim.n() {
+            let x = sim.pos[i];
+            let (a, b) = sim::tgv2d_velocity(case, x.get(0), x.get(1), sim.t);
+            let v = sim.vel[i];
+            num += (v.get(0) - a).powi(2) + (v.get(1) - b).powi(2);
+            den += a * a + b * b;
+        }
+        errors.insert("velocity_l2".into(), json!((num / den).sqrt()));
+    }
+    let status = match &failure {
+        Ok(()) if complete => "complete",
+        Ok(()) => "incomplete",
+        Err(e) if e.starts_with("unstable") => "unstable",
+        Err(_) => "failed",
+    };
+    let summary = json!({
+        "case": case.name,
+        "case_file": lc.path.display().to_string(),
+        "status": status,
+        "error": failure.as_ref().err(),
+        "closure": closure_json,
+        "dimension": D::D,
+        "particles": sim.n(),
+        "steps": sim.step,
+        "t_end": sim.t,
+        "wall_seconds": wall,
+        "threads": rayon::current_num_threads(),
+        "particle_steps_per_second": if wall > 0.0 { n * steps / wall } else { 0.0 },
+        "pair_interactions_per_second": if wall > 0.0 { sim.pair_interactions as f64 / wall } else { 0.0 },
+        "pairs_per_step": sim.nb.pairs(),
+        "pair_passes_per_step": sim.pair_passes,
+        "phase_seconds": sim.times,
+        "errors": errors,
+        "tsph_version": env!("CARGO_PKG_VERSION"),
+        "sdk_version": tsph_sdk::SDK_VERSION,
+        "effective_case": toml::from_str::<toml::Table>(&lc.effective_toml).ok(),
+    });
+    let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    output::write_atomic(&out.join("summary.json"), text.as_bytes()).map_err(RunError::Run)?;
+    match failure {
+        Ok(()) => Ok(summary),
+        Err(e) => Err(RunError::Run(e)),
+    }
+}
+
+/// A progress bar that appears only once a run has taken more than two seconds, and only on a
+/// terminal.
+struct ProgressLazy {
+    enabled: bool,
+    t_end: f64,
+    start: Instant,
+    bar: std::cell::RefCell<Option<indicatif::ProgressBar>>,
+}
+
+impl ProgressLazy {
+    fn new(enabled: bool, t_end: f64) -> Self {
+        use std::io::IsTerminal;
+        ProgressLazy { enabled: enabled && std::io::stderr().is_terminal(), t_end, start: Instant::now(), bar: Default::default() }
+    }
+    fn tick(&self, t: f64, step: u64) {
+        if !self.enabled || self.start.elapsed().as_secs_f64() < 2.0 {
+            return;
+        }
+        let mut b = self.bar.borrow_mut();
+        let bar = b.get_or_insert_with(|| {
+            let pb = indicatif::ProgressBar::new(1000);
+            pb.set_style(indicatif::ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta}]").unwrap());
+            pb
+        });
+        bar.set_position((t / self.t_end * 1000.0) as u64);
+        bar.set_message(format!("{t:.4}/{}, step {step}", self.t_end));
+    }
+    fn finish(&self) {
+        if let Some(b) = self.bar.borrow().as_ref() {
+            b.finish_and_clear();
+        }
+    }
+}

@@ -1,1 +1,165 @@
-fn main(){}
+//! `tsph`: the command line. Parses arguments and calls the library; no physics here.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tsph::closures::{Plugin, SearchPath};
+use tsph::{RunError, RunOptions};
+
+#[derive(Parser)]
+#[command(name = "tsph", version, about = "SPH solver for comparing turbulence closures")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a case.
+    Run {
+        /// Case file (TOML).
+        case: PathBuf,
+        /// Output folder (default: out/<case name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a case key: --set resolution=100 --set sph.c0=20.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Extra folder to search for closure plugins.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+        /// Overwrite an earlier run's output folder.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a case (keys, plugin, parameters, requirements) without running it.
+    Check {
+        /// Case file.
+        case: PathBuf,
+        /// Override a case key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Extra plugin folder.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+    },
+    /// List the closure plugins found on the search path.
+    Plugins {
+        /// Extra plugin folder.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+    },
+    /// Measure throughput (particle-steps/s, pair interactions/s) on 1 and 2 threads.
+    Bench {
+        /// Multiply the step counts (1 = about a minute on 2 cores).
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        /// Also load this closure (by name) for every configuration.
+        #[arg(long)]
+        closure: Option<String>,
+        /// Extra plugin folder.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+    },
+}
+
+fn fail(msg: &str, code: u8) -> ExitCode {
+    eprintln!("tsph: error: {msg}");
+    ExitCode::from(code)
+}
+
+fn main() -> ExitCode {
+    // A host bug must not dump a backtrace on a user: one line, then exit code 101.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("tsph: internal error: {info}");
+    }));
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Run { case, out, sets, plugin_dirs, force, quiet } => {
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()))
+            });
+            let opts = RunOptions { out: out.clone(), sets, plugin_dirs, force, progress: !quiet, linked: None };
+            match tsph::run(&case, &opts) {
+                Ok(s) => {
+                    let e = &s["errors"];
+                    eprintln!(
+                        "{}: {} particles, {} steps, {:.2} s, {:.3e} particle-steps/s{} -> {}",
+                        s["case"].as_str().unwrap_or(""),
+                        s["particles"],
+                        s["steps"],
+                        s["wall_seconds"].as_f64().unwrap_or(0.0),
+                        s["particle_steps_per_second"].as_f64().unwrap_or(0.0),
+                        if e.as_object().is_some_and(|o| !o.is_empty()) { format!(", errors {e}") } else { String::new() },
+                        out.display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(RunError::Input(e)) => fail(&e, 1),
+                Err(RunError::Run(e)) => fail(&format!("{e} (outputs so far kept in {})", out.display()), 2),
+            }
+        }
+        Cmd::Check { case, sets, plugin_dirs } => {
+            let opts = RunOptions { sets, plugin_dirs, ..Default::default() };
+            match tsph::check(&case, &opts) {
+                Ok(s) => {
+                    println!("{s}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e, 1),
+            }
+        }
+        Cmd::Plugins { plugin_dirs } => {
+            let search = SearchPath::new(None, &plugin_dirs);
+            let found = search.list();
+            if found.is_empty() {
+                println!("no plugins found; searched: {}", search.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
+            }
+            for (path, r) in found {
+                match r {
+                    Ok(p) => print_plugin(&p, &path),
+                    Err(e) => println!("{}: {e}\n", path.display()),
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Cmd::Bench { scale, closure, plugin_dirs } => {
+            let plugin = match &closure {
+                Some(name) => {
+                    let search = SearchPath::new(None, &plugin_dirs);
+                    match search.find(&tsph::closures::library_file(name)).and_then(|p| Plugin::load(&p)) {
+                        Ok(p) => Some(p),
+                        Err(e) => return fail(&e, 1),
+                    }
+                }
+                None => None,
+            };
+            println!("{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}", "case", "thr", "particles", "steps", "wall s", "particle-st/s", "pair-int/s", "nbrs", "passes", "nbr%");
+            let r = tsph::bench::run(scale, plugin.as_ref(), |r| {
+                println!(
+                    "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
+                    r.case, r.threads, r.particles, r.steps, r.seconds, r.particle_steps_per_second, r.pair_interactions_per_second, r.neighbours_per_particle, r.passes, 100.0 * r.neighbour_share
+                );
+            });
+            match r {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => fail(&e, 1),
+            }
+        }
+    }
+}
+
+fn print_plugin(p: &Plugin, path: &std::path::Path) {
+    let i = &p.info;
+    println!("{} {} ({})", i.name, i.version, path.display());
+    println!("  {}", i.description);
+    println!("  reference: {}", i.reference);
+    println!("  built against tsph-sdk {}", i.sdk_version);
+    for par in &i.params {
+        println!("  param {:<20} default {:<12} [{}] {}", par.key, par.default, par.unit, par.description);
+    }
+    println!();
+}

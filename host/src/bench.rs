@@ -1,0 +1,110 @@
+//! `tsph bench`: throughput of the 2D and 3D Taylor–Green cases for a fixed number of steps on 1
+//! and 2 threads. Figures: particle-steps/s, pair interactions/s and ns per pair per pass.
+
+use crate::case;
+use crate::closures::Plugin;
+use crate::sim::Sim;
+use std::path::Path;
+use std::time::Instant;
+use tsph_sdk::{Dim, D2, D3};
+
+/// One measured configuration.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchRow {
+    /// Label.
+    pub case: String,
+    /// Threads.
+    pub threads: usize,
+    /// Particles.
+    pub particles: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// Particle-steps per second.
+    pub particle_steps_per_second: f64,
+    /// Pair interactions per second (all passes).
+    pub pair_interactions_per_second: f64,
+    /// Neighbour pairs per particle.
+    pub neighbours_per_particle: f64,
+    /// Pair passes per step.
+    pub passes: u64,
+    /// Share of time in neighbour search.
+    pub neighbour_share: f64,
+}
+
+fn case_text(dim: u32, res: u64, closure: Option<&str>) -> String {
+    let flow = if dim == 2 {
+        "[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\n"
+    } else {
+        "[flow]\nkind = \"taylor_green_3d\"\nreynolds = 1600.0\n"
+    };
+    let mut s = format!("dimension = {dim}\nresolution = {res}\nt_end = 1.0\n{flow}[output]\nsnapshots = false\n");
+    if let Some(c) = closure {
+        s.push_str(&format!("[closure]\nname = \"{c}\"\n[closure.params]\nmixing_length_dx = 1.0\n"));
+    }
+    s
+}
+
+fn measure<D: Dim>(label: &str, text: &str, steps: u64, threads: usize, plugin: Option<&Plugin>) -> Result<BenchRow, String> {
+    let lc = case::load_str(text, Path::new("bench.toml"), &[])?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    pool.install(|| {
+        let mut sim = Sim::<D>::new(&lc.case)?;
+        if let Some(p) = plugin {
+            let inst = p.create(&lc.case.closure.as_ref().map(|c| c.params.clone()).unwrap_or_default(), &sim.scene)?;
+            sim.attach(inst)?;
+        }
+        sim.evaluate(0.0)?;
+        // One warm-up step, then reset the counters.
+        let dt = sim.compute_dt();
+        sim.advance(dt)?;
+        sim.times = Default::default();
+        sim.pair_interactions = 0;
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            let dt = sim.compute_dt();
+            sim.advance(dt)?;
+        }
+        let s = t0.elapsed().as_secs_f64();
+        let n = sim.n();
+        Ok(BenchRow {
+            case: label.into(),
+            threads,
+            particles: n,
+            steps,
+            seconds: s,
+            particle_steps_per_second: n as f64 * steps as f64 / s,
+            pair_interactions_per_second: sim.pair_interactions as f64 / s,
+            neighbours_per_particle: sim.nb.pairs() as f64 / n as f64,
+            passes: sim.pair_passes,
+            neighbour_share: sim.times.neighbours / s,
+        })
+    })
+}
+
+/// Runs the benchmark set; `scale` multiplies the step counts.
+pub fn run(scale: f64, plugin: Option<&Plugin>, mut report: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>, String> {
+    let name = plugin.map(|p| p.info.name.as_str());
+    let cfgs: [(&str, u32, u64, u64); 4] = [
+        ("tgv2d 50^2 (PySPH case)", 2, 50, 400),
+        ("tgv2d 100^2", 2, 100, 100),
+        ("tgv2d 200^2", 2, 200, 25),
+        ("tgv3d 32^3", 3, 32, 8),
+    ];
+    let mut rows = Vec::new();
+    for (label, dim, res, steps) in cfgs {
+        let steps = ((steps as f64 * scale).round() as u64).max(1);
+        let text = case_text(dim, res, name);
+        for threads in [1, 2] {
+            let r = if dim == 2 {
+                measure::<D2>(label, &text, steps, threads, plugin)?
+            } else {
+                measure::<D3>(label, &text, steps, threads, plugin)?
+            };
+            report(&r);
+            rows.push(r);
+        }
+    }
+    Ok(rows)
+}

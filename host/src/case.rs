@@ -1,0 +1,470 @@
+//! Case files: TOML → typed [`Case`], with `--set key.path=value` overrides and range checks.
+//!
+//! Every key, its unit and default is documented in `docs/case-format.md`. Unknown keys are errors
+//! naming the key; syntax errors give file:line:col.
+
+use crate::kernel::KernelKind;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tsph_sdk::DensityMode;
+
+/// A whole case.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Case name (defaults to the file stem).
+    #[serde(default)]
+    pub name: String,
+    /// 2 or 3.
+    pub dimension: u32,
+    /// Particles along a box edge.
+    pub resolution: u64,
+    /// End time (s).
+    pub t_end: f64,
+    /// Random seed (perturbation and closure streams).
+    #[serde(default = "one")]
+    pub seed: u64,
+    /// Initial condition.
+    pub flow: Flow,
+    /// Fluid properties.
+    #[serde(default)]
+    pub fluid: Fluid,
+    /// Discretisation.
+    #[serde(default)]
+    pub sph: Sph,
+    /// Equation of state.
+    #[serde(default)]
+    pub eos: Eos,
+    /// Time stepping.
+    #[serde(default)]
+    pub time: Time,
+    /// Outputs.
+    #[serde(default)]
+    pub output: Output,
+    /// Turbulence closure (absent: standard SPH).
+    #[serde(default)]
+    pub closure: Option<ClosureSel>,
+}
+
+fn one() -> u64 {
+    1
+}
+
+/// Initial flow field.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Flow {
+    /// `taylor_green_2d` (box [0,L]²) or `taylor_green_3d` (box [0,2πL]³).
+    pub kind: FlowKind,
+    /// Velocity scale U or V0 (m/s).
+    #[serde(default = "unit")]
+    pub velocity: f64,
+    /// Length scale L (m).
+    #[serde(default = "unit")]
+    pub length: f64,
+    /// Reynolds number U L / ν (`inf` for inviscid).
+    pub reynolds: f64,
+    /// 2D only: vortex pairs per box edge (1: the classic 2×2 cells... i.e. wavenumber 2π/L; 4: 8×8 vortices).
+    #[serde(default = "one")]
+    pub modes: u64,
+    /// Random initial displacement, as a fraction of Δx (uniform in each component).
+    #[serde(default)]
+    pub perturbation: f64,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// Initial-condition families.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlowKind {
+    /// 2D Taylor–Green vortex (PHYSICS §4.1, §4.2).
+    #[serde(rename = "taylor_green_2d")]
+    TaylorGreen2d,
+    /// 3D Taylor–Green vortex (PHYSICS §4.3).
+    #[serde(rename = "taylor_green_3d")]
+    TaylorGreen3d,
+}
+
+/// Fluid properties.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Fluid {
+    /// Reference density ρ0 (kg/m³).
+    pub rho0: f64,
+}
+
+impl Default for Fluid {
+    fn default() -> Self {
+        Fluid { rho0: 1.0 }
+    }
+}
+
+/// Laminar viscous operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscosityForm {
+    /// Morris, Fox & Zhu (1997).
+    Morris,
+    /// Monaghan–Cleary–Gingold (Cleary & Monaghan 1999), `2(d+2)` prefactor.
+    MonaghanCleary,
+}
+
+/// Discretisation settings.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sph {
+    /// Kernel family.
+    pub kernel: KernelKind,
+    /// h / Δx.
+    pub h_over_dx: f64,
+    /// Artificial speed of sound c0 (m/s).
+    pub c0: f64,
+    /// Density: continuity or summation.
+    pub density: DensityMode,
+    /// δ-SPH density-diffusion coefficient (0: off; 0.1 typical).
+    pub delta_sph: f64,
+    /// Viscous operator form.
+    pub viscosity: ViscosityForm,
+    /// Monaghan artificial viscosity α (0: off).
+    pub artificial_viscosity: f64,
+    /// Particle-shifting coefficient ζ (0: off; Sun et al. 2017 δ⁺-SPH form, see physics.rs).
+    pub shifting: f64,
+}
+
+impl Default for Sph {
+    fn default() -> Self {
+        Sph {
+            kernel: KernelKind::Quintic,
+            h_over_dx: 1.0,
+            c0: 10.0,
+            density: DensityMode::Continuity,
+            delta_sph: 0.0,
+            viscosity: ViscosityForm::Morris,
+            artificial_viscosity: 0.0,
+            shifting: 0.0,
+        }
+    }
+}
+
+/// Equation of state `p = B[(ρ/ρ0)^γ − 1] + p_b`, `B = ρ0 c0²/γ`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Eos {
+    /// γ (1: linear EOS).
+    pub gamma: f64,
+    /// Background pressure p_b (Pa).
+    pub background_pressure: f64,
+}
+
+impl Default for Eos {
+    fn default() -> Self {
+        Eos { gamma: 1.0, background_pressure: 0.0 }
+    }
+}
+
+/// Time-step control: `dt = min(cfl h/(c0+|u|max), viscous h²/ν_max, force sqrt(h/|a|max), closure)`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Time {
+    /// Acoustic CFL number.
+    pub cfl: f64,
+    /// Viscous limit factor.
+    pub viscous: f64,
+    /// Force limit factor.
+    pub force: f64,
+    /// Upper bound on dt (s); 0: none.
+    pub dt_max: f64,
+    /// Stop after this many steps (0: no limit); the run is then marked incomplete in the summary.
+    pub max_steps: u64,
+}
+
+impl Default for Time {
+    fn default() -> Self {
+        Time { cfl: 0.25, viscous: 0.125, force: 0.25, dt_max: 0.0, max_steps: 0 }
+    }
+}
+
+/// Output settings.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Interval between `energy.csv` rows (s).
+    pub every: f64,
+    /// Interval between VTK snapshots (s); 0: only the first and last.
+    pub snapshot_every: f64,
+    /// Write VTK snapshots at all.
+    pub snapshots: bool,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output { every: 0.02, snapshot_every: 0.0, snapshots: true }
+    }
+}
+
+/// Which closure to load.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClosureSel {
+    /// Closure name; the library `lib<name>.so` is searched on the plugin path.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Library file: a bare name is searched on the plugin path, a path with a folder is taken
+    /// relative to the case file.
+    #[serde(default)]
+    pub library: Option<String>,
+    /// The closure's own parameters.
+    #[serde(default)]
+    pub params: toml::Table,
+}
+
+/// A loaded case: the typed case plus where it came from.
+#[derive(Clone, Debug)]
+pub struct LoadedCase {
+    /// The case.
+    pub case: Case,
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// Its folder (relative library paths resolve against it).
+    pub dir: PathBuf,
+    /// The effective case (overrides applied) as TOML.
+    pub effective_toml: String,
+}
+
+/// Largest particle count accepted (memory grows ~1.5 kB per particle in 3D).
+pub const MAX_PARTICLES: u64 = 50_000_000;
+
+/// Reads, overrides and validates a case. Errors are one or two lines naming the file and key.
+pub fn load(path: &Path, sets: &[String]) -> Result<LoadedCase, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read case file: {e}", path.display()))?;
+    load_str(&text, path, sets)
+}
+
+/// As [`load`], from text.
+pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<LoadedCase, String> {
+    let file = path.display();
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        let (line, col) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+        format!("{file}:{line}:{col}: {}", e.message())
+    })?;
+    for s in sets {
+        apply_set(&mut table, s)?;
+    }
+    let value = toml::Value::Table(table.clone());
+    let mut case: Case = serde_path_to_error::deserialize(value).map_err(|e| {
+        let key = e.path().to_string();
+        let msg = e.inner().message().to_string();
+        let at = locate(text, &key, &msg).map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default();
+        if key == "." || key.is_empty() {
+            format!("{file}{at}: {msg}")
+        } else {
+            format!("{file}{at}: key `{key}`: {msg}")
+        }
+    })?;
+    if case.name.is_empty() {
+        case.name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    }
+    validate(&case).map_err(|e| format!("{file}: {e}"))?;
+    let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p }).unwrap_or(Path::new(".")).to_path_buf();
+    let effective_toml = toml::to_string(&case).unwrap_or_default();
+    Ok(LoadedCase { case, path: path.to_path_buf(), dir, effective_toml })
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map(|p| offset - p).unwrap_or(offset + 1);
+    (line, col)
+}
+
+/// Best-effort line:col of the key an error is about (the unknown key itself, or the last path
+/// segment), so value errors point into the file.
+fn locate(text: &str, key: &str, msg: &str) -> Option<(usize, usize)> {
+    let name = msg
+        .strip_prefix("unknown field `")
+        .and_then(|r| r.split('`').next())
+        .map(|s| s.to_string())
+        .or_else(|| key.rsplit('.').next().map(|s| s.to_string()))?;
+    let mut offset = 0;
+    for (n, line) in text.lines().enumerate() {
+        let t = line.trim_start();
+        if t.starts_with(&name) && t[name.len()..].trim_start().starts_with('=') {
+            return Some((n + 1, line.len() - t.len() + 1));
+        }
+        offset += line.len() + 1;
+    }
+    let _ = offset;
+    None
+}
+
+/// Applies one `key.path=value` override; the value is read as TOML, or as a string if that fails.
+pub fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), String> {
+    let (key, raw) = set.split_once('=').ok_or_else(|| format!("--set `{set}`: expected KEY=VALUE"))?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|k| k.is_empty()) {
+        return Err(format!("--set `{set}`: empty key segment"));
+    }
+    let value = parse_value(raw.trim());
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry.as_table_mut().ok_or_else(|| format!("--set {key}: `{p}` is not a table"))?;
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// Parses a `--set` value: TOML scalar/array/inline table, else a bare string.
+pub fn parse_value(raw: &str) -> toml::Value {
+    match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+fn check(ok: bool, key: &str, what: &str, got: f64) -> Result<(), String> {
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("key `{key}` must be {what} (got {got})"))
+    }
+}
+
+fn validate(c: &Case) -> Result<(), String> {
+    if c.dimension != 2 && c.dimension != 3 {
+        return Err(format!("key `dimension` must be 2 or 3 (got {})", c.dimension));
+    }
+    match (c.flow.kind, c.dimension) {
+        (FlowKind::TaylorGreen2d, 3) | (FlowKind::TaylorGreen3d, 2) => {
+            return Err(format!("key `flow.kind` = {:?} does not match `dimension` = {}", c.flow.kind, c.dimension))
+        }
+        _ => {}
+    }
+    let res = c.resolution;
+    if res < 2 {
+        return Err(format!("key `resolution` must be >= 2 (got {res})"));
+    }
+    let n = (res as f64).powi(c.dimension as i32);
+    if n > MAX_PARTICLES as f64 {
+        let bytes = n * if c.dimension == 3 { 1500.0 } else { 700.0 };
+        return Err(format!(
+            "key `resolution` = {res} gives {n:.3e} particles, which would need about {:.0} GiB; the limit is {MAX_PARTICLES} particles",
+            bytes / (1u64 << 30) as f64
+        ));
+    }
+    check(c.t_end.is_finite() && c.t_end >= 0.0, "t_end", "finite and >= 0", c.t_end)?;
+    check(c.flow.velocity.is_finite() && c.flow.velocity > 0.0, "flow.velocity", "finite and > 0", c.flow.velocity)?;
+    check(c.flow.length.is_finite() && c.flow.length > 0.0, "flow.length", "finite and > 0", c.flow.length)?;
+    check(c.flow.reynolds > 0.0, "flow.reynolds", "> 0 (inf for inviscid)", c.flow.reynolds)?;
+    check(c.flow.modes >= 1, "flow.modes", ">= 1", c.flow.modes as f64)?;
+    check(
+        c.flow.perturbation.is_finite() && (0.0..0.5).contains(&c.flow.perturbation),
+        "flow.perturbation",
+        "in [0, 0.5)",
+        c.flow.perturbation,
+    )?;
+    check(c.fluid.rho0.is_finite() && c.fluid.rho0 > 0.0, "fluid.rho0", "finite and > 0", c.fluid.rho0)?;
+    check(c.sph.h_over_dx.is_finite() && c.sph.h_over_dx > 0.0, "sph.h_over_dx", "finite and > 0", c.sph.h_over_dx)?;
+    check(c.sph.c0.is_finite() && c.sph.c0 > 0.0, "sph.c0", "finite and > 0", c.sph.c0)?;
+    check(c.sph.delta_sph.is_finite() && c.sph.delta_sph >= 0.0, "sph.delta_sph", "finite and >= 0", c.sph.delta_sph)?;
+    check(
+        c.sph.artificial_viscosity.is_finite() && c.sph.artificial_viscosity >= 0.0,
+        "sph.artificial_viscosity",
+        "finite and >= 0",
+        c.sph.artificial_viscosity,
+    )?;
+    check(c.sph.shifting.is_finite() && c.sph.shifting >= 0.0, "sph.shifting", "finite and >= 0", c.sph.shifting)?;
+    check(c.eos.gamma.is_finite() && c.eos.gamma >= 1.0, "eos.gamma", "finite and >= 1", c.eos.gamma)?;
+    check(
+        c.eos.background_pressure.is_finite() && c.eos.background_pressure >= 0.0,
+        "eos.background_pressure",
+        "finite and >= 0",
+        c.eos.background_pressure,
+    )?;
+    check(c.time.cfl.is_finite() && c.time.cfl > 0.0 && c.time.cfl <= 2.0, "time.cfl", "in (0, 2]", c.time.cfl)?;
+    check(c.time.viscous.is_finite() && c.time.viscous > 0.0, "time.viscous", "finite and > 0", c.time.viscous)?;
+    check(c.time.force.is_finite() && c.time.force > 0.0, "time.force", "finite and > 0", c.time.force)?;
+    check(c.time.dt_max.is_finite() && c.time.dt_max >= 0.0, "time.dt_max", "finite and >= 0", c.time.dt_max)?;
+    check(c.output.every.is_finite() && c.output.every > 0.0, "output.every", "finite and > 0", c.output.every)?;
+    check(
+        c.output.snapshot_every.is_finite() && c.output.snapshot_every >= 0.0,
+        "output.snapshot_every",
+        "finite and >= 0",
+        c.output.snapshot_every,
+    )?;
+    // The box must hold at least three kernel supports per edge (cell stencil, minimum image).
+    let edge = res as f64;
+    let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max());
+    if cells < 3.0 {
+        return Err(format!(
+            "the box is smaller than three kernel supports ({edge} particles per edge, support {} Δx): raise `resolution` or lower `sph.h_over_dx`",
+            c.sph.h_over_dx * c.sph.kernel.q_max()
+        ));
+    }
+    if let Some(cl) = &c.closure {
+        match (&cl.name, &cl.library) {
+            (None, None) => return Err("table `closure` needs `name` or `library`".into()),
+            (Some(_), Some(_)) => return Err("table `closure`: give `name` or `library`, not both".into()),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = "dimension = 2\nresolution = 20\nt_end = 0.1\n[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\n";
+
+    fn load_s(text: &str, sets: &[&str]) -> Result<LoadedCase, String> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        load_str(text, Path::new("cases/x.toml"), &sets)
+    }
+
+    #[test]
+    fn defaults_fill_in_and_set_overrides() {
+        let c = load_s(OK, &["resolution=40", "sph.kernel=wendland_c2", "flow.reynolds=inf"]).unwrap().case;
+        assert_eq!(c.resolution, 40);
+        assert_eq!(c.sph.kernel, KernelKind::WendlandC2);
+        assert!(c.flow.reynolds.is_infinite());
+        assert_eq!(c.sph.c0, 10.0);
+        assert_eq!(c.name, "x");
+    }
+
+    #[test]
+    fn syntax_error_gives_line_and_column() {
+        let e = load_s("dimension = 2\nresolution = = 3\n", &[]).unwrap_err();
+        assert!(e.starts_with("cases/x.toml:2:"), "{e}");
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let e = load_s(&format!("{OK}[sph]\nkernal = \"cubic\"\n"), &[]).unwrap_err();
+        assert!(e.contains("kernal"), "{e}");
+        assert!(e.contains(":8:1"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_refused_with_the_key() {
+        for (set, key) in [
+            ("resolution=0", "resolution"),
+            ("resolution=-3", "resolution"),
+            ("sph.c0=0", "sph.c0"),
+            ("flow.reynolds=-5", "flow.reynolds"),
+            ("flow.reynolds=nan", "flow.reynolds"),
+            ("t_end=inf", "t_end"),
+            ("sph.h_over_dx=5", "resolution"),
+            ("resolution=100000", "resolution"),
+        ] {
+            let e = load_s(OK, &[set]).unwrap_err();
+            assert!(e.contains(key), "{set}: {e}");
+        }
+        let e = load_s(OK, &["resolution=100000"]).unwrap_err();
+        assert!(e.contains("GiB"), "{e}");
+    }
+}

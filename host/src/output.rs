@@ -1,0 +1,182 @@
+//! Output files: `energy.csv`, VTK snapshots (`.vtu` + `.pvd`), `summary.json`.
+//!
+//! Every file except the append-only `energy.csv` is written to a temporary name, synced and
+//! renamed, so a reader never sees a half-written snapshot or summary. `summary.json` is written
+//! last: its presence (with `status`) marks a run as finished.
+
+use crate::sim::Sim;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use tsph_sdk::{Dim, FieldKind, Vector};
+
+/// Writes `bytes` to `path` atomically (temp file, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let tmp = path.with_extension(format!("{}.partial", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    let r = (|| -> std::io::Result<()> {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    r.map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// One row of `energy.csv`.
+#[derive(Clone, Debug, Default)]
+pub struct Diag {
+    /// Time.
+    pub t: f64,
+    /// Kinetic energy per unit mass of the box, `Σ m ½|u|² / (ρ0 |Ω|)`.
+    pub kinetic_energy: f64,
+    /// Exact value (NaN where unknown).
+    pub kinetic_energy_exact: f64,
+    /// Total momentum `Σ m u`.
+    pub momentum: [f64; 3],
+    /// max |u| / c0.
+    pub max_mach: f64,
+    /// Step.
+    pub step: u64,
+    /// Time step.
+    pub dt: f64,
+}
+
+/// Computes the diagnostics of the current state.
+pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag {
+    let mut e = 0.0;
+    let mut mom = [0.0; 3];
+    let mut vmax2: f64 = 0.0;
+    for i in 0..sim.n() {
+        let v = sim.vel[i];
+        let m = sim.mass[i];
+        let v2 = v.norm2();
+        e += 0.5 * m * v2;
+        vmax2 = vmax2.max(v2);
+        for d in 0..D::D {
+            mom[d] += m * v.get(d);
+        }
+    }
+    Diag {
+        t: sim.t,
+        kinetic_energy: e / (sim.pr.rho0 * sim.box_volume()),
+        kinetic_energy_exact: exact_e.unwrap_or(f64::NAN),
+        momentum: mom,
+        max_mach: vmax2.sqrt() / sim.pr.c0,
+        step: sim.step,
+        dt,
+    }
+}
+
+/// The append-only energy table.
+pub struct EnergyCsv {
+    file: File,
+    dim: usize,
+}
+
+impl EnergyCsv {
+    /// Creates `energy.csv` with its header.
+    pub fn create(dir: &Path, dim: usize) -> Result<EnergyCsv, String> {
+        let path = dir.join("energy.csv");
+        let mut file = File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let mut h = String::from("t,kinetic_energy,kinetic_energy_exact,momentum_x,momentum_y");
+        if dim == 3 {
+            h.push_str(",momentum_z");
+        }
+        h.push_str(",max_mach,step,dt\n");
+        file.write_all(h.as_bytes()).map_err(|e| e.to_string())?;
+        Ok(EnergyCsv { file, dim })
+    }
+
+    /// Appends a row.
+    pub fn row(&mut self, d: &Diag) -> Result<(), String> {
+        let mut s = format!("{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}", d.t, d.kinetic_energy, d.kinetic_energy_exact, d.momentum[0], d.momentum[1]);
+        if self.dim == 3 {
+            let _ = write!(s, ",{:.17e}", d.momentum[2]);
+        }
+        let _ = writeln!(s, ",{:.17e},{},{:.17e}", d.max_mach, d.step, d.dt);
+        self.file.write_all(s.as_bytes()).map_err(|e| format!("cannot write energy.csv: {e}"))
+    }
+
+    /// Flushes to disk.
+    pub fn sync(&mut self) {
+        let _ = self.file.sync_data();
+    }
+}
+
+/// VTK snapshots and their `.pvd` time series.
+pub struct Snapshots {
+    dir: PathBuf,
+    entries: Vec<(f64, String)>,
+}
+
+fn data_array(out: &mut String, name: &str, ncomp: usize, values: impl Iterator<Item = f64>) {
+    let _ = writeln!(out, "        <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{ncomp}\" format=\"ascii\">");
+    let mut line = String::new();
+    for (k, v) in values.enumerate() {
+        let _ = write!(line, "{v:e} ");
+        if k % 12 == 11 {
+            out.push_str(line.trim_end());
+            out.push('\n');
+            line.clear();
+        }
+    }
+    if !line.is_empty() {
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    out.push_str("        </DataArray>\n");
+}
+
+impl Snapshots {
+    /// Snapshots go to `dir`.
+    pub fn new(dir: &Path) -> Snapshots {
+        Snapshots { dir: dir.to_path_buf(), entries: Vec::new() }
+    }
+
+    /// Writes `snapshot_<k>.vtu` with every particle field, the closure's included.
+    pub fn write<D: Dim>(&mut self, sim: &Sim<D>) -> Result<(), String> {
+        let name = format!("snapshot_{:05}.vtu", self.entries.len());
+        let n = sim.n();
+        let dim = D::D;
+        let mut s = String::with_capacity(n * 200);
+        s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
+        let _ = writeln!(s, "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"0\">");
+        s.push_str("      <Points>\n");
+        data_array(&mut s, "position", 3, (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { sim.pos[i].get(d) } else { 0.0 })));
+        s.push_str("      </Points>\n      <PointData>\n");
+        let vec3 = |v: &[D::V], i: usize, d: usize| if d < dim { v[i].get(d) } else { 0.0 };
+        data_array(&mut s, "velocity", 3, (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.vel, i, d))));
+        data_array(&mut s, "acceleration", 3, (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.acc, i, d))));
+        data_array(&mut s, "density", 1, sim.rho.iter().copied());
+        data_array(&mut s, "pressure", 1, sim.p.iter().copied());
+        data_array(&mut s, "mass", 1, sim.mass.iter().copied());
+        data_array(&mut s, "id", 1, sim.id.iter().map(|&i| i as f64));
+        if !sim.nu_t.is_empty() {
+            data_array(&mut s, "nu_t", 1, sim.nu_t.iter().copied());
+        }
+        if let Some(c) = &sim.closure {
+            for (k, f) in c.spec.fields.iter().enumerate() {
+                let nc = f.kind.components(dim);
+                let vals = &sim.fields[k];
+                match f.kind {
+                    FieldKind::Vector => data_array(&mut s, &f.name, 3, (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { vals[i * nc + d] } else { 0.0 }))),
+                    _ => data_array(&mut s, &f.name, nc, vals.iter().copied()),
+                }
+            }
+        }
+        s.push_str("      </PointData>\n      <Cells>\n");
+        s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\"></DataArray>\n");
+        s.push_str("        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\"></DataArray>\n");
+        s.push_str("        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\"></DataArray>\n");
+        s.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
+        write_atomic(&self.dir.join(&name), s.as_bytes())?;
+        self.entries.push((sim.t, name));
+        let mut pvd = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
+        for (t, f) in &self.entries {
+            let _ = writeln!(pvd, "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>");
+        }
+        pvd.push_str("  </Collection>\n</VTKFile>\n");
+        write_atomic(&self.dir.join("snapshots.pvd"), pvd.as_bytes())
+    }
+}

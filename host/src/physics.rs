@@ -1,0 +1,305 @@
+//! The host's SPH operators: summation density, EOS, derived fields, and the fused pair loop of
+//! continuity, δ-SPH diffusion, pressure gradient, viscosity (ν + ν_t) and artificial viscosity.
+//! Every loop is gather form over the CSR list: particle i is written by one task only.
+
+use crate::case::ViscosityForm;
+use crate::neighbours::{Neighbours, CHUNK};
+use rayon::prelude::*;
+use tsph_sdk::{DensityMode, Dim, Matrix, Vector};
+
+/// Constants of the discretisation.
+#[derive(Clone, Debug)]
+pub struct Params {
+    /// Dimension.
+    pub dim: usize,
+    /// Smoothing length.
+    pub h: f64,
+    /// Kernel self value W(0).
+    pub w0: f64,
+    /// Reference density.
+    pub rho0: f64,
+    /// Speed of sound.
+    pub c0: f64,
+    /// Molecular kinematic viscosity.
+    pub nu: f64,
+    /// Tait γ.
+    pub gamma: f64,
+    /// Background pressure.
+    pub pb: f64,
+    /// Density mode.
+    pub density: DensityMode,
+    /// δ-SPH coefficient.
+    pub delta: f64,
+    /// Viscous form.
+    pub viscosity: ViscosityForm,
+    /// Artificial viscosity α.
+    pub alpha: f64,
+    /// Particle-shifting coefficient ζ (0: off): `δv_i = −ζ h c0 Σ_j V_j [1 + R (W_ij/W(Δx))^4] ∇W_ij`.
+    pub shifting: f64,
+    /// `W(Δx)`, the reference kernel value of the shifting term.
+    pub w_dx: f64,
+    /// Apply the pressure term.
+    pub pressure_on: bool,
+    /// Apply the viscous term.
+    pub viscosity_on: bool,
+}
+
+impl Params {
+    /// Tait/linear EOS.
+    #[inline(always)]
+    pub fn pressure(&self, rho: f64) -> f64 {
+        let b = self.rho0 * self.c0 * self.c0 / self.gamma;
+        if self.gamma == 1.0 {
+            b * (rho / self.rho0 - 1.0) + self.pb
+        } else {
+            b * ((rho / self.rho0).powf(self.gamma) - 1.0) + self.pb
+        }
+    }
+    /// Inverse EOS (initial density from pressure).
+    pub fn density(&self, p: f64) -> f64 {
+        let b = self.rho0 * self.c0 * self.c0 / self.gamma;
+        self.rho0 * ((p - self.pb) / b + 1.0).powf(1.0 / self.gamma)
+    }
+}
+
+#[inline(always)]
+fn geom<D: Dim>(nb: &Neighbours, k: usize) -> (usize, D::V, f64, f64, f64) {
+    let s = D::D + 3;
+    let g = &nb.geom[k * s..k * s + s];
+    (nb.j[k] as usize, D::V::from_slice_(g), g[D::D], g[D::D + 1], g[D::D + 2])
+}
+
+/// Summation density `ρ_i = Σ_j m_j W_ij + m_i W(0)`.
+pub fn summation_density<D: Dim>(pr: &Params, nb: &Neighbours, mass: &[f64], rho: &mut [f64]) {
+    rho.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+        for (l, r) in out.iter_mut().enumerate() {
+            let i = c * CHUNK + l;
+            let mut s = mass[i] * pr.w0;
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let (j, _, _, w, _) = geom::<D>(nb, k);
+                s += mass[j] * w;
+            }
+            *r = s;
+        }
+    });
+}
+
+/// Which derived fields to compute.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DerivedNeeds {
+    /// Velocity gradient.
+    pub grad_v: bool,
+    /// Bonet–Lok correction of the gradients.
+    pub corrected: bool,
+    /// Kernel-smoothed velocity.
+    pub smoothed_v: bool,
+    /// Its gradient.
+    pub grad_smoothed_v: bool,
+    /// Density gradient (renormalised when `corrected`).
+    pub grad_rho: bool,
+}
+
+/// Derived per-particle fields (empty when not needed).
+#[derive(Clone, Debug)]
+pub struct Derived<D: Dim> {
+    /// ∇u.
+    pub grad_v: Vec<D::M>,
+    /// ⟨u⟩.
+    pub smoothed_v: Vec<D::V>,
+    /// ∇⟨u⟩.
+    pub grad_smoothed_v: Vec<D::M>,
+    /// ∇ρ.
+    pub grad_rho: Vec<D::V>,
+    /// Bonet–Lok matrix inverse, when corrected.
+    pub m_inv: Vec<D::M>,
+}
+
+impl<D: Dim> Default for Derived<D> {
+    fn default() -> Self {
+        Derived { grad_v: Vec::new(), smoothed_v: Vec::new(), grad_smoothed_v: Vec::new(), grad_rho: Vec::new(), m_inv: Vec::new() }
+    }
+}
+
+/// Corrected inverse of the Bonet–Lok matrix, identity if (near) singular.
+#[inline(always)]
+fn correction<D: Dim>(m: D::M) -> D::M {
+    let det = m.det();
+    if det.abs() > 1e-8 {
+        m.inv()
+    } else {
+        D::M::EYE
+    }
+}
+
+/// `Σ_j V_j (u_j − u_i) ⊗ ∇W` for any per-particle vector field `u`.
+#[inline(always)]
+fn gradient<D: Dim>(nb: &Neighbours, i: usize, u: &[D::V], vol: &[f64]) -> D::M {
+    let mut g = D::M::ZERO_M;
+    let ui = u[i];
+    for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+        let (j, dx, _, _, f) = geom::<D>(nb, k);
+        g += (u[j] - ui).outer(dx * (f * vol[j]));
+    }
+    g
+}
+
+/// Computes the requested derived fields.
+pub fn derived<D: Dim>(pr: &Params, nb: &Neighbours, vel: &[D::V], rho: &[f64], mass: &[f64], need: DerivedNeeds, out: &mut Derived<D>) {
+    let n = vel.len();
+    let vol: Vec<f64> = mass.par_iter().zip(rho.par_iter()).map(|(m, r)| m / r).collect();
+    let size = |v: &mut Vec<D::M>, on: bool| {
+        v.clear();
+        if on {
+            v.resize(n, D::M::ZERO_M)
+        }
+    };
+    size(&mut out.m_inv, need.corrected);
+    size(&mut out.grad_v, need.grad_v);
+    size(&mut out.grad_smoothed_v, need.grad_smoothed_v);
+    out.grad_rho.clear();
+    if need.grad_rho {
+        out.grad_rho.resize(n, D::V::ZERO);
+    }
+    out.smoothed_v.clear();
+    if need.smoothed_v || need.grad_smoothed_v {
+        out.smoothed_v.resize(n, D::V::ZERO);
+    }
+    if need.corrected {
+        out.m_inv.par_iter_mut().enumerate().for_each(|(i, m)| {
+            let mut a = D::M::ZERO_M;
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let (j, dx, _, _, f) = geom::<D>(nb, k);
+                // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
+                a += (-dx).outer(dx * (f * vol[j]));
+            }
+            *m = correction::<D>(a);
+        });
+    }
+    let m_inv = &out.m_inv;
+    if need.grad_v {
+        out.grad_v.par_iter_mut().enumerate().for_each(|(i, g)| {
+            let raw = gradient::<D>(nb, i, vel, &vol);
+            *g = if need.corrected { raw.matmul(&m_inv[i]) } else { raw };
+        });
+    }
+    if need.grad_rho {
+        out.grad_rho.par_iter_mut().enumerate().for_each(|(i, g)| {
+            let mut s = D::V::ZERO;
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let (j, dx, _, _, f) = geom::<D>(nb, k);
+                s += dx * (f * vol[j] * (rho[j] - rho[i]));
+            }
+            // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
+            *g = if need.corrected { m_inv[i].tr().apply(s) } else { s };
+        });
+    }
+    if need.smoothed_v || need.grad_smoothed_v {
+        out.smoothed_v.par_iter_mut().enumerate().for_each(|(i, s)| {
+            let mut a = vel[i] * (vol[i] * pr.w0);
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let (j, _, _, w, _) = geom::<D>(nb, k);
+                a += vel[j] * (vol[j] * w);
+            }
+            *s = a;
+        });
+    }
+    if need.grad_smoothed_v {
+        let sv = &out.smoothed_v;
+        out.grad_smoothed_v.par_iter_mut().enumerate().for_each(|(i, g)| {
+            let raw = gradient::<D>(nb, i, sv, &vol);
+            *g = if need.corrected { raw.matmul(&m_inv[i]) } else { raw };
+        });
+    }
+}
+
+/// Inputs of the force loop.
+pub struct ForceIn<'a, D: Dim> {
+    /// Velocities.
+    pub vel: &'a [D::V],
+    /// Densities.
+    pub rho: &'a [f64],
+    /// Pressures.
+    pub p: &'a [f64],
+    /// Masses.
+    pub mass: &'a [f64],
+    /// Eddy viscosity (empty: none).
+    pub nu_t: &'a [f64],
+    /// Density gradient for δ-SPH (empty: Molteni–Colagrossi form without the correction).
+    pub grad_rho: &'a [D::V],
+}
+
+/// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`.
+pub fn forces<D: Dim>(pr: &Params, nb: &Neighbours, inp: &ForceIn<'_, D>, acc: &mut [D::V], drho: &mut [f64], shift: &mut [D::V]) {
+    let eta2 = 0.01 * pr.h * pr.h;
+    let continuity = pr.density == DensityMode::Continuity;
+    let delta = if continuity { pr.delta * pr.h * pr.c0 } else { 0.0 };
+    let mcg = 2.0 * (pr.dim as f64 + 2.0);
+    let alpha_h_c = pr.alpha * pr.h * pr.c0;
+    let has_nut = !inp.nu_t.is_empty();
+    let has_grad_rho = !inp.grad_rho.is_empty();
+    let zeta = pr.shifting * pr.h * pr.c0;
+    let inv_wdx = 1.0 / pr.w_dx;
+    acc.par_chunks_mut(CHUNK).zip(drho.par_chunks_mut(CHUNK)).zip(shift.par_chunks_mut(CHUNK)).enumerate().for_each(|(c, ((acc_c, drho_c), shift_c))| {
+        for l in 0..acc_c.len() {
+            let i = c * CHUNK + l;
+            let (vi, rhoi, pi) = (inp.vel[i], inp.rho[i], inp.p[i]);
+            let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
+            let pi_r2 = pi / (rhoi * rhoi);
+            let gi = if has_grad_rho { inp.grad_rho[i] } else { D::V::ZERO };
+            let mut a = D::V::ZERO;
+            let mut sh = D::V::ZERO;
+            let mut dr = 0.0;
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let (j, dx, r, w, f) = geom::<D>(nb, k);
+                let mj = inp.mass[j];
+                let rhoj = inp.rho[j];
+                let dv = vi - inp.vel[j];
+                let gw = dx * f;
+                let r2 = r * r;
+                if continuity {
+                    dr += mj * dv.dot_(gw);
+                    if delta != 0.0 {
+                        // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
+                        let gj = if has_grad_rho { inp.grad_rho[j] } else { D::V::ZERO };
+                        let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
+                        dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
+                    }
+                }
+                let mut coef = 0.0;
+                if pr.pressure_on {
+                    coef -= mj * (pi_r2 + inp.p[j] / (rhoj * rhoj));
+                }
+                let vdotx = dv.dot_(dx);
+                if alpha_h_c != 0.0 && vdotx < 0.0 {
+                    let mu = vdotx / (r2 + eta2);
+                    let pi_ij = -alpha_h_c * mu / (0.5 * (rhoi + rhoj));
+                    coef -= mj * pi_ij;
+                }
+                if pr.viscosity_on {
+                    let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
+                    match pr.viscosity {
+                        ViscosityForm::Morris => {
+                            let s = mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f) / (r2 + eta2);
+                            a += dv * s;
+                        }
+                        ViscosityForm::MonaghanCleary => {
+                            coef += mj * mcg * 0.5 * (nui + nuj) * vdotx / (0.5 * (rhoi + rhoj) * (r2 + eta2));
+                        }
+                    }
+                }
+                a += gw * coef;
+                if zeta != 0.0 {
+                    // Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4.
+                    let q = w * inv_wdx;
+                    let q2 = q * q;
+                    sh += gw * ((mj / rhoj) * (1.0 + 0.2 * q2 * q2));
+                }
+            }
+            acc_c[l] += a;
+            drho_c[l] += dr;
+            if zeta != 0.0 {
+                shift_c[l] -= sh * zeta;
+            }
+        }
+    });
+}

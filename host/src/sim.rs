@@ -1,0 +1,583 @@
+//! The simulation state and one time step: kick–drift–kick (velocity Verlet) with one
+//! right-hand-side evaluation per step.
+//!
+//! ```text
+//! v½ = vⁿ + ½dt aⁿ          ρ½ = ρⁿ + ½dt ρ̇ⁿ        (closure integrated fields likewise)
+//! xⁿ⁺¹ = xⁿ + dt (v½ + δvⁿ)                          (δv: closure transport-velocity shift)
+//! evaluate a, ρ̇ at xⁿ⁺¹ with the predicted v* = v½ + ½dt aⁿ, ρ* = ρ½ + ½dt ρ̇ⁿ
+//! vⁿ⁺¹ = v½ + ½dt aⁿ⁺¹      ρⁿ⁺¹ = ρ½ + ½dt ρ̇ⁿ⁺¹
+//! ```
+
+use crate::case::{Case, FlowKind};
+use crate::closures::{ChunkBufs, Instance, PhaseIn};
+use crate::kernel::Kernel;
+use crate::neighbours::{self, Grid, Neighbours, CHUNK};
+use crate::physics::{self, Derived, DerivedNeeds, ForceIn, Params};
+use abi_stable::std_types::RSlice;
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+use std::time::Instant;
+use tsph_sdk::abi::StepInfo;
+use tsph_sdk::{phase, DensityMode, Dim, Gradient, Scene, Vector};
+
+/// Wall time per phase (s).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct PhaseTimes {
+    /// Sorting and neighbour lists.
+    pub neighbours: f64,
+    /// Summation density and EOS.
+    pub density: f64,
+    /// Derived fields.
+    pub derived_fields: f64,
+    /// Closure `pre` phase.
+    pub closure_pre: f64,
+    /// Host pair loop.
+    pub forces: f64,
+    /// Closure `pair` phase.
+    pub closure_pair: f64,
+    /// Closure `post` and `dt` phases.
+    pub closure_post: f64,
+    /// Kicks, drift, dt.
+    pub integration: f64,
+    /// Diagnostics and files.
+    pub output: f64,
+}
+
+/// The state of a run in dimension `D`.
+pub struct Sim<D: Dim> {
+    /// Discretisation constants.
+    pub pr: Params,
+    /// Kernel.
+    pub kernel: Kernel,
+    /// Cell grid / box.
+    pub grid: Grid,
+    /// Neighbouring cells of each cell.
+    pub stencil: Vec<Vec<neighbours::StencilCell>>,
+    /// Scene handed to closures.
+    pub scene: Scene,
+    /// Case.
+    pub case: Case,
+    /// Persistent ids.
+    pub id: Vec<u64>,
+    /// Positions.
+    pub pos: Vec<D::V>,
+    /// Velocities (predicted during evaluation, final after the step).
+    pub vel: Vec<D::V>,
+    /// Half-step velocities.
+    pub vel_half: Vec<D::V>,
+    /// Densities.
+    pub rho: Vec<f64>,
+    /// Half-step densities.
+    pub rho_half: Vec<f64>,
+    /// Pressures.
+    pub p: Vec<f64>,
+    /// Masses.
+    pub mass: Vec<f64>,
+    /// Accelerations of the last evaluation.
+    pub acc: Vec<D::V>,
+    /// Density rates.
+    pub drho: Vec<f64>,
+    /// Advection shift.
+    pub shift: Vec<D::V>,
+    /// Eddy viscosity (empty without one).
+    pub nu_t: Vec<f64>,
+    /// Derived fields.
+    pub derived: Derived<D>,
+    /// Closure fields (values).
+    pub fields: Vec<Vec<f64>>,
+    /// Closure fields at the half step (integrated fields only).
+    pub fields_half: Vec<Vec<f64>>,
+    /// Closure field rates (integrated fields only).
+    pub rates: Vec<Vec<f64>>,
+    /// Neighbour list of the current positions.
+    pub nb: Neighbours,
+    /// Time.
+    pub t: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// dt bound from the closure's last `dt` phase.
+    pub closure_dt: f64,
+    /// The closure.
+    pub closure: Option<Instance>,
+    /// Host needs.
+    pub needs: DerivedNeeds,
+    /// Phase timers.
+    pub times: PhaseTimes,
+    /// Pair interactions evaluated (per pass over the list, summed).
+    pub pair_interactions: u64,
+    /// Number of pair passes per evaluation (for reporting).
+    pub pair_passes: u64,
+}
+
+/// The analytic 2D Taylor–Green velocity at time t (PHYSICS §4.1), wavenumber `k` per box.
+pub fn tgv2d_velocity(case: &Case, x: f64, y: f64, t: f64) -> (f64, f64) {
+    let u = case.flow.velocity;
+    let l = case.flow.length;
+    let kk = 2.0 * PI * case.flow.modes as f64 / l;
+    let b = -2.0 * kk * kk * nu_of(case);
+    let e = (b * t).exp();
+    (-u * e * (kk * x).cos() * (kk * y).sin(), u * e * (kk * x).sin() * (kk * y).cos())
+}
+
+/// Kinematic viscosity from the Reynolds number (0 for `inf`).
+pub fn nu_of(case: &Case) -> f64 {
+    if case.flow.reynolds.is_infinite() {
+        0.0
+    } else {
+        case.flow.velocity * case.flow.length / case.flow.reynolds
+    }
+}
+
+/// Box edge for the case.
+pub fn box_edge(case: &Case) -> f64 {
+    match case.flow.kind {
+        FlowKind::TaylorGreen2d => case.flow.length,
+        FlowKind::TaylorGreen3d => 2.0 * PI * case.flow.length,
+    }
+}
+
+impl<D: Dim> Sim<D> {
+    /// Sets up particles on a lattice with the case's initial field. The closure is attached
+    /// afterwards with [`Sim::attach`].
+    pub fn new(case: &Case) -> Result<Sim<D>, String> {
+        let dim = D::D;
+        let n1 = case.resolution as usize;
+        let edge = box_edge(case);
+        let dx = edge / n1 as f64;
+        let h = case.sph.h_over_dx * dx;
+        let kernel = Kernel::new(case.sph.kernel, dim, h);
+        let mut size = [0.0; 3];
+        for s in size.iter_mut().take(dim) {
+            *s = edge;
+        }
+        let grid = Grid::new(dim, size, kernel.support)?;
+        let nu = nu_of(case);
+        let pr = Params {
+            dim,
+            h,
+            w0: kernel.w0(),
+            rho0: case.fluid.rho0,
+            c0: case.sph.c0,
+            nu,
+            gamma: case.eos.gamma,
+            pb: case.eos.background_pressure,
+            density: case.sph.density,
+            delta: case.sph.delta_sph,
+            viscosity: case.sph.viscosity,
+            alpha: case.sph.artificial_viscosity,
+            shifting: case.sph.shifting,
+            w_dx: kernel.eval(dx).0,
+            pressure_on: true,
+            viscosity_on: nu > 0.0,
+        };
+        let n = n1.pow(dim as u32);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case.seed);
+        let mut pos = Vec::with_capacity(n);
+        let mut vel = Vec::with_capacity(n);
+        let mut rho = Vec::with_capacity(n);
+        let vol = dx.powi(dim as i32);
+        let u0 = case.flow.velocity;
+        let rho0 = case.fluid.rho0;
+        for idx in 0..n {
+            let mut x = D::V::ZERO;
+            let mut rest = idx;
+            for d in 0..dim {
+                let k = rest % n1;
+                rest /= n1;
+                x.set(d, (k as f64 + 0.5) * dx);
+            }
+            // Velocity and pressure at the lattice site; the perturbation moves the particle only.
+            let (v, p) = match case.flow.kind {
+                FlowKind::TaylorGreen2d => {
+                    let (a, b) = tgv2d_velocity(case, x.get(0), x.get(1), 0.0);
+                    let kk = 2.0 * PI * case.flow.modes as f64 / case.flow.length;
+                    let p = -rho0 * u0 * u0 / 4.0 * ((2.0 * kk * x.get(0)).cos() + (2.0 * kk * x.get(1)).cos());
+                    let mut v = D::V::ZERO;
+                    v.set(0, a);
+                    v.set(1, b);
+                    (v, p)
+                }
+                FlowKind::TaylorGreen3d => {
+                    let l = case.flow.length;
+                    let (xx, yy, zz) = (x.get(0) / l, x.get(1) / l, x.get(2) / l);
+                    let mut v = D::V::ZERO;
+                    v.set(0, u0 * xx.sin() * yy.cos() * zz.cos());
+                    v.set(1, -u0 * xx.cos() * yy.sin() * zz.cos());
+                    let p = rho0 * u0 * u0 / 16.0 * ((2.0 * xx).cos() + (2.0 * yy).cos()) * ((2.0 * zz).cos() + 2.0);
+                    (v, p)
+                }
+            };
+            if case.flow.perturbation > 0.0 {
+                for d in 0..dim {
+                    let s: f64 = rng.random::<f64>() * 2.0 - 1.0;
+                    x.set(d, x.get(d) + s * case.flow.perturbation * dx);
+                }
+            }
+            pos.push(grid.wrap(x));
+            vel.push(v);
+            rho.push(pr.density(p + pr.pb));
+        }
+        let mass: Vec<f64> = rho.iter().map(|r| r * vol).collect();
+        // With summation density the mass is uniform (ρ0 Δx^d), and ρ follows from the positions.
+        let mass = if case.sph.density == DensityMode::Summation { vec![rho0 * vol; n] } else { mass };
+        let scene = Scene {
+            dim: dim as u32,
+            particles: n as u64,
+            dx,
+            h,
+            support: kernel.support,
+            box_size: size,
+            rho0,
+            c0: case.sph.c0,
+            nu,
+            gamma: case.eos.gamma,
+            background_pressure: case.eos.background_pressure,
+            density: case.sph.density,
+            seed: case.seed,
+        };
+        let needs = DerivedNeeds { grad_rho: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity, corrected: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity, ..Default::default() };
+        Ok(Sim {
+            pr,
+            kernel,
+            stencil: neighbours::stencils(&grid),
+            grid,
+            scene,
+            case: case.clone(),
+            id: (0..n as u64).collect(),
+            vel_half: vel.clone(),
+            vel,
+            rho_half: rho.clone(),
+            p: vec![0.0; n],
+            rho,
+            mass,
+            acc: vec![D::V::ZERO; n],
+            drho: vec![0.0; n],
+            shift: vec![D::V::ZERO; n],
+            nu_t: Vec::new(),
+            derived: Derived::default(),
+            fields: Vec::new(),
+            fields_half: Vec::new(),
+            rates: Vec::new(),
+            nb: Neighbours::default(),
+            pos,
+            t: 0.0,
+            step: 0,
+            closure_dt: f64::INFINITY,
+            closure: None,
+            needs,
+            times: PhaseTimes::default(),
+            pair_interactions: 0,
+            pair_passes: 0,
+        })
+    }
+
+    /// Number of particles.
+    pub fn n(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Attaches a closure: checks its requirements, allocates its fields and adds its needs.
+    pub fn attach(&mut self, inst: Instance) -> Result<(), String> {
+        inst.check_requirements(&self.scene)?;
+        let n = self.n();
+        let spec = &inst.spec;
+        if spec.eddy_viscosity {
+            self.nu_t = vec![0.0; n];
+        }
+        self.pr.pressure_on = spec.host_pressure;
+        self.pr.viscosity_on = spec.host_viscosity && (self.pr.nu > 0.0 || spec.eddy_viscosity);
+        let nc = inst.ncomp(D::D);
+        self.fields = spec.fields.iter().zip(&nc).map(|(f, &c)| vec![f.initial; n * c]).collect();
+        self.fields_half = self.fields.clone();
+        self.rates = nc.iter().map(|&c| vec![0.0; n * c]).collect();
+        let nd = spec.needs;
+        let corrected = nd.velocity_gradient == Gradient::Corrected;
+        self.needs.grad_v |= nd.velocity_gradient != Gradient::None;
+        self.needs.corrected |= corrected;
+        self.needs.smoothed_v |= nd.smoothed_velocity || nd.smoothed_velocity_gradient;
+        self.needs.grad_smoothed_v |= nd.smoothed_velocity_gradient;
+        self.needs.grad_rho |= nd.density_gradient;
+        self.closure = Some(inst);
+        Ok(())
+    }
+
+    fn permute_all(&mut self, perm: &[u32]) {
+        fn p<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
+            if v.is_empty() {
+                return;
+            }
+            *v = perm.par_iter().map(|&k| v[k as usize]).collect();
+        }
+        fn pc(v: &mut Vec<f64>, perm: &[u32], c: usize) {
+            if v.is_empty() {
+                return;
+            }
+            let mut out = vec![0.0; v.len()];
+            out.par_chunks_mut(c).zip(perm.par_iter()).for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
+            *v = out;
+        }
+        p(&mut self.id, perm);
+        p(&mut self.pos, perm);
+        p(&mut self.vel, perm);
+        p(&mut self.vel_half, perm);
+        p(&mut self.rho, perm);
+        p(&mut self.rho_half, perm);
+        p(&mut self.mass, perm);
+        p(&mut self.acc, perm);
+        p(&mut self.shift, perm);
+        let n = self.pos.len();
+        for k in 0..self.fields.len() {
+            let c = self.fields[k].len() / n.max(1);
+            pc(&mut self.fields[k], perm, c);
+            pc(&mut self.fields_half[k], perm, c);
+        }
+    }
+
+    /// Sorts by cell and builds the neighbour list of the current positions.
+    pub fn neighbours(&mut self) {
+        let t0 = Instant::now();
+        let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
+        self.permute_all(&perm);
+        neighbours::build::<D>(&self.grid, &self.stencil, &self.kernel, &self.pos, cell_start, &mut self.nb);
+        self.times.neighbours += t0.elapsed().as_secs_f64();
+    }
+
+    /// Evaluates all rates at the current state (positions, predicted velocity and density).
+    pub fn evaluate(&mut self, dt: f64) -> Result<(), String> {
+        self.neighbours();
+        let n = self.n();
+        let t0 = Instant::now();
+        if self.pr.density == DensityMode::Summation {
+            physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut self.rho);
+        }
+        let pr = &self.pr;
+        self.p.par_iter_mut().zip(self.rho.par_iter()).for_each(|(p, &r)| *p = pr.pressure(r));
+        let t1 = Instant::now();
+        self.times.density += (t1 - t0).as_secs_f64();
+        let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
+        if self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v {
+            physics::derived::<D>(&self.pr, &self.nb, &self.vel, &self.rho, &self.mass, self.needs, &mut self.derived);
+            passes += self.needs.grad_v as u64 + self.needs.grad_rho as u64 + self.needs.smoothed_v as u64 + self.needs.grad_smoothed_v as u64 + self.needs.corrected as u64;
+        }
+        self.times.derived_fields += t1.elapsed().as_secs_f64();
+        self.acc.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        self.drho.par_iter_mut().for_each(|a| *a = 0.0);
+        self.shift.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        for r in &mut self.rates {
+            r.par_iter_mut().for_each(|a| *a = 0.0);
+        }
+        let info = StepInfo { phase: 0, dim: D::D as u32, step: self.step, t: self.t, dt, seed: self.case.seed, n: n as u64 };
+        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::PRE)) {
+            let t = Instant::now();
+            self.closure_phase(StepInfo { phase: phase::PRE, ..info })?;
+            self.times.closure_pre += t.elapsed().as_secs_f64();
+        }
+        let t2 = Instant::now();
+        {
+            let fin = ForceIn::<D> {
+                vel: &self.vel,
+                rho: &self.rho,
+                p: &self.p,
+                mass: &self.mass,
+                nu_t: &self.nu_t,
+                grad_rho: &self.derived.grad_rho,
+            };
+            physics::forces::<D>(&self.pr, &self.nb, &fin, &mut self.acc, &mut self.drho, &mut self.shift);
+        }
+        self.times.forces += t2.elapsed().as_secs_f64();
+        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::PAIR)) {
+            let t = Instant::now();
+            self.closure_phase(StepInfo { phase: phase::PAIR, ..info })?;
+            passes += 1;
+            self.times.closure_pair += t.elapsed().as_secs_f64();
+        }
+        let t3 = Instant::now();
+        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::POST)) {
+            self.closure_phase(StepInfo { phase: phase::POST, ..info })?;
+        }
+        self.closure_dt = f64::INFINITY;
+        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::DT)) {
+            self.closure_dt = self.closure_phase(StepInfo { phase: phase::DT, ..info })?;
+        }
+        self.times.closure_post += t3.elapsed().as_secs_f64();
+        self.pair_interactions += passes * self.nb.pairs() as u64;
+        self.pair_passes = passes;
+        Ok(())
+    }
+
+    /// Runs one closure phase over all chunks on the host's pool. Returns the min dt bound.
+    fn closure_phase(&mut self, info: StepInfo) -> Result<f64, String> {
+        let Some(inst) = self.closure.take() else { return Ok(f64::INFINITY) };
+        let r = self.closure_phase_with(&inst, info);
+        self.closure = Some(inst);
+        r.map_err(|e| format!("closure `{}` failed in phase {} at step {}: {e}", self.closure.as_ref().unwrap().info.name, phase_name(info.phase), self.step))
+    }
+
+    fn closure_phase_with(&mut self, inst: &Instance, info: StepInfo) -> Result<f64, String> {
+        let n = self.n();
+        let dim = D::D;
+        let nc = inst.ncomp(dim);
+        let host_acc: Vec<D::V> = if info.phase >= phase::POST { self.acc.clone() } else { Vec::new() };
+        // Outputs of computed fields start from their current value and replace it after the
+        // phase; integrated fields accumulate into their rates.
+        let mut computed_out: Vec<Option<Vec<f64>>> = (0..nc.len())
+            .map(|k| if inst.integrated(k) { None } else { Some(self.fields[k].clone()) })
+            .collect();
+        let mut nu_t_out = self.nu_t.clone();
+        let dt_min;
+        {
+            let inp = PhaseIn {
+                info,
+                id: &self.id,
+                pos: bytemuck::cast_slice(&self.pos),
+                vel: bytemuck::cast_slice(&self.vel),
+                rho: &self.rho,
+                p: &self.p,
+                mass: &self.mass,
+                nu_t: &self.nu_t,
+                acc: bytemuck::cast_slice(&host_acc),
+                nbr_start: &self.nb.start,
+                nbr_j: &self.nb.j,
+                nbr_geom: &self.nb.geom,
+                grad_v: bytemuck::cast_slice(&self.derived.grad_v),
+                smoothed_v: bytemuck::cast_slice(&self.derived.smoothed_v),
+                grad_smoothed_v: bytemuck::cast_slice(&self.derived.grad_smoothed_v),
+                grad_rho: bytemuck::cast_slice(&self.derived.grad_rho),
+                fields: self.fields.iter().map(|f| f.as_slice()).collect(),
+            };
+            let fields_in: Vec<RSlice<'_, f64>> = inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
+            let nchunks = n.div_ceil(CHUNK);
+            let mut acc_it = bytemuck::cast_slice_mut::<D::V, f64>(&mut self.acc).chunks_mut(CHUNK * dim);
+            let mut drho_it = self.drho.chunks_mut(CHUNK);
+            let mut shift_it = bytemuck::cast_slice_mut::<D::V, f64>(&mut self.shift).chunks_mut(CHUNK * dim);
+            let mut nut_it = nu_t_out.chunks_mut(CHUNK);
+            let mut field_its: Vec<_> = computed_out
+                .iter_mut()
+                .zip(self.rates.iter_mut())
+                .zip(&nc)
+                .map(|((co, rate), &c)| match co {
+                    Some(v) => v.chunks_mut(CHUNK * c),
+                    None => rate.chunks_mut(CHUNK * c),
+                })
+                .collect();
+            let mut work = Vec::with_capacity(nchunks);
+            for c in 0..nchunks {
+                work.push(ChunkBufs {
+                    start: c * CHUNK,
+                    acc: acc_it.next().unwrap(),
+                    drho: drho_it.next().unwrap(),
+                    shift: shift_it.next().unwrap(),
+                    nu_t: nut_it.next().unwrap_or(&mut []),
+                    fields: field_its.iter_mut().map(|it| it.next().unwrap_or(&mut [])).collect(),
+                });
+            }
+            let results: Vec<Result<f64, String>> = work.into_par_iter().map(|b| inst.call(&inp, &fields_in, b)).collect();
+            let mut m = f64::INFINITY;
+            for r in results {
+                m = m.min(r?);
+            }
+            dt_min = m;
+        }
+        for (k, co) in computed_out.into_iter().enumerate() {
+            if let Some(v) = co {
+                self.fields[k] = v;
+            }
+        }
+        self.nu_t = nu_t_out;
+        Ok(dt_min)
+    }
+
+    /// The time step from the acoustic, viscous, force and closure limits (PHYSICS §1.7).
+    pub fn compute_dt(&self) -> f64 {
+        let c = &self.case.time;
+        let h = self.pr.h;
+        let (vmax2, amax2) = self
+            .vel
+            .par_iter()
+            .zip(self.acc.par_iter())
+            .map(|(v, a)| (v.norm2(), a.norm2()))
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        let nut_max = self.nu_t.par_iter().cloned().reduce(|| 0.0, f64::max);
+        let mut dt = c.cfl * h / (self.pr.c0 + vmax2.sqrt());
+        let nu_max = self.pr.nu + nut_max;
+        if nu_max > 0.0 {
+            dt = dt.min(c.viscous * h * h / nu_max);
+        }
+        if amax2 > 0.0 {
+            dt = dt.min(c.force * (h / amax2.sqrt()).sqrt());
+        }
+        if c.dt_max > 0.0 {
+            dt = dt.min(c.dt_max);
+        }
+        dt.min(self.closure_dt)
+    }
+
+    /// Takes one step of size `dt`.
+    pub fn advance(&mut self, dt: f64) -> Result<(), String> {
+        let t0 = Instant::now();
+        let half = 0.5 * dt;
+        let grid = &self.grid;
+        let continuity = self.pr.density == DensityMode::Continuity;
+        self.vel_half
+            .par_iter_mut()
+            .zip(self.vel.par_iter_mut())
+            .zip(self.pos.par_iter_mut())
+            .zip(self.acc.par_iter().zip(self.shift.par_iter()))
+            .for_each(|(((vh, v), x), (a, s))| {
+                *vh = *v + *a * half;
+                *x = grid.wrap(*x + (*vh + *s) * dt);
+                *v = *vh + *a * half;
+            });
+        if continuity {
+            self.rho_half.par_iter_mut().zip(self.rho.par_iter_mut()).zip(self.drho.par_iter()).for_each(|((rh, r), d)| {
+                *rh = *r + d * half;
+                *r = *rh + d * half;
+            });
+        }
+        for k in 0..self.fields.len() {
+            if self.closure.as_ref().unwrap().integrated(k) {
+                let (f, fh, rt) = (&mut self.fields[k], &mut self.fields_half[k], &self.rates[k]);
+                fh.par_iter_mut().zip(f.par_iter_mut()).zip(rt.par_iter()).for_each(|((h, v), r)| {
+                    *h = *v + r * half;
+                    *v = *h + r * half;
+                });
+            }
+        }
+        self.t += dt;
+        self.step += 1;
+        self.times.integration += t0.elapsed().as_secs_f64();
+        self.evaluate(dt)?;
+        let t1 = Instant::now();
+        self.vel.par_iter_mut().zip(self.vel_half.par_iter()).zip(self.acc.par_iter()).for_each(|((v, vh), a)| *v = *vh + *a * half);
+        if continuity {
+            self.rho.par_iter_mut().zip(self.rho_half.par_iter()).zip(self.drho.par_iter()).for_each(|((r, rh), d)| *r = *rh + d * half);
+        }
+        for k in 0..self.fields.len() {
+            if self.closure.as_ref().unwrap().integrated(k) {
+                let (f, fh, rt) = (&mut self.fields[k], &self.fields_half[k], &self.rates[k]);
+                f.par_iter_mut().zip(fh.par_iter()).zip(rt.par_iter()).for_each(|((v, h), r)| *v = *h + r * half);
+            }
+        }
+        let pr = &self.pr;
+        self.p.par_iter_mut().zip(self.rho.par_iter()).for_each(|(p, &r)| *p = pr.pressure(r));
+        self.times.integration += t1.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Volume of the box.
+    pub fn box_volume(&self) -> f64 {
+        self.grid.size[..D::D].iter().product()
+    }
+}
+
+/// Human name of a phase.
+pub fn phase_name(p: u32) -> &'static str {
+    match p {
+        phase::PRE => "pre",
+        phase::PAIR => "pair",
+        phase::POST => "post",
+        phase::DT => "dt",
+        _ => "?",
+    }
+}
