@@ -1,1 +1,11 @@
+//! Integration tests: they drive the host library in-process and the `tsph` binary as a user
+//! would. The dlopen tests need the plugins built: run `cargo build --release --workspace` first
+//! (the README's test command does).
 
+mod util;
+
+mod cases;
+mod errors;
+mod plugins;
+mod tgv;
+mod thirdparty;

@@ -39,20 +39,40 @@ fn case_text(dim: u32, res: u64, closure: Option<&str>) -> String {
     } else {
         "[flow]\nkind = \"taylor_green_3d\"\nreynolds = 1600.0\n"
     };
-    let mut s = format!("dimension = {dim}\nresolution = {res}\nt_end = 1.0\n{flow}[output]\nsnapshots = false\n");
+    let mut s = format!(
+        "dimension = {dim}\nresolution = {res}\nt_end = 1.0\n{flow}[output]\nsnapshots = false\n"
+    );
     if let Some(c) = closure {
-        s.push_str(&format!("[closure]\nname = \"{c}\"\n[closure.params]\nmixing_length_dx = 1.0\n"));
+        s.push_str(&format!(
+            "[closure]\nname = \"{c}\"\n[closure.params]\nmixing_length_dx = 1.0\n"
+        ));
     }
     s
 }
 
-fn measure<D: Dim>(label: &str, text: &str, steps: u64, threads: usize, plugin: Option<&Plugin>) -> Result<BenchRow, String> {
+fn measure<D: Dim>(
+    label: &str,
+    text: &str,
+    steps: u64,
+    threads: usize,
+    plugin: Option<&Plugin>,
+) -> Result<BenchRow, String> {
     let lc = case::load_str(text, Path::new("bench.toml"), &[])?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())?;
     pool.install(|| {
         let mut sim = Sim::<D>::new(&lc.case)?;
         if let Some(p) = plugin {
-            let inst = p.create(&lc.case.closure.as_ref().map(|c| c.params.clone()).unwrap_or_default(), &sim.scene)?;
+            let inst = p.create(
+                &lc.case
+                    .closure
+                    .as_ref()
+                    .map(|c| c.params.clone())
+                    .unwrap_or_default(),
+                &sim.scene,
+            )?;
             sim.attach(inst)?;
         }
         sim.evaluate(0.0)?;
@@ -84,7 +104,11 @@ fn measure<D: Dim>(label: &str, text: &str, steps: u64, threads: usize, plugin: 
 }
 
 /// Runs the benchmark set; `scale` multiplies the step counts.
-pub fn run(scale: f64, plugin: Option<&Plugin>, mut report: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>, String> {
+pub fn run(
+    scale: f64,
+    plugin: Option<&Plugin>,
+    mut report: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, String> {
     let name = plugin.map(|p| p.info.name.as_str());
     let cfgs: [(&str, u32, u64, u64); 4] = [
         ("tgv2d 50^2 (PySPH case)", 2, 50, 400),

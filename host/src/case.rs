@@ -161,7 +161,10 @@ pub struct Eos {
 
 impl Default for Eos {
     fn default() -> Self {
-        Eos { gamma: 1.0, background_pressure: 0.0 }
+        Eos {
+            gamma: 1.0,
+            background_pressure: 0.0,
+        }
     }
 }
 
@@ -183,7 +186,13 @@ pub struct Time {
 
 impl Default for Time {
     fn default() -> Self {
-        Time { cfl: 0.25, viscous: 0.125, force: 0.25, dt_max: 0.0, max_steps: 0 }
+        Time {
+            cfl: 0.25,
+            viscous: 0.125,
+            force: 0.25,
+            dt_max: 0.0,
+            max_steps: 0,
+        }
     }
 }
 
@@ -201,7 +210,11 @@ pub struct Output {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { every: 0.02, snapshot_every: 0.0, snapshots: true }
+        Output {
+            every: 0.02,
+            snapshot_every: 0.0,
+            snapshots: true,
+        }
     }
 }
 
@@ -239,7 +252,8 @@ pub const MAX_PARTICLES: u64 = 50_000_000;
 
 /// Reads, overrides and validates a case. Errors are one or two lines naming the file and key.
 pub fn load(path: &Path, sets: &[String]) -> Result<LoadedCase, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read case file: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read case file: {e}", path.display()))?;
     load_str(&text, path, sets)
 }
 
@@ -257,7 +271,9 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<LoadedCase, 
     let mut case: Case = serde_path_to_error::deserialize(value).map_err(|e| {
         let key = e.path().to_string();
         let msg = e.inner().message().to_string();
-        let at = locate(text, &key, &msg).map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default();
+        let at = locate(text, &key, &msg)
+            .map(|(l, c)| format!(":{l}:{c}"))
+            .unwrap_or_default();
         if key == "." || key.is_empty() {
             format!("{file}{at}: {msg}")
         } else {
@@ -265,12 +281,30 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<LoadedCase, 
         }
     })?;
     if case.name.is_empty() {
-        case.name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        case.name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
     }
     validate(&case).map_err(|e| format!("{file}: {e}"))?;
-    let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p }).unwrap_or(Path::new(".")).to_path_buf();
+    let dir = path
+        .parent()
+        .map(|p| {
+            if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            }
+        })
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
     let effective_toml = toml::to_string(&case).unwrap_or_default();
-    Ok(LoadedCase { case, path: path.to_path_buf(), dir, effective_toml })
+    Ok(LoadedCase {
+        case,
+        path: path.to_path_buf(),
+        dir,
+        effective_toml,
+    })
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
@@ -302,7 +336,9 @@ fn locate(text: &str, key: &str, msg: &str) -> Option<(usize, usize)> {
 
 /// Applies one `key.path=value` override; the value is read as TOML, or as a string if that fails.
 pub fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), String> {
-    let (key, raw) = set.split_once('=').ok_or_else(|| format!("--set `{set}`: expected KEY=VALUE"))?;
+    let (key, raw) = set
+        .split_once('=')
+        .ok_or_else(|| format!("--set `{set}`: expected KEY=VALUE"))?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|k| k.is_empty()) {
         return Err(format!("--set `{set}`: empty key segment"));
@@ -311,8 +347,12 @@ pub fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
     let mut t = table;
     for p in &parts[..parts.len() - 1] {
-        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| format!("--set {key}: `{p}` is not a table"))?;
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("--set {key}: `{p}` is not a table"))?;
     }
     t.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
@@ -336,11 +376,17 @@ fn check(ok: bool, key: &str, what: &str, got: f64) -> Result<(), String> {
 
 fn validate(c: &Case) -> Result<(), String> {
     if c.dimension != 2 && c.dimension != 3 {
-        return Err(format!("key `dimension` must be 2 or 3 (got {})", c.dimension));
+        return Err(format!(
+            "key `dimension` must be 2 or 3 (got {})",
+            c.dimension
+        ));
     }
     match (c.flow.kind, c.dimension) {
         (FlowKind::TaylorGreen2d, 3) | (FlowKind::TaylorGreen3d, 2) => {
-            return Err(format!("key `flow.kind` = {:?} does not match `dimension` = {}", c.flow.kind, c.dimension))
+            return Err(format!(
+                "key `flow.kind` = {:?} does not match `dimension` = {}",
+                c.flow.kind, c.dimension
+            ))
         }
         _ => {}
     }
@@ -356,10 +402,30 @@ fn validate(c: &Case) -> Result<(), String> {
             bytes / (1u64 << 30) as f64
         ));
     }
-    check(c.t_end.is_finite() && c.t_end >= 0.0, "t_end", "finite and >= 0", c.t_end)?;
-    check(c.flow.velocity.is_finite() && c.flow.velocity > 0.0, "flow.velocity", "finite and > 0", c.flow.velocity)?;
-    check(c.flow.length.is_finite() && c.flow.length > 0.0, "flow.length", "finite and > 0", c.flow.length)?;
-    check(c.flow.reynolds > 0.0, "flow.reynolds", "> 0 (inf for inviscid)", c.flow.reynolds)?;
+    check(
+        c.t_end.is_finite() && c.t_end >= 0.0,
+        "t_end",
+        "finite and >= 0",
+        c.t_end,
+    )?;
+    check(
+        c.flow.velocity.is_finite() && c.flow.velocity > 0.0,
+        "flow.velocity",
+        "finite and > 0",
+        c.flow.velocity,
+    )?;
+    check(
+        c.flow.length.is_finite() && c.flow.length > 0.0,
+        "flow.length",
+        "finite and > 0",
+        c.flow.length,
+    )?;
+    check(
+        c.flow.reynolds > 0.0,
+        "flow.reynolds",
+        "> 0 (inf for inviscid)",
+        c.flow.reynolds,
+    )?;
     check(c.flow.modes >= 1, "flow.modes", ">= 1", c.flow.modes as f64)?;
     check(
         c.flow.perturbation.is_finite() && (0.0..0.5).contains(&c.flow.perturbation),
@@ -367,29 +433,84 @@ fn validate(c: &Case) -> Result<(), String> {
         "in [0, 0.5)",
         c.flow.perturbation,
     )?;
-    check(c.fluid.rho0.is_finite() && c.fluid.rho0 > 0.0, "fluid.rho0", "finite and > 0", c.fluid.rho0)?;
-    check(c.sph.h_over_dx.is_finite() && c.sph.h_over_dx > 0.0, "sph.h_over_dx", "finite and > 0", c.sph.h_over_dx)?;
-    check(c.sph.c0.is_finite() && c.sph.c0 > 0.0, "sph.c0", "finite and > 0", c.sph.c0)?;
-    check(c.sph.delta_sph.is_finite() && c.sph.delta_sph >= 0.0, "sph.delta_sph", "finite and >= 0", c.sph.delta_sph)?;
+    check(
+        c.fluid.rho0.is_finite() && c.fluid.rho0 > 0.0,
+        "fluid.rho0",
+        "finite and > 0",
+        c.fluid.rho0,
+    )?;
+    check(
+        c.sph.h_over_dx.is_finite() && c.sph.h_over_dx > 0.0,
+        "sph.h_over_dx",
+        "finite and > 0",
+        c.sph.h_over_dx,
+    )?;
+    check(
+        c.sph.c0.is_finite() && c.sph.c0 > 0.0,
+        "sph.c0",
+        "finite and > 0",
+        c.sph.c0,
+    )?;
+    check(
+        c.sph.delta_sph.is_finite() && c.sph.delta_sph >= 0.0,
+        "sph.delta_sph",
+        "finite and >= 0",
+        c.sph.delta_sph,
+    )?;
     check(
         c.sph.artificial_viscosity.is_finite() && c.sph.artificial_viscosity >= 0.0,
         "sph.artificial_viscosity",
         "finite and >= 0",
         c.sph.artificial_viscosity,
     )?;
-    check(c.sph.shifting.is_finite() && c.sph.shifting >= 0.0, "sph.shifting", "finite and >= 0", c.sph.shifting)?;
-    check(c.eos.gamma.is_finite() && c.eos.gamma >= 1.0, "eos.gamma", "finite and >= 1", c.eos.gamma)?;
+    check(
+        c.sph.shifting.is_finite() && c.sph.shifting >= 0.0,
+        "sph.shifting",
+        "finite and >= 0",
+        c.sph.shifting,
+    )?;
+    check(
+        c.eos.gamma.is_finite() && c.eos.gamma >= 1.0,
+        "eos.gamma",
+        "finite and >= 1",
+        c.eos.gamma,
+    )?;
     check(
         c.eos.background_pressure.is_finite() && c.eos.background_pressure >= 0.0,
         "eos.background_pressure",
         "finite and >= 0",
         c.eos.background_pressure,
     )?;
-    check(c.time.cfl.is_finite() && c.time.cfl > 0.0 && c.time.cfl <= 2.0, "time.cfl", "in (0, 2]", c.time.cfl)?;
-    check(c.time.viscous.is_finite() && c.time.viscous > 0.0, "time.viscous", "finite and > 0", c.time.viscous)?;
-    check(c.time.force.is_finite() && c.time.force > 0.0, "time.force", "finite and > 0", c.time.force)?;
-    check(c.time.dt_max.is_finite() && c.time.dt_max >= 0.0, "time.dt_max", "finite and >= 0", c.time.dt_max)?;
-    check(c.output.every.is_finite() && c.output.every > 0.0, "output.every", "finite and > 0", c.output.every)?;
+    check(
+        c.time.cfl.is_finite() && c.time.cfl > 0.0 && c.time.cfl <= 2.0,
+        "time.cfl",
+        "in (0, 2]",
+        c.time.cfl,
+    )?;
+    check(
+        c.time.viscous.is_finite() && c.time.viscous > 0.0,
+        "time.viscous",
+        "finite and > 0",
+        c.time.viscous,
+    )?;
+    check(
+        c.time.force.is_finite() && c.time.force > 0.0,
+        "time.force",
+        "finite and > 0",
+        c.time.force,
+    )?;
+    check(
+        c.time.dt_max.is_finite() && c.time.dt_max >= 0.0,
+        "time.dt_max",
+        "finite and >= 0",
+        c.time.dt_max,
+    )?;
+    check(
+        c.output.every.is_finite() && c.output.every > 0.0,
+        "output.every",
+        "finite and > 0",
+        c.output.every,
+    )?;
     check(
         c.output.snapshot_every.is_finite() && c.output.snapshot_every >= 0.0,
         "output.snapshot_every",
@@ -408,7 +529,9 @@ fn validate(c: &Case) -> Result<(), String> {
     if let Some(cl) = &c.closure {
         match (&cl.name, &cl.library) {
             (None, None) => return Err("table `closure` needs `name` or `library`".into()),
-            (Some(_), Some(_)) => return Err("table `closure`: give `name` or `library`, not both".into()),
+            (Some(_), Some(_)) => {
+                return Err("table `closure`: give `name` or `library`, not both".into())
+            }
             _ => {}
         }
     }
@@ -428,7 +551,16 @@ mod tests {
 
     #[test]
     fn defaults_fill_in_and_set_overrides() {
-        let c = load_s(OK, &["resolution=40", "sph.kernel=wendland_c2", "flow.reynolds=inf"]).unwrap().case;
+        let c = load_s(
+            OK,
+            &[
+                "resolution=40",
+                "sph.kernel=wendland_c2",
+                "flow.reynolds=inf",
+            ],
+        )
+        .unwrap()
+        .case;
         assert_eq!(c.resolution, 40);
         assert_eq!(c.sph.kernel, KernelKind::WendlandC2);
         assert!(c.flow.reynolds.is_infinite());

@@ -30,7 +30,10 @@ impl SearchPath {
         if let Some(p) = std::env::var_os("TSPH_PLUGIN_PATH") {
             dirs.extend(std::env::split_paths(&p).filter(|p| !p.as_os_str().is_empty()));
         }
-        if let Some(d) = std::env::current_exe().ok().and_then(|e| e.parent().map(|p| p.to_path_buf())) {
+        if let Some(d) = std::env::current_exe()
+            .ok()
+            .and_then(|e| e.parent().map(|p| p.to_path_buf()))
+        {
             dirs.push(d);
         }
         SearchPath { dirs }
@@ -44,7 +47,11 @@ impl SearchPath {
                 return Ok(p.canonicalize().unwrap_or(p));
             }
         }
-        let list: Vec<String> = self.dirs.iter().map(|d| format!("  {}", d.display())).collect();
+        let list: Vec<String> = self
+            .dirs
+            .iter()
+            .map(|d| format!("  {}", d.display()))
+            .collect();
         Err(format!(
             "plugin `{file}` not found; searched:\n{}\n(build it with `cargo build --release`, or pass --plugin-dir / set TSPH_PLUGIN_PATH)",
             list.join("\n")
@@ -56,12 +63,19 @@ impl SearchPath {
         let mut seen = std::collections::BTreeSet::new();
         let mut out = Vec::new();
         for d in &self.dirs {
-            let Ok(rd) = std::fs::read_dir(d) else { continue };
+            let Ok(rd) = std::fs::read_dir(d) else {
+                continue;
+            };
             let mut files: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
             files.sort();
             for p in files {
-                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                if !(name.starts_with("lib") && name.ends_with(std::env::consts::DLL_SUFFIX)) || !seen.insert(name) {
+                let name = p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                if !(name.starts_with("lib") && name.ends_with(std::env::consts::DLL_SUFFIX))
+                    || !seen.insert(name)
+                {
                     continue;
                 }
                 // Only report files that carry the abi_stable root-module symbol.
@@ -80,7 +94,11 @@ impl SearchPath {
 
 /// Library file name of a closure: `lib<name>.so` on Linux.
 pub fn library_file(name: &str) -> String {
-    format!("{}{name}{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX)
+    format!(
+        "{}{name}{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    )
 }
 
 /// A loaded plugin library (or an in-process module).
@@ -95,7 +113,10 @@ pub struct Plugin {
 
 impl std::fmt::Debug for Plugin {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Plugin").field("info", &self.info).field("path", &self.path).finish()
+        f.debug_struct("Plugin")
+            .field("info", &self.info)
+            .field("path", &self.path)
+            .finish()
     }
 }
 
@@ -128,20 +149,29 @@ impl Plugin {
     /// Loads a plugin library from a path (containing a folder separator, so dlopen does not
     /// search system paths).
     pub fn load(path: &Path) -> Result<Plugin, String> {
-        let path = if path.is_absolute() { path.to_path_buf() } else { Path::new(".").join(path) };
+        let path = if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            Path::new(".").join(path)
+        };
         if !path.is_file() {
             return Err(format!("plugin {} not found", path.display()));
         }
         let header = lib_header_from_path(&path).map_err(|e| library_error(&path, e))?;
-        let module = header.init_root_module::<ClosureLib_Ref>().map_err(|e| library_error(&path, e))?;
+        let module = header
+            .init_root_module::<ClosureLib_Ref>()
+            .map_err(|e| library_error(&path, e))?;
         Self::from_module(module, Some(path))
     }
 
     /// Wraps a root module linked into this process (tests, or a host with built-in closures).
     pub fn from_module(module: ClosureLib_Ref, path: Option<PathBuf>) -> Result<Plugin, String> {
         let f = module.info_json();
-        let json = f().into_result().map_err(|e| format!("plugin failed to describe itself: {e}"))?;
-        let info: Info = serde_json::from_str(json.as_str()).map_err(|e| format!("plugin sent unreadable info: {e}"))?;
+        let json = f()
+            .into_result()
+            .map_err(|e| format!("plugin failed to describe itself: {e}"))?;
+        let info: Info = serde_json::from_str(json.as_str())
+            .map_err(|e| format!("plugin sent unreadable info: {e}"))?;
         Ok(Plugin { info, path, module })
     }
 
@@ -154,9 +184,16 @@ impl Plugin {
         let obj = create(RStr::from_str(&params_toml), RStr::from_str(&scene_json))
             .into_result()
             .map_err(|e| format!("closure `{name}`: {e}"))?;
-        let spec: Spec = serde_json::from_str(obj.spec_json().as_str()).map_err(|e| format!("closure `{name}` sent an unreadable spec: {e}"))?;
+        let spec: Spec = serde_json::from_str(obj.spec_json().as_str())
+            .map_err(|e| format!("closure `{name}` sent an unreadable spec: {e}"))?;
         let effective = obj.params_toml().to_string();
-        Ok(Instance { info: self.info.clone(), path: self.path.clone(), obj, spec, effective_params: effective })
+        Ok(Instance {
+            info: self.info.clone(),
+            path: self.path.clone(),
+            obj,
+            spec,
+            effective_params: effective,
+        })
     }
 }
 
@@ -184,20 +221,31 @@ impl Instance {
         let name = &self.info.name;
         let r = &self.spec.requires;
         if r.summation_density && scene.density != tsph_sdk::DensityMode::Summation {
-            return Err(format!("closure `{name}` requires summation density: set `sph.density = \"summation\"`"));
+            return Err(format!(
+                "closure `{name}` requires summation density: set `sph.density = \"summation\"`"
+            ));
         }
         if r.linear_eos && scene.gamma != 1.0 {
-            return Err(format!("closure `{name}` requires a linear equation of state: set `eos.gamma = 1`"));
+            return Err(format!(
+                "closure `{name}` requires a linear equation of state: set `eos.gamma = 1`"
+            ));
         }
         if !r.dims.is_empty() && !r.dims.contains(&scene.dim) {
-            return Err(format!("closure `{name}` supports dimension {:?} only: change `dimension`", r.dims));
+            return Err(format!(
+                "closure `{name}` supports dimension {:?} only: change `dimension`",
+                r.dims
+            ));
         }
         Ok(())
     }
 
     /// Number of components of each own field.
     pub fn ncomp(&self, dim: usize) -> Vec<usize> {
-        self.spec.fields.iter().map(|f| f.kind.components(dim)).collect()
+        self.spec
+            .fields
+            .iter()
+            .map(|f| f.kind.components(dim))
+            .collect()
     }
 
     /// True if own field `k` is integrated by the host.
@@ -262,7 +310,12 @@ pub struct ChunkBufs<'a> {
 
 impl Instance {
     /// Runs one phase on one chunk. Returns the chunk's dt bound.
-    pub fn call(&self, inp: &PhaseIn<'_>, fields_in: &[RSlice<'_, f64>], buf: ChunkBufs<'_>) -> Result<f64, String> {
+    pub fn call(
+        &self,
+        inp: &PhaseIn<'_>,
+        fields_in: &[RSlice<'_, f64>],
+        buf: ChunkBufs<'_>,
+    ) -> Result<f64, String> {
         let dim = inp.info.dim as usize;
         let len = buf.drho.len();
         let ci = ChunkIn {
@@ -287,7 +340,11 @@ impl Instance {
             fields: RSlice::from_slice(fields_in),
         };
         debug_assert_eq!(buf.acc.len(), len * dim);
-        let mut fo: Vec<RSliceMut<'_, f64>> = buf.fields.into_iter().map(RSliceMut::from_mut_slice).collect();
+        let mut fo: Vec<RSliceMut<'_, f64>> = buf
+            .fields
+            .into_iter()
+            .map(RSliceMut::from_mut_slice)
+            .collect();
         let mut co = ChunkOut {
             acc: RSliceMut::from_mut_slice(buf.acc),
             drho: RSliceMut::from_mut_slice(buf.drho),
@@ -295,6 +352,9 @@ impl Instance {
             nu_t: RSliceMut::from_mut_slice(buf.nu_t),
             fields: RSliceMut::from_mut_slice(&mut fo),
         };
-        self.obj.run_chunk(&ci, &mut co).into_result().map_err(|e| e.to_string())
+        self.obj
+            .run_chunk(&ci, &mut co)
+            .into_result()
+            .map_err(|e| e.to_string())
     }
 }

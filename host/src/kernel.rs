@@ -92,7 +92,10 @@ impl Kernel {
                 let c = (1.0 - q).max(0.0);
                 let (a2, b2, c2) = (a * a, b * b, c * c);
                 let (a4, b4, c4) = (a2 * a2, b2 * b2, c2 * c2);
-                (a4 * a - 6.0 * b4 * b + 15.0 * c4 * c, -5.0 * (a4 - 6.0 * b4 + 15.0 * c4) / q)
+                (
+                    a4 * a - 6.0 * b4 * b + 15.0 * c4 * c,
+                    -5.0 * (a4 - 6.0 * b4 + 15.0 * c4) / q,
+                )
             }
             KernelKind::WendlandC2 => {
                 if q < 2.0 {
@@ -110,7 +113,10 @@ impl Kernel {
                     let a2 = a * a;
                     let a5 = a2 * a2 * a;
                     // d/dq[(1-q/2)^6 (35/12 q² + 3q + 1)] = -(14/3) q (1-q/2)^5 (1 + 2.5 q).
-                    (a5 * a * (35.0 / 12.0 * q * q + 3.0 * q + 1.0), -(14.0 / 3.0) * a5 * (1.0 + 2.5 * q))
+                    (
+                        a5 * a * (35.0 / 12.0 * q * q + 3.0 * q + 1.0),
+                        -(14.0 / 3.0) * a5 * (1.0 + 2.5 * q),
+                    )
                 } else {
                     (0.0, 0.0)
                 }
@@ -133,7 +139,12 @@ impl Kernel {
 mod tests {
     use super::*;
 
-    const KINDS: [KernelKind; 4] = [KernelKind::Cubic, KernelKind::Quintic, KernelKind::WendlandC2, KernelKind::WendlandC4];
+    const KINDS: [KernelKind; 4] = [
+        KernelKind::Cubic,
+        KernelKind::Quintic,
+        KernelKind::WendlandC2,
+        KernelKind::WendlandC4,
+    ];
 
     /// ∫W dV by the midpoint rule in r (radially symmetric), and the first moment of F
     /// (∫ r F · r dV = −d ∫ W dV by parts, a consistency check of the gradient).
@@ -143,7 +154,11 @@ mod tests {
         let (mut s0, mut s1) = (0.0, 0.0);
         for i in 0..n {
             let r = (i as f64 + 0.5) * dr;
-            let shell = if dim == 2 { 2.0 * PI * r } else { 4.0 * PI * r * r };
+            let shell = if dim == 2 {
+                2.0 * PI * r
+            } else {
+                4.0 * PI * r * r
+            };
             let (w, f) = k.eval(r);
             s0 += w * shell * dr;
             s1 += f * r * r * shell * dr;
@@ -157,9 +172,15 @@ mod tests {
             for dim in [2, 3] {
                 let k = Kernel::new(kind, dim, 0.37);
                 let (s0, s1) = moments(&k, dim);
-                assert!((s0 - 1.0).abs() < 1e-6, "{kind:?} {dim}D integrates to {s0}");
+                assert!(
+                    (s0 - 1.0).abs() < 1e-6,
+                    "{kind:?} {dim}D integrates to {s0}"
+                );
                 // ∫ x·∇W dV = −d ∫ W dV = −d.
-                assert!((s1 + dim as f64).abs() < 1e-5, "{kind:?} {dim}D: ∫x·∇W = {s1}");
+                assert!(
+                    (s1 + dim as f64).abs() < 1e-5,
+                    "{kind:?} {dim}D: ∫x·∇W = {s1}"
+                );
             }
         }
     }
@@ -173,7 +194,11 @@ mod tests {
                 let e = 1e-6;
                 let dw = (k.eval(r + e).0 - k.eval(r - e).0) / (2.0 * e);
                 let f = k.eval(r).1;
-                assert!((f * r - dw).abs() < 1e-6 * (1.0 + dw.abs()), "{kind:?} r={r}: {} vs {dw}", f * r);
+                assert!(
+                    (f * r - dw).abs() < 1e-6 * (1.0 + dw.abs()),
+                    "{kind:?} r={r}: {} vs {dw}",
+                    f * r
+                );
             }
             assert!((k.w0() - k.eval(1e-12).0).abs() < 1e-9 * k.w0());
             assert_eq!(k.eval(k.support * 1.0001), (0.0, 0.0));

@@ -56,13 +56,22 @@ impl std::fmt::Display for RunError {
 }
 
 /// Finds and loads the closure a case names (None: standard SPH).
-pub fn resolve_plugin(lc: &LoadedCase, plugin_dirs: &[PathBuf], linked: Option<ClosureLib_Ref>) -> Result<Option<Plugin>, String> {
-    let Some(sel) = &lc.case.closure else { return Ok(None) };
+pub fn resolve_plugin(
+    lc: &LoadedCase,
+    plugin_dirs: &[PathBuf],
+    linked: Option<ClosureLib_Ref>,
+) -> Result<Option<Plugin>, String> {
+    let Some(sel) = &lc.case.closure else {
+        return Ok(None);
+    };
     if let Some(m) = linked {
         let p = Plugin::from_module(m, None)?;
         if let Some(name) = &sel.name {
             if &p.info.name != name {
-                return Err(format!("case names closure `{name}` but the linked module is `{}`", p.info.name));
+                return Err(format!(
+                    "case names closure `{name}` but the linked module is `{}`",
+                    p.info.name
+                ));
             }
         }
         return Ok(Some(p));
@@ -83,14 +92,21 @@ pub fn resolve_plugin(lc: &LoadedCase, plugin_dirs: &[PathBuf], linked: Option<C
     let p = Plugin::load(&path)?;
     if let Some(name) = &sel.name {
         if &p.info.name != name {
-            return Err(format!("{} provides closure `{}`, not `{name}`", path.display(), p.info.name));
+            return Err(format!(
+                "{} provides closure `{}`, not `{name}`",
+                path.display(),
+                p.info.name
+            ));
         }
     }
     Ok(Some(p))
 }
 
 /// Loads a case and its closure and builds the initial state, without running.
-pub fn prepare(case_path: &Path, opts: &RunOptions) -> Result<(LoadedCase, Option<Plugin>), String> {
+pub fn prepare(
+    case_path: &Path,
+    opts: &RunOptions,
+) -> Result<(LoadedCase, Option<Plugin>), String> {
     let lc = case::load(case_path, &opts.sets)?;
     let plugin = resolve_plugin(&lc, &opts.plugin_dirs, opts.linked)?;
     Ok((lc, plugin))
@@ -116,7 +132,12 @@ fn check_dim<D: Dim>(lc: &LoadedCase, plugin: Option<&Plugin>) -> Result<String,
         }
         None => "none".into(),
     };
-    Ok(format!("{}: ok ({}D, {} particles, closure {closure})", lc.path.display(), D::D, sim.n()))
+    Ok(format!(
+        "{}: ok ({}D, {} particles, closure {closure})",
+        lc.path.display(),
+        D::D,
+        sim.n()
+    ))
 }
 
 /// Runs a case to `t_end`, writing outputs to `opts.out`. Returns `summary.json`'s content.
@@ -124,7 +145,9 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
     let (lc, plugin) = prepare(case_path, opts).map_err(RunError::Input)?;
     // The whole time loop runs on a pool worker: every parallel loop is then a fork-join inside
     // the pool, not a hand-off from a foreign thread (which cost ~20% at 2500 particles).
-    let pool = rayon::ThreadPoolBuilder::new().build().map_err(|e| RunError::Input(e.to_string()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .map_err(|e| RunError::Input(e.to_string()))?;
     pool.install(|| match lc.case.dimension {
         2 => run_dim::<D2>(&lc, plugin, opts),
         _ => run_dim::<D3>(&lc, plugin, opts),
@@ -133,22 +156,32 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
 
 fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
     if out.exists() {
-        let used = ["summary.json", "energy.csv", "snapshots.pvd"].iter().any(|f| out.join(f).exists());
+        let used = ["summary.json", "energy.csv", "snapshots.pvd"]
+            .iter()
+            .any(|f| out.join(f).exists());
         if used && !force {
             return Err(format!("{} holds an earlier run's output; choose another --out or pass --force to overwrite", out.display()));
         }
         if used {
             for e in std::fs::read_dir(out).map_err(|e| e.to_string())?.flatten() {
                 let p = e.path();
-                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                let ours = name == "summary.json" || name == "energy.csv" || name == "snapshots.pvd" || name.ends_with(".vtu") || name.ends_with(".partial");
+                let name = p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let ours = name == "summary.json"
+                    || name == "energy.csv"
+                    || name == "snapshots.pvd"
+                    || name.ends_with(".vtu")
+                    || name.ends_with(".partial");
                 if ours && p.is_file() {
                     let _ = std::fs::remove_file(&p);
                 }
             }
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create output folder {}: {e}", out.display()))
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", out.display()))
 }
 
 /// The exact kinetic energy of the case at time t, where one is known.
@@ -173,11 +206,17 @@ pub fn slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
-fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -> Result<Value, RunError> {
+fn run_dim<D: Dim>(
+    lc: &LoadedCase,
+    plugin: Option<Plugin>,
+    opts: &RunOptions,
+) -> Result<Value, RunError> {
     let case = &lc.case;
     let mut sim = Sim::<D>::new(case).map_err(RunError::Input)?;
     if let Some(p) = &plugin {
-        let inst = p.create(&case.closure.as_ref().unwrap().params, &sim.scene).map_err(RunError::Input)?;
+        let inst = p
+            .create(&case.closure.as_ref().unwrap().params, &sim.scene)
+            .map_err(RunError::Input)?;
         sim.attach(inst).map_err(RunError::Input)?;
     }
     prepare_out(&opts.out, opts.force).map_err(RunError::Input)?;
@@ -196,6 +235,20 @@ fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -
     let mut rows: Vec<Diag> = Vec::new();
     let failure = (|| -> Result<(), String> {
         sim.evaluate(0.0)?;
+        let closure_name = sim
+            .closure
+            .as_ref()
+            .map(|c| format!(" (closure `{}`)", c.info.name))
+            .unwrap_or_default();
+        if let Some(bad) = sim.check_state() {
+            return Err(format!("unstable at step 0{closure_name}: {bad}"));
+        }
+        if !(sim.closure_dt > 0.0) {
+            return Err(format!(
+                "failed at step 0{closure_name}: the closure's time-step bound is {} (must be > 0)",
+                sim.closure_dt
+            ));
+        }
         let d = diagnostics(&sim, exact_energy(case, 0.0), 0.0);
         energy.row(&d)?;
         rows.push(d);
@@ -217,7 +270,10 @@ fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -
                 return Err(format!("unstable at step {}, t = {:.6}: non-finite velocity or acceleration (dt = {dt})", sim.step, sim.t));
             }
             if dt < 1e-6 * dt0 {
-                return Err(format!("unstable at step {}, t = {:.6}: dt collapsed to {dt:.3e} (initial {dt0:.3e})", sim.step, sim.t));
+                return Err(format!(
+                    "unstable at step {}, t = {:.6}: dt collapsed to {dt:.3e} (initial {dt0:.3e})",
+                    sim.step, sim.t
+                ));
             }
             // Land exactly on output times and on t_end.
             let target = ((next_out as f64) * every).min(case.t_end);
@@ -228,20 +284,42 @@ fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -
                 dt = 0.5 * (target - sim.t);
             }
             sim.advance(dt)?;
+            let closure_name = sim
+                .closure
+                .as_ref()
+                .map(|c| format!(" (closure `{}`)", c.info.name))
+                .unwrap_or_default();
+            if let Some(bad) = sim.check_state() {
+                return Err(format!(
+                    "unstable at step {}, t = {:.6}{closure_name}: {bad}",
+                    sim.step, sim.t
+                ));
+            }
+            if !(sim.closure_dt > 0.0) {
+                return Err(format!("failed at step {}, t = {:.6}{closure_name}: the closure's time-step bound is {} (must be > 0)", sim.step, sim.t, sim.closure_dt));
+            }
             let t_out = Instant::now();
-            let at_out = sim.t >= (next_out as f64) * every - 1e-12 || sim.t >= case.t_end * (1.0 - 1e-12);
+            let at_out =
+                sim.t >= (next_out as f64) * every - 1e-12 || sim.t >= case.t_end * (1.0 - 1e-12);
             if at_out {
                 while (next_out as f64) * every <= sim.t + 1e-12 {
                     next_out += 1;
                 }
                 let d = diagnostics(&sim, exact_energy(case, sim.t), dt);
                 if !d.kinetic_energy.is_finite() {
-                    return Err(format!("unstable at step {}, t = {:.6}: kinetic energy is not finite", sim.step, sim.t));
+                    return Err(format!(
+                        "unstable at step {}, t = {:.6}: kinetic energy is not finite",
+                        sim.step, sim.t
+                    ));
                 }
                 energy.row(&d)?;
                 rows.push(d);
             }
-            if case.output.snapshots && snap_every > 0.0 && sim.t >= (next_snap as f64) * snap_every - 1e-12 && sim.t < case.t_end * (1.0 - 1e-12) {
+            if case.output.snapshots
+                && snap_every > 0.0
+                && sim.t >= (next_snap as f64) * snap_every - 1e-12
+                && sim.t < case.t_end * (1.0 - 1e-12)
+            {
                 while (next_snap as f64) * snap_every <= sim.t + 1e-12 {
                     next_snap += 1;
                 }
@@ -268,10 +346,18 @@ fn run_dim<D: Dim>(lc: &LoadedCase, plugin: Option<Plugin>, opts: &RunOptions) -
         let kk = 2.0 * std::f64::consts::PI * case.flow.modes as f64 / case.flow.length;
         let exact_rate = -4.0 * kk * kk * sim::nu_of(case);
         if exact_rate != 0.0 {
-            errors.insert("decay_rate".into(), json!((slope(&t, &ln_e) - exact_rate) / exact_rate.abs()));
+            // Relative error of the decay rate λ = −d ln E/dt (PySPH's convention, PEERS.md):
+            // positive means the flow decays too fast.
+            errors.insert(
+                "decay_rate".into(),
+                json!(slope(&t, &ln_e) / exact_rate - 1.0),
+            );
         }
         let last = rows.last().unwrap();
-        errors.insert("kinetic_energy".into(), json!(last.kinetic_energy / last.kinetic_energy_exact - 1.0));
+        errors.insert(
+            "kinetic_energy".into(),
+            json!(last.kinetic_energy / last.kinetic_energy_exact - 1.0),
+        );
         let (mut num, mut den) = (0.0, 0.0);
         for i in 0..sim.n() {
             let x = sim.pos[i];
@@ -330,7 +416,12 @@ struct ProgressLazy {
 impl ProgressLazy {
     fn new(enabled: bool, t_end: f64) -> Self {
         use std::io::IsTerminal;
-        ProgressLazy { enabled: enabled && std::io::stderr().is_terminal(), t_end, start: Instant::now(), bar: Default::default() }
+        ProgressLazy {
+            enabled: enabled && std::io::stderr().is_terminal(),
+            t_end,
+            start: Instant::now(),
+            bar: Default::default(),
+        }
     }
     fn tick(&self, t: f64, step: u64) {
         if !self.enabled || self.start.elapsed().as_secs_f64() < 2.0 {
@@ -339,7 +430,12 @@ impl ProgressLazy {
         let mut b = self.bar.borrow_mut();
         let bar = b.get_or_insert_with(|| {
             let pb = indicatif::ProgressBar::new(1000);
-            pb.set_style(indicatif::ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta}]").unwrap());
+            pb.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} t = {msg} [{elapsed_precise} < {eta}]",
+                )
+                .unwrap(),
+            );
             pb
         });
         bar.set_position((t / self.t_end * 1000.0) as u64);

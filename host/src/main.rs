@@ -7,7 +7,11 @@ use tsph::closures::{Plugin, SearchPath};
 use tsph::{RunError, RunOptions};
 
 #[derive(Parser)]
-#[command(name = "tsph", version, about = "SPH solver for comparing turbulence closures")]
+#[command(
+    name = "tsph",
+    version,
+    about = "SPH solver for comparing turbulence closures"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -78,11 +82,29 @@ fn main() -> ExitCode {
     }));
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Run { case, out, sets, plugin_dirs, force, quiet } => {
+        Cmd::Run {
+            case,
+            out,
+            sets,
+            plugin_dirs,
+            force,
+            quiet,
+        } => {
             let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()))
+                PathBuf::from("out").join(
+                    case.file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| "run".into()),
+                )
             });
-            let opts = RunOptions { out: out.clone(), sets, plugin_dirs, force, progress: !quiet, linked: None };
+            let opts = RunOptions {
+                out: out.clone(),
+                sets,
+                plugin_dirs,
+                force,
+                progress: !quiet,
+                linked: None,
+            };
             match tsph::run(&case, &opts) {
                 Ok(s) => {
                     let e = &s["errors"];
@@ -93,17 +115,32 @@ fn main() -> ExitCode {
                         s["steps"],
                         s["wall_seconds"].as_f64().unwrap_or(0.0),
                         s["particle_steps_per_second"].as_f64().unwrap_or(0.0),
-                        if e.as_object().is_some_and(|o| !o.is_empty()) { format!(", errors {e}") } else { String::new() },
+                        if e.as_object().is_some_and(|o| !o.is_empty()) {
+                            format!(", errors {e}")
+                        } else {
+                            String::new()
+                        },
                         out.display()
                     );
                     ExitCode::SUCCESS
                 }
                 Err(RunError::Input(e)) => fail(&e, 1),
-                Err(RunError::Run(e)) => fail(&format!("{e} (outputs so far kept in {})", out.display()), 2),
+                Err(RunError::Run(e)) => fail(
+                    &format!("{e} (outputs so far kept in {})", out.display()),
+                    2,
+                ),
             }
         }
-        Cmd::Check { case, sets, plugin_dirs } => {
-            let opts = RunOptions { sets, plugin_dirs, ..Default::default() };
+        Cmd::Check {
+            case,
+            sets,
+            plugin_dirs,
+        } => {
+            let opts = RunOptions {
+                sets,
+                plugin_dirs,
+                ..Default::default()
+            };
             match tsph::check(&case, &opts) {
                 Ok(s) => {
                     println!("{s}");
@@ -116,7 +153,15 @@ fn main() -> ExitCode {
             let search = SearchPath::new(None, &plugin_dirs);
             let found = search.list();
             if found.is_empty() {
-                println!("no plugins found; searched: {}", search.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
+                println!(
+                    "no plugins found; searched: {}",
+                    search
+                        .dirs
+                        .iter()
+                        .map(|d| d.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
             }
             for (path, r) in found {
                 match r {
@@ -126,22 +171,50 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Cmd::Bench { scale, closure, plugin_dirs } => {
+        Cmd::Bench {
+            scale,
+            closure,
+            plugin_dirs,
+        } => {
             let plugin = match &closure {
                 Some(name) => {
                     let search = SearchPath::new(None, &plugin_dirs);
-                    match search.find(&tsph::closures::library_file(name)).and_then(|p| Plugin::load(&p)) {
+                    match search
+                        .find(&tsph::closures::library_file(name))
+                        .and_then(|p| Plugin::load(&p))
+                    {
                         Ok(p) => Some(p),
                         Err(e) => return fail(&e, 1),
                     }
                 }
                 None => None,
             };
-            println!("{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}", "case", "thr", "particles", "steps", "wall s", "particle-st/s", "pair-int/s", "nbrs", "passes", "nbr%");
+            println!(
+                "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}",
+                "case",
+                "thr",
+                "particles",
+                "steps",
+                "wall s",
+                "particle-st/s",
+                "pair-int/s",
+                "nbrs",
+                "passes",
+                "nbr%"
+            );
             let r = tsph::bench::run(scale, plugin.as_ref(), |r| {
                 println!(
                     "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
-                    r.case, r.threads, r.particles, r.steps, r.seconds, r.particle_steps_per_second, r.pair_interactions_per_second, r.neighbours_per_particle, r.passes, 100.0 * r.neighbour_share
+                    r.case,
+                    r.threads,
+                    r.particles,
+                    r.steps,
+                    r.seconds,
+                    r.particle_steps_per_second,
+                    r.pair_interactions_per_second,
+                    r.neighbours_per_particle,
+                    r.passes,
+                    100.0 * r.neighbour_share
                 );
             });
             match r {
@@ -159,7 +232,10 @@ fn print_plugin(p: &Plugin, path: &std::path::Path) {
     println!("  reference: {}", i.reference);
     println!("  built against tsph-sdk {}", i.sdk_version);
     for par in &i.params {
-        println!("  param {:<20} default {:<12} [{}] {}", par.key, par.default, par.unit, par.description);
+        println!(
+            "  param {:<20} default {:<12} [{}] {}",
+            par.key, par.default, par.unit, par.description
+        );
     }
     println!();
 }

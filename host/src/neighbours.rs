@@ -41,7 +41,12 @@ impl Grid {
             cells[d] = n as usize;
             cell_size[d] = size[d] / n;
         }
-        Ok(Grid { size, cells, cell_size, dim })
+        Ok(Grid {
+            size,
+            cells,
+            cell_size,
+            dim,
+        })
     }
 
     /// Number of cells.
@@ -179,7 +184,15 @@ pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
 
 /// Visits the neighbours of particle `i` (sorted particles, `cell_start` from [`sort_by_cell`]).
 #[inline(always)]
-fn for_each_neighbour<D: Dim>(grid: &Grid, stencil: &[Vec<StencilCell>], cell_start: &[u32], pos: &[D::V], r2max: f64, i: usize, mut f: impl FnMut(usize, D::V, f64)) {
+fn for_each_neighbour<D: Dim>(
+    grid: &Grid,
+    stencil: &[Vec<StencilCell>],
+    cell_start: &[u32],
+    pos: &[D::V],
+    r2max: f64,
+    i: usize,
+    mut f: impl FnMut(usize, D::V, f64),
+) {
     let xi = pos[i];
     for (cc, shift) in &stencil[grid.cell_of(xi)] {
         let xs = xi - D::V::from_slice_(shift);
@@ -196,19 +209,37 @@ fn for_each_neighbour<D: Dim>(grid: &Grid, stencil: &[Vec<StencilCell>], cell_st
 /// Builds the neighbour list of particles already sorted by cell, reusing `nb`'s storage: a
 /// counting pass, a prefix sum, then a filling pass into disjoint slices (no locks, no
 /// per-step allocation once the list has reached its size).
-pub fn build<D: Dim>(grid: &Grid, stencil: &[Vec<StencilCell>], kernel: &Kernel, pos: &[D::V], cell_start: Vec<u32>, nb: &mut Neighbours) {
+pub fn build<D: Dim>(
+    grid: &Grid,
+    stencil: &[Vec<StencilCell>],
+    kernel: &Kernel,
+    pos: &[D::V],
+    cell_start: Vec<u32>,
+    nb: &mut Neighbours,
+) {
     let n = pos.len();
     let stride = D::D + 3;
     let r2max = kernel.support * kernel.support;
     nb.start.resize(n + 1, 0);
     nb.start[0] = 0;
-    nb.start[1..].par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
-        for (l, o) in out.iter_mut().enumerate() {
-            let mut k = 0u32;
-            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, c * CHUNK + l, |_, _, _| k += 1);
-            *o = k;
-        }
-    });
+    nb.start[1..]
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, out)| {
+            for (l, o) in out.iter_mut().enumerate() {
+                let mut k = 0u32;
+                for_each_neighbour::<D>(
+                    grid,
+                    stencil,
+                    &cell_start,
+                    pos,
+                    r2max,
+                    c * CHUNK + l,
+                    |_, _, _| k += 1,
+                );
+                *o = k;
+            }
+        });
     for i in 0..n {
         nb.start[i + 1] += nb.start[i];
     }
@@ -286,7 +317,14 @@ mod tests {
         let (perm, cell_start) = sort_by_cell::<D>(&grid, &pos);
         let sorted: Vec<D::V> = perm.iter().map(|&p| pos[p as usize]).collect();
         let mut nb = Neighbours::default();
-        build::<D>(&grid, &stencils(&grid), &kernel, &sorted, cell_start, &mut nb);
+        build::<D>(
+            &grid,
+            &stencils(&grid),
+            &kernel,
+            &sorted,
+            cell_start,
+            &mut nb,
+        );
         let bf = brute(&grid, &sorted, kernel.support);
         let mut wraps = 0;
         for i in 0..n {

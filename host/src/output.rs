@@ -13,7 +13,10 @@ use tsph_sdk::{Dim, FieldKind, Vector};
 
 /// Writes `bytes` to `path` atomically (temp file, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let tmp = path.with_extension(format!("{}.partial", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    let tmp = path.with_extension(format!(
+        "{}.partial",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
     let r = (|| -> std::io::Result<()> {
         let mut f = File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -78,7 +81,8 @@ impl EnergyCsv {
     /// Creates `energy.csv` with its header.
     pub fn create(dir: &Path, dim: usize) -> Result<EnergyCsv, String> {
         let path = dir.join("energy.csv");
-        let mut file = File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let mut file =
+            File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
         let mut h = String::from("t,kinetic_energy,kinetic_energy_exact,momentum_x,momentum_y");
         if dim == 3 {
             h.push_str(",momentum_z");
@@ -90,12 +94,17 @@ impl EnergyCsv {
 
     /// Appends a row.
     pub fn row(&mut self, d: &Diag) -> Result<(), String> {
-        let mut s = format!("{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}", d.t, d.kinetic_energy, d.kinetic_energy_exact, d.momentum[0], d.momentum[1]);
+        let mut s = format!(
+            "{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
+            d.t, d.kinetic_energy, d.kinetic_energy_exact, d.momentum[0], d.momentum[1]
+        );
         if self.dim == 3 {
             let _ = write!(s, ",{:.17e}", d.momentum[2]);
         }
         let _ = writeln!(s, ",{:.17e},{},{:.17e}", d.max_mach, d.step, d.dt);
-        self.file.write_all(s.as_bytes()).map_err(|e| format!("cannot write energy.csv: {e}"))
+        self.file
+            .write_all(s.as_bytes())
+            .map_err(|e| format!("cannot write energy.csv: {e}"))
     }
 
     /// Flushes to disk.
@@ -131,7 +140,10 @@ fn data_array(out: &mut String, name: &str, ncomp: usize, values: impl Iterator<
 impl Snapshots {
     /// Snapshots go to `dir`.
     pub fn new(dir: &Path) -> Snapshots {
-        Snapshots { dir: dir.to_path_buf(), entries: Vec::new() }
+        Snapshots {
+            dir: dir.to_path_buf(),
+            entries: Vec::new(),
+        }
     }
 
     /// Writes `snapshot_<k>.vtu` with every particle field, the closure's included.
@@ -143,11 +155,26 @@ impl Snapshots {
         s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
         let _ = writeln!(s, "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"0\">");
         s.push_str("      <Points>\n");
-        data_array(&mut s, "position", 3, (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { sim.pos[i].get(d) } else { 0.0 })));
+        data_array(
+            &mut s,
+            "position",
+            3,
+            (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { sim.pos[i].get(d) } else { 0.0 })),
+        );
         s.push_str("      </Points>\n      <PointData>\n");
         let vec3 = |v: &[D::V], i: usize, d: usize| if d < dim { v[i].get(d) } else { 0.0 };
-        data_array(&mut s, "velocity", 3, (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.vel, i, d))));
-        data_array(&mut s, "acceleration", 3, (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.acc, i, d))));
+        data_array(
+            &mut s,
+            "velocity",
+            3,
+            (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.vel, i, d))),
+        );
+        data_array(
+            &mut s,
+            "acceleration",
+            3,
+            (0..n).flat_map(|i| (0..3).map(move |d| vec3(&sim.acc, i, d))),
+        );
         data_array(&mut s, "density", 1, sim.rho.iter().copied());
         data_array(&mut s, "pressure", 1, sim.p.iter().copied());
         data_array(&mut s, "mass", 1, sim.mass.iter().copied());
@@ -160,21 +187,35 @@ impl Snapshots {
                 let nc = f.kind.components(dim);
                 let vals = &sim.fields[k];
                 match f.kind {
-                    FieldKind::Vector => data_array(&mut s, &f.name, 3, (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { vals[i * nc + d] } else { 0.0 }))),
+                    FieldKind::Vector => data_array(
+                        &mut s,
+                        &f.name,
+                        3,
+                        (0..n).flat_map(|i| {
+                            (0..3).map(move |d| if d < dim { vals[i * nc + d] } else { 0.0 })
+                        }),
+                    ),
                     _ => data_array(&mut s, &f.name, nc, vals.iter().copied()),
                 }
             }
         }
         s.push_str("      </PointData>\n      <Cells>\n");
         s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\"></DataArray>\n");
-        s.push_str("        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\"></DataArray>\n");
-        s.push_str("        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\"></DataArray>\n");
+        s.push_str(
+            "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\"></DataArray>\n",
+        );
+        s.push_str(
+            "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\"></DataArray>\n",
+        );
         s.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
         write_atomic(&self.dir.join(&name), s.as_bytes())?;
         self.entries.push((sim.t, name));
         let mut pvd = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n");
         for (t, f) in &self.entries {
-            let _ = writeln!(pvd, "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>");
+            let _ = writeln!(
+                pvd,
+                "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>"
+            );
         }
         pvd.push_str("  </Collection>\n</VTKFile>\n");
         write_atomic(&self.dir.join("snapshots.pvd"), pvd.as_bytes())

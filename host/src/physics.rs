@@ -66,7 +66,13 @@ impl Params {
 fn geom<D: Dim>(nb: &Neighbours, k: usize) -> (usize, D::V, f64, f64, f64) {
     let s = D::D + 3;
     let g = &nb.geom[k * s..k * s + s];
-    (nb.j[k] as usize, D::V::from_slice_(g), g[D::D], g[D::D + 1], g[D::D + 2])
+    (
+        nb.j[k] as usize,
+        D::V::from_slice_(g),
+        g[D::D],
+        g[D::D + 1],
+        g[D::D + 2],
+    )
 }
 
 /// Summation density `ρ_i = Σ_j m_j W_ij + m_i W(0)`.
@@ -116,7 +122,13 @@ pub struct Derived<D: Dim> {
 
 impl<D: Dim> Default for Derived<D> {
     fn default() -> Self {
-        Derived { grad_v: Vec::new(), smoothed_v: Vec::new(), grad_smoothed_v: Vec::new(), grad_rho: Vec::new(), m_inv: Vec::new() }
+        Derived {
+            grad_v: Vec::new(),
+            smoothed_v: Vec::new(),
+            grad_smoothed_v: Vec::new(),
+            grad_rho: Vec::new(),
+            m_inv: Vec::new(),
+        }
     }
 }
 
@@ -144,9 +156,21 @@ fn gradient<D: Dim>(nb: &Neighbours, i: usize, u: &[D::V], vol: &[f64]) -> D::M 
 }
 
 /// Computes the requested derived fields.
-pub fn derived<D: Dim>(pr: &Params, nb: &Neighbours, vel: &[D::V], rho: &[f64], mass: &[f64], need: DerivedNeeds, out: &mut Derived<D>) {
+pub fn derived<D: Dim>(
+    pr: &Params,
+    nb: &Neighbours,
+    vel: &[D::V],
+    rho: &[f64],
+    mass: &[f64],
+    need: DerivedNeeds,
+    out: &mut Derived<D>,
+) {
     let n = vel.len();
-    let vol: Vec<f64> = mass.par_iter().zip(rho.par_iter()).map(|(m, r)| m / r).collect();
+    let vol: Vec<f64> = mass
+        .par_iter()
+        .zip(rho.par_iter())
+        .map(|(m, r)| m / r)
+        .collect();
     let size = |v: &mut Vec<D::M>, on: bool| {
         v.clear();
         if on {
@@ -179,7 +203,11 @@ pub fn derived<D: Dim>(pr: &Params, nb: &Neighbours, vel: &[D::V], rho: &[f64], 
     if need.grad_v {
         out.grad_v.par_iter_mut().enumerate().for_each(|(i, g)| {
             let raw = gradient::<D>(nb, i, vel, &vol);
-            *g = if need.corrected { raw.matmul(&m_inv[i]) } else { raw };
+            *g = if need.corrected {
+                raw.matmul(&m_inv[i])
+            } else {
+                raw
+            };
         });
     }
     if need.grad_rho {
@@ -190,25 +218,39 @@ pub fn derived<D: Dim>(pr: &Params, nb: &Neighbours, vel: &[D::V], rho: &[f64], 
                 s += dx * (f * vol[j] * (rho[j] - rho[i]));
             }
             // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
-            *g = if need.corrected { m_inv[i].tr().apply(s) } else { s };
+            *g = if need.corrected {
+                m_inv[i].tr().apply(s)
+            } else {
+                s
+            };
         });
     }
     if need.smoothed_v || need.grad_smoothed_v {
-        out.smoothed_v.par_iter_mut().enumerate().for_each(|(i, s)| {
-            let mut a = vel[i] * (vol[i] * pr.w0);
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, _, _, w, _) = geom::<D>(nb, k);
-                a += vel[j] * (vol[j] * w);
-            }
-            *s = a;
-        });
+        out.smoothed_v
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, s)| {
+                let mut a = vel[i] * (vol[i] * pr.w0);
+                for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                    let (j, _, _, w, _) = geom::<D>(nb, k);
+                    a += vel[j] * (vol[j] * w);
+                }
+                *s = a;
+            });
     }
     if need.grad_smoothed_v {
         let sv = &out.smoothed_v;
-        out.grad_smoothed_v.par_iter_mut().enumerate().for_each(|(i, g)| {
-            let raw = gradient::<D>(nb, i, sv, &vol);
-            *g = if need.corrected { raw.matmul(&m_inv[i]) } else { raw };
-        });
+        out.grad_smoothed_v
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, g)| {
+                let raw = gradient::<D>(nb, i, sv, &vol);
+                *g = if need.corrected {
+                    raw.matmul(&m_inv[i])
+                } else {
+                    raw
+                };
+            });
     }
 }
 
@@ -229,77 +271,102 @@ pub struct ForceIn<'a, D: Dim> {
 }
 
 /// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`.
-pub fn forces<D: Dim>(pr: &Params, nb: &Neighbours, inp: &ForceIn<'_, D>, acc: &mut [D::V], drho: &mut [f64], shift: &mut [D::V]) {
+pub fn forces<D: Dim>(
+    pr: &Params,
+    nb: &Neighbours,
+    inp: &ForceIn<'_, D>,
+    acc: &mut [D::V],
+    drho: &mut [f64],
+    shift: &mut [D::V],
+) {
     let eta2 = 0.01 * pr.h * pr.h;
     let continuity = pr.density == DensityMode::Continuity;
-    let delta = if continuity { pr.delta * pr.h * pr.c0 } else { 0.0 };
+    let delta = if continuity {
+        pr.delta * pr.h * pr.c0
+    } else {
+        0.0
+    };
     let mcg = 2.0 * (pr.dim as f64 + 2.0);
     let alpha_h_c = pr.alpha * pr.h * pr.c0;
     let has_nut = !inp.nu_t.is_empty();
     let has_grad_rho = !inp.grad_rho.is_empty();
     let zeta = pr.shifting * pr.h * pr.c0;
     let inv_wdx = 1.0 / pr.w_dx;
-    acc.par_chunks_mut(CHUNK).zip(drho.par_chunks_mut(CHUNK)).zip(shift.par_chunks_mut(CHUNK)).enumerate().for_each(|(c, ((acc_c, drho_c), shift_c))| {
-        for l in 0..acc_c.len() {
-            let i = c * CHUNK + l;
-            let (vi, rhoi, pi) = (inp.vel[i], inp.rho[i], inp.p[i]);
-            let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
-            let pi_r2 = pi / (rhoi * rhoi);
-            let gi = if has_grad_rho { inp.grad_rho[i] } else { D::V::ZERO };
-            let mut a = D::V::ZERO;
-            let mut sh = D::V::ZERO;
-            let mut dr = 0.0;
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, dx, r, w, f) = geom::<D>(nb, k);
-                let mj = inp.mass[j];
-                let rhoj = inp.rho[j];
-                let dv = vi - inp.vel[j];
-                let gw = dx * f;
-                let r2 = r * r;
-                if continuity {
-                    dr += mj * dv.dot_(gw);
-                    if delta != 0.0 {
-                        // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
-                        let gj = if has_grad_rho { inp.grad_rho[j] } else { D::V::ZERO };
-                        let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
-                        dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
-                    }
-                }
-                let mut coef = 0.0;
-                if pr.pressure_on {
-                    coef -= mj * (pi_r2 + inp.p[j] / (rhoj * rhoj));
-                }
-                let vdotx = dv.dot_(dx);
-                if alpha_h_c != 0.0 && vdotx < 0.0 {
-                    let mu = vdotx / (r2 + eta2);
-                    let pi_ij = -alpha_h_c * mu / (0.5 * (rhoi + rhoj));
-                    coef -= mj * pi_ij;
-                }
-                if pr.viscosity_on {
-                    let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
-                    match pr.viscosity {
-                        ViscosityForm::Morris => {
-                            let s = mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f) / (r2 + eta2);
-                            a += dv * s;
-                        }
-                        ViscosityForm::MonaghanCleary => {
-                            coef += mj * mcg * 0.5 * (nui + nuj) * vdotx / (0.5 * (rhoi + rhoj) * (r2 + eta2));
+    acc.par_chunks_mut(CHUNK)
+        .zip(drho.par_chunks_mut(CHUNK))
+        .zip(shift.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, ((acc_c, drho_c), shift_c))| {
+            for l in 0..acc_c.len() {
+                let i = c * CHUNK + l;
+                let (vi, rhoi, pi) = (inp.vel[i], inp.rho[i], inp.p[i]);
+                let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
+                let pi_r2 = pi / (rhoi * rhoi);
+                let gi = if has_grad_rho {
+                    inp.grad_rho[i]
+                } else {
+                    D::V::ZERO
+                };
+                let mut a = D::V::ZERO;
+                let mut sh = D::V::ZERO;
+                let mut dr = 0.0;
+                for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                    let (j, dx, r, w, f) = geom::<D>(nb, k);
+                    let mj = inp.mass[j];
+                    let rhoj = inp.rho[j];
+                    let dv = vi - inp.vel[j];
+                    let gw = dx * f;
+                    let r2 = r * r;
+                    if continuity {
+                        dr += mj * dv.dot_(gw);
+                        if delta != 0.0 {
+                            // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
+                            let gj = if has_grad_rho {
+                                inp.grad_rho[j]
+                            } else {
+                                D::V::ZERO
+                            };
+                            let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
+                            dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
                         }
                     }
+                    let mut coef = 0.0;
+                    if pr.pressure_on {
+                        coef -= mj * (pi_r2 + inp.p[j] / (rhoj * rhoj));
+                    }
+                    let vdotx = dv.dot_(dx);
+                    if alpha_h_c != 0.0 && vdotx < 0.0 {
+                        let mu = vdotx / (r2 + eta2);
+                        let pi_ij = -alpha_h_c * mu / (0.5 * (rhoi + rhoj));
+                        coef -= mj * pi_ij;
+                    }
+                    if pr.viscosity_on {
+                        let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
+                        match pr.viscosity {
+                            ViscosityForm::Morris => {
+                                let s = mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f)
+                                    / (r2 + eta2);
+                                a += dv * s;
+                            }
+                            ViscosityForm::MonaghanCleary => {
+                                coef += mj * mcg * 0.5 * (nui + nuj) * vdotx
+                                    / (0.5 * (rhoi + rhoj) * (r2 + eta2));
+                            }
+                        }
+                    }
+                    a += gw * coef;
+                    if zeta != 0.0 {
+                        // Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4.
+                        let q = w * inv_wdx;
+                        let q2 = q * q;
+                        sh += gw * ((mj / rhoj) * (1.0 + 0.2 * q2 * q2));
+                    }
                 }
-                a += gw * coef;
+                acc_c[l] += a;
+                drho_c[l] += dr;
                 if zeta != 0.0 {
-                    // Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4.
-                    let q = w * inv_wdx;
-                    let q2 = q * q;
-                    sh += gw * ((mj / rhoj) * (1.0 + 0.2 * q2 * q2));
+                    shift_c[l] -= sh * zeta;
                 }
             }
-            acc_c[l] += a;
-            drho_c[l] += dr;
-            if zeta != 0.0 {
-                shift_c[l] -= sh * zeta;
-            }
-        }
-    });
+        });
 }

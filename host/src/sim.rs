@@ -117,7 +117,10 @@ pub fn tgv2d_velocity(case: &Case, x: f64, y: f64, t: f64) -> (f64, f64) {
     let kk = 2.0 * PI * case.flow.modes as f64 / l;
     let b = -2.0 * kk * kk * nu_of(case);
     let e = (b * t).exp();
-    (-u * e * (kk * x).cos() * (kk * y).sin(), u * e * (kk * x).sin() * (kk * y).cos())
+    (
+        -u * e * (kk * x).cos() * (kk * y).sin(),
+        u * e * (kk * x).sin() * (kk * y).cos(),
+    )
 }
 
 /// Kinematic viscosity from the Reynolds number (0 for `inf`).
@@ -192,7 +195,8 @@ impl<D: Dim> Sim<D> {
                 FlowKind::TaylorGreen2d => {
                     let (a, b) = tgv2d_velocity(case, x.get(0), x.get(1), 0.0);
                     let kk = 2.0 * PI * case.flow.modes as f64 / case.flow.length;
-                    let p = -rho0 * u0 * u0 / 4.0 * ((2.0 * kk * x.get(0)).cos() + (2.0 * kk * x.get(1)).cos());
+                    let p = -rho0 * u0 * u0 / 4.0
+                        * ((2.0 * kk * x.get(0)).cos() + (2.0 * kk * x.get(1)).cos());
                     let mut v = D::V::ZERO;
                     v.set(0, a);
                     v.set(1, b);
@@ -204,7 +208,9 @@ impl<D: Dim> Sim<D> {
                     let mut v = D::V::ZERO;
                     v.set(0, u0 * xx.sin() * yy.cos() * zz.cos());
                     v.set(1, -u0 * xx.cos() * yy.sin() * zz.cos());
-                    let p = rho0 * u0 * u0 / 16.0 * ((2.0 * xx).cos() + (2.0 * yy).cos()) * ((2.0 * zz).cos() + 2.0);
+                    let p = rho0 * u0 * u0 / 16.0
+                        * ((2.0 * xx).cos() + (2.0 * yy).cos())
+                        * ((2.0 * zz).cos() + 2.0);
                     (v, p)
                 }
             };
@@ -220,7 +226,11 @@ impl<D: Dim> Sim<D> {
         }
         let mass: Vec<f64> = rho.iter().map(|r| r * vol).collect();
         // With summation density the mass is uniform (ρ0 Δx^d), and ρ follows from the positions.
-        let mass = if case.sph.density == DensityMode::Summation { vec![rho0 * vol; n] } else { mass };
+        let mass = if case.sph.density == DensityMode::Summation {
+            vec![rho0 * vol; n]
+        } else {
+            mass
+        };
         let scene = Scene {
             dim: dim as u32,
             particles: n as u64,
@@ -236,7 +246,11 @@ impl<D: Dim> Sim<D> {
             density: case.sph.density,
             seed: case.seed,
         };
-        let needs = DerivedNeeds { grad_rho: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity, corrected: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity, ..Default::default() };
+        let needs = DerivedNeeds {
+            grad_rho: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity,
+            corrected: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity,
+            ..Default::default()
+        };
         Ok(Sim {
             pr,
             kernel,
@@ -288,7 +302,12 @@ impl<D: Dim> Sim<D> {
         self.pr.pressure_on = spec.host_pressure;
         self.pr.viscosity_on = spec.host_viscosity && (self.pr.nu > 0.0 || spec.eddy_viscosity);
         let nc = inst.ncomp(D::D);
-        self.fields = spec.fields.iter().zip(&nc).map(|(f, &c)| vec![f.initial; n * c]).collect();
+        self.fields = spec
+            .fields
+            .iter()
+            .zip(&nc)
+            .map(|(f, &c)| vec![f.initial; n * c])
+            .collect();
         self.fields_half = self.fields.clone();
         self.rates = nc.iter().map(|&c| vec![0.0; n * c]).collect();
         let nd = spec.needs;
@@ -314,7 +333,9 @@ impl<D: Dim> Sim<D> {
                 return;
             }
             let mut out = vec![0.0; v.len()];
-            out.par_chunks_mut(c).zip(perm.par_iter()).for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
+            out.par_chunks_mut(c)
+                .zip(perm.par_iter())
+                .for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
             *v = out;
         }
         p(&mut self.id, perm);
@@ -339,7 +360,14 @@ impl<D: Dim> Sim<D> {
         let t0 = Instant::now();
         let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
         self.permute_all(&perm);
-        neighbours::build::<D>(&self.grid, &self.stencil, &self.kernel, &self.pos, cell_start, &mut self.nb);
+        neighbours::build::<D>(
+            &self.grid,
+            &self.stencil,
+            &self.kernel,
+            &self.pos,
+            cell_start,
+            &mut self.nb,
+        );
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
 
@@ -352,13 +380,28 @@ impl<D: Dim> Sim<D> {
             physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut self.rho);
         }
         let pr = &self.pr;
-        self.p.par_iter_mut().zip(self.rho.par_iter()).for_each(|(p, &r)| *p = pr.pressure(r));
+        self.p
+            .par_iter_mut()
+            .zip(self.rho.par_iter())
+            .for_each(|(p, &r)| *p = pr.pressure(r));
         let t1 = Instant::now();
         self.times.density += (t1 - t0).as_secs_f64();
         let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
         if self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v {
-            physics::derived::<D>(&self.pr, &self.nb, &self.vel, &self.rho, &self.mass, self.needs, &mut self.derived);
-            passes += self.needs.grad_v as u64 + self.needs.grad_rho as u64 + self.needs.smoothed_v as u64 + self.needs.grad_smoothed_v as u64 + self.needs.corrected as u64;
+            physics::derived::<D>(
+                &self.pr,
+                &self.nb,
+                &self.vel,
+                &self.rho,
+                &self.mass,
+                self.needs,
+                &mut self.derived,
+            );
+            passes += self.needs.grad_v as u64
+                + self.needs.grad_rho as u64
+                + self.needs.smoothed_v as u64
+                + self.needs.grad_smoothed_v as u64
+                + self.needs.corrected as u64;
         }
         self.times.derived_fields += t1.elapsed().as_secs_f64();
         self.acc.par_iter_mut().for_each(|a| *a = D::V::ZERO);
@@ -367,10 +410,25 @@ impl<D: Dim> Sim<D> {
         for r in &mut self.rates {
             r.par_iter_mut().for_each(|a| *a = 0.0);
         }
-        let info = StepInfo { phase: 0, dim: D::D as u32, step: self.step, t: self.t, dt, seed: self.case.seed, n: n as u64 };
-        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::PRE)) {
+        let info = StepInfo {
+            phase: 0,
+            dim: D::D as u32,
+            step: self.step,
+            t: self.t,
+            dt,
+            seed: self.case.seed,
+            n: n as u64,
+        };
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::PRE))
+        {
             let t = Instant::now();
-            self.closure_phase(StepInfo { phase: phase::PRE, ..info })?;
+            self.closure_phase(StepInfo {
+                phase: phase::PRE,
+                ..info
+            })?;
             self.times.closure_pre += t.elapsed().as_secs_f64();
         }
         let t2 = Instant::now();
@@ -383,22 +441,50 @@ impl<D: Dim> Sim<D> {
                 nu_t: &self.nu_t,
                 grad_rho: &self.derived.grad_rho,
             };
-            physics::forces::<D>(&self.pr, &self.nb, &fin, &mut self.acc, &mut self.drho, &mut self.shift);
+            physics::forces::<D>(
+                &self.pr,
+                &self.nb,
+                &fin,
+                &mut self.acc,
+                &mut self.drho,
+                &mut self.shift,
+            );
         }
         self.times.forces += t2.elapsed().as_secs_f64();
-        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::PAIR)) {
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::PAIR))
+        {
             let t = Instant::now();
-            self.closure_phase(StepInfo { phase: phase::PAIR, ..info })?;
+            self.closure_phase(StepInfo {
+                phase: phase::PAIR,
+                ..info
+            })?;
             passes += 1;
             self.times.closure_pair += t.elapsed().as_secs_f64();
         }
         let t3 = Instant::now();
-        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::POST)) {
-            self.closure_phase(StepInfo { phase: phase::POST, ..info })?;
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::POST))
+        {
+            self.closure_phase(StepInfo {
+                phase: phase::POST,
+                ..info
+            })?;
         }
         self.closure_dt = f64::INFINITY;
-        if self.closure.as_ref().is_some_and(|c| c.has_phase(phase::DT)) {
-            self.closure_dt = self.closure_phase(StepInfo { phase: phase::DT, ..info })?;
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::DT))
+        {
+            self.closure_dt = self.closure_phase(StepInfo {
+                phase: phase::DT,
+                ..info
+            })?;
         }
         self.times.closure_post += t3.elapsed().as_secs_f64();
         self.pair_interactions += passes * self.nb.pairs() as u64;
@@ -408,21 +494,40 @@ impl<D: Dim> Sim<D> {
 
     /// Runs one closure phase over all chunks on the host's pool. Returns the min dt bound.
     fn closure_phase(&mut self, info: StepInfo) -> Result<f64, String> {
-        let Some(inst) = self.closure.take() else { return Ok(f64::INFINITY) };
+        let Some(inst) = self.closure.take() else {
+            return Ok(f64::INFINITY);
+        };
         let r = self.closure_phase_with(&inst, info);
         self.closure = Some(inst);
-        r.map_err(|e| format!("closure `{}` failed in phase {} at step {}: {e}", self.closure.as_ref().unwrap().info.name, phase_name(info.phase), self.step))
+        r.map_err(|e| {
+            format!(
+                "closure `{}` failed in phase {} at step {}: {e}",
+                self.closure.as_ref().unwrap().info.name,
+                phase_name(info.phase),
+                self.step
+            )
+        })
     }
 
     fn closure_phase_with(&mut self, inst: &Instance, info: StepInfo) -> Result<f64, String> {
         let n = self.n();
         let dim = D::D;
         let nc = inst.ncomp(dim);
-        let host_acc: Vec<D::V> = if info.phase >= phase::POST { self.acc.clone() } else { Vec::new() };
+        let host_acc: Vec<D::V> = if info.phase >= phase::POST {
+            self.acc.clone()
+        } else {
+            Vec::new()
+        };
         // Outputs of computed fields start from their current value and replace it after the
         // phase; integrated fields accumulate into their rates.
         let mut computed_out: Vec<Option<Vec<f64>>> = (0..nc.len())
-            .map(|k| if inst.integrated(k) { None } else { Some(self.fields[k].clone()) })
+            .map(|k| {
+                if inst.integrated(k) {
+                    None
+                } else {
+                    Some(self.fields[k].clone())
+                }
+            })
             .collect();
         let mut nu_t_out = self.nu_t.clone();
         let dt_min;
@@ -446,11 +551,14 @@ impl<D: Dim> Sim<D> {
                 grad_rho: bytemuck::cast_slice(&self.derived.grad_rho),
                 fields: self.fields.iter().map(|f| f.as_slice()).collect(),
             };
-            let fields_in: Vec<RSlice<'_, f64>> = inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
+            let fields_in: Vec<RSlice<'_, f64>> =
+                inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
             let nchunks = n.div_ceil(CHUNK);
-            let mut acc_it = bytemuck::cast_slice_mut::<D::V, f64>(&mut self.acc).chunks_mut(CHUNK * dim);
+            let mut acc_it =
+                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.acc).chunks_mut(CHUNK * dim);
             let mut drho_it = self.drho.chunks_mut(CHUNK);
-            let mut shift_it = bytemuck::cast_slice_mut::<D::V, f64>(&mut self.shift).chunks_mut(CHUNK * dim);
+            let mut shift_it =
+                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.shift).chunks_mut(CHUNK * dim);
             let mut nut_it = nu_t_out.chunks_mut(CHUNK);
             let mut field_its: Vec<_> = computed_out
                 .iter_mut()
@@ -469,10 +577,16 @@ impl<D: Dim> Sim<D> {
                     drho: drho_it.next().unwrap(),
                     shift: shift_it.next().unwrap(),
                     nu_t: nut_it.next().unwrap_or(&mut []),
-                    fields: field_its.iter_mut().map(|it| it.next().unwrap_or(&mut [])).collect(),
+                    fields: field_its
+                        .iter_mut()
+                        .map(|it| it.next().unwrap_or(&mut []))
+                        .collect(),
                 });
             }
-            let results: Vec<Result<f64, String>> = work.into_par_iter().map(|b| inst.call(&inp, &fields_in, b)).collect();
+            let results: Vec<Result<f64, String>> = work
+                .into_par_iter()
+                .map(|b| inst.call(&inp, &fields_in, b))
+                .collect();
             let mut m = f64::INFINITY;
             for r in results {
                 m = m.min(r?);
@@ -530,18 +644,29 @@ impl<D: Dim> Sim<D> {
                 *v = *vh + *a * half;
             });
         if continuity {
-            self.rho_half.par_iter_mut().zip(self.rho.par_iter_mut()).zip(self.drho.par_iter()).for_each(|((rh, r), d)| {
-                *rh = *r + d * half;
-                *r = *rh + d * half;
-            });
+            self.rho_half
+                .par_iter_mut()
+                .zip(self.rho.par_iter_mut())
+                .zip(self.drho.par_iter())
+                .for_each(|((rh, r), d)| {
+                    *rh = *r + d * half;
+                    *r = *rh + d * half;
+                });
         }
         for k in 0..self.fields.len() {
             if self.closure.as_ref().unwrap().integrated(k) {
-                let (f, fh, rt) = (&mut self.fields[k], &mut self.fields_half[k], &self.rates[k]);
-                fh.par_iter_mut().zip(f.par_iter_mut()).zip(rt.par_iter()).for_each(|((h, v), r)| {
-                    *h = *v + r * half;
-                    *v = *h + r * half;
-                });
+                let (f, fh, rt) = (
+                    &mut self.fields[k],
+                    &mut self.fields_half[k],
+                    &self.rates[k],
+                );
+                fh.par_iter_mut()
+                    .zip(f.par_iter_mut())
+                    .zip(rt.par_iter())
+                    .for_each(|((h, v), r)| {
+                        *h = *v + r * half;
+                        *v = *h + r * half;
+                    });
             }
         }
         self.t += dt;
@@ -549,20 +674,61 @@ impl<D: Dim> Sim<D> {
         self.times.integration += t0.elapsed().as_secs_f64();
         self.evaluate(dt)?;
         let t1 = Instant::now();
-        self.vel.par_iter_mut().zip(self.vel_half.par_iter()).zip(self.acc.par_iter()).for_each(|((v, vh), a)| *v = *vh + *a * half);
+        self.vel
+            .par_iter_mut()
+            .zip(self.vel_half.par_iter())
+            .zip(self.acc.par_iter())
+            .for_each(|((v, vh), a)| *v = *vh + *a * half);
         if continuity {
-            self.rho.par_iter_mut().zip(self.rho_half.par_iter()).zip(self.drho.par_iter()).for_each(|((r, rh), d)| *r = *rh + d * half);
+            self.rho
+                .par_iter_mut()
+                .zip(self.rho_half.par_iter())
+                .zip(self.drho.par_iter())
+                .for_each(|((r, rh), d)| *r = *rh + d * half);
         }
         for k in 0..self.fields.len() {
             if self.closure.as_ref().unwrap().integrated(k) {
                 let (f, fh, rt) = (&mut self.fields[k], &self.fields_half[k], &self.rates[k]);
-                f.par_iter_mut().zip(fh.par_iter()).zip(rt.par_iter()).for_each(|((v, h), r)| *v = *h + r * half);
+                f.par_iter_mut()
+                    .zip(fh.par_iter())
+                    .zip(rt.par_iter())
+                    .for_each(|((v, h), r)| *v = *h + r * half);
             }
         }
         let pr = &self.pr;
-        self.p.par_iter_mut().zip(self.rho.par_iter()).for_each(|(p, &r)| *p = pr.pressure(r));
+        self.p
+            .par_iter_mut()
+            .zip(self.rho.par_iter())
+            .for_each(|(p, &r)| *p = pr.pressure(r));
         self.times.integration += t1.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// The first particle with a non-finite or out-of-range value, as "field of particle id at x".
+    pub fn check_state(&self) -> Option<String> {
+        let bad = (0..self.n()).into_par_iter().find_first(|&i| {
+            !(self.vel[i].finite()
+                && self.acc[i].finite()
+                && self.rho[i].is_finite()
+                && self.pos[i].finite())
+                || !(self.rho[i] > 0.0)
+                || self.rho[i] / self.pr.rho0 > 10.0
+        })?;
+        let field = if !self.pos[bad].finite() {
+            "position is not finite"
+        } else if !self.vel[bad].finite() {
+            "velocity is not finite"
+        } else if !self.acc[bad].finite() {
+            "acceleration is not finite"
+        } else if !self.rho[bad].is_finite() {
+            "density is not finite"
+        } else {
+            "density ratio out of range (0, 10]"
+        };
+        Some(format!(
+            "{field} at particle id {} (x = {:?}, rho = {:e})",
+            self.id[bad], self.pos[bad], self.rho[bad]
+        ))
     }
 
     /// Volume of the box.

@@ -124,7 +124,8 @@ pub struct ClosureLib {
     pub info_json: extern "C" fn() -> RResult<RString, RString>,
     /// Creates the closure from its parameter table (TOML text) and the scene (JSON).
     #[sabi(last_prefix_field)]
-    pub create: extern "C" fn(params_toml: RStr<'_>, scene_json: RStr<'_>) -> RResult<ClosureBox, RString>,
+    pub create:
+        extern "C" fn(params_toml: RStr<'_>, scene_json: RStr<'_>) -> RResult<ClosureBox, RString>,
 }
 
 impl RootModule for ClosureLib_Ref {

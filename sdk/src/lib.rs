@@ -41,12 +41,15 @@ pub use abi_stable;
 pub use dim::{Dim, Matrix, Vector, D2, D3};
 pub use glam;
 pub use meta::{
-    phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, Info, Needs, ParamDoc, Requires, Scene, Spec,
+    phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, Info, Needs, ParamDoc, Requires,
+    Scene, Spec,
 };
 pub use serde;
 pub use toml;
 
-use abi::{ChunkIn, ChunkOut, ClosureBox, ClosureFfi, ClosureFfi_TO, ClosureLib, ClosureLib_Ref, StepInfo};
+use abi::{
+    ChunkIn, ChunkOut, ClosureBox, ClosureFfi, ClosureFfi_TO, ClosureLib, ClosureLib_Ref, StepInfo,
+};
 use abi_stable::{
     prefix_type::PrefixTypeTrait,
     sabi_trait::TD_Opaque,
@@ -58,8 +61,8 @@ use std::marker::PhantomData;
 /// Everything a closure file usually needs.
 pub mod prelude {
     pub use crate::{
-        export_closure, Closure, Dim, FieldDecl, FieldKind, Gradient, Matrix, Needs, Out, Pair, ParamDoc, Particle,
-        Requires, Scene, Spec, Vector,
+        export_closure, Closure, Dim, FieldDecl, FieldKind, Gradient, Matrix, Needs, Out, Pair,
+        ParamDoc, Particle, Requires, Scene, Spec, Vector,
     };
     pub use serde::{Deserialize, Serialize};
 }
@@ -106,7 +109,14 @@ pub trait Closure: Sized + Send + Sync + 'static {
     fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
     /// Per neighbour pair (`j` ≠ `i`), writing to `i` only.
     #[allow(unused_variables)]
-    fn pair<D: Dim>(&self, i: &Particle<'_, D>, j: &Particle<'_, D>, pair: &Pair<D>, out: &mut Out<D>) {}
+    fn pair<D: Dim>(
+        &self,
+        i: &Particle<'_, D>,
+        j: &Particle<'_, D>,
+        pair: &Pair<D>,
+        out: &mut Out<D>,
+    ) {
+    }
     /// Per particle, after all forces.
     #[allow(unused_variables)]
     fn post<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
@@ -162,7 +172,13 @@ impl<'a, D: Dim> View<'a, D> {
             smoothed_v: cast(inp.smoothed_v.as_slice(), "smoothed_v")?,
             grad_smoothed_v: cast(inp.grad_smoothed_v.as_slice(), "grad_smoothed_v")?,
             grad_rho: cast(inp.grad_rho.as_slice(), "grad_rho")?,
-            fields: inp.fields.as_slice().iter().zip(ncomp).map(|(s, &c)| (s.as_slice(), c)).collect(),
+            fields: inp
+                .fields
+                .as_slice()
+                .iter()
+                .zip(ncomp)
+                .map(|(s, &c)| (s.as_slice(), c))
+                .collect(),
         };
         let ok = v.id.len() == n
             && v.pos.len() == n
@@ -274,7 +290,11 @@ impl<'a, D: Dim> Particle<'a, D> {
         if D::D == 2 {
             glam::DVec3::new(0.0, 0.0, g.at(1, 0) - g.at(0, 1))
         } else {
-            glam::DVec3::new(g.at(2, 1) - g.at(1, 2), g.at(0, 2) - g.at(2, 0), g.at(1, 0) - g.at(0, 1))
+            glam::DVec3::new(
+                g.at(2, 1) - g.at(1, 2),
+                g.at(0, 2) - g.at(2, 0),
+                g.at(1, 0) - g.at(0, 1),
+            )
         }
     }
     /// Kernel-smoothed velocity `⟨u⟩ = Σ V_j u_j W_ij` (m/s).
@@ -464,9 +484,32 @@ fn offsets_of(ncomp: &[usize]) -> Vec<usize> {
     o
 }
 
+thread_local! {
+    static IN_GUARD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Installs (once per plugin) a panic hook that stays silent for panics inside [`guarded`]
+/// sections, whose message is returned to the host instead, and defers to the previous hook
+/// otherwise. Without it the plugin's own std prints "thread '<unnamed>' panicked at" to stderr.
+fn install_quiet_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_GUARD.with(|g| g.get()) {
+                previous(info);
+            }
+        }));
+    });
+}
+
 /// Runs `f`, turning an error or a panic into an `RErr` with the panic message.
 fn guarded<T, F: FnOnce() -> Result<T, String>>(f: F) -> RResult<T, RString> {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+    install_quiet_hook();
+    let was = IN_GUARD.with(|g| g.replace(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    IN_GUARD.with(|g| g.set(was));
+    match r {
         Ok(Ok(x)) => ROk(x),
         Ok(Err(e)) => RErr(e.into()),
         Err(p) => {
@@ -482,7 +525,11 @@ fn guarded<T, F: FnOnce() -> Result<T, String>>(f: F) -> RResult<T, RString> {
 
 impl<C: Closure> Adapter<C> {
     fn run<D: Dim>(&self, inp: &ChunkIn<'_>, out: &mut ChunkOut<'_>) -> Result<f64, String> {
-        let (ncomp, offsets) = if D::D == 2 { (&self.ncomp2, &self.offsets2) } else { (&self.ncomp3, &self.offsets3) };
+        let (ncomp, offsets) = if D::D == 2 {
+            (&self.ncomp2, &self.offsets2)
+        } else {
+            (&self.ncomp3, &self.offsets3)
+        };
         let view = View::<D>::new(inp, ncomp)?;
         let (start, end) = (inp.start as usize, inp.end as usize);
         let len = end - start;
@@ -494,16 +541,28 @@ impl<C: Closure> Adapter<C> {
             }
             return Ok(dt);
         }
-        let acc: &mut [D::V] = bytemuck::try_cast_slice_mut(out.acc.as_mut_slice()).map_err(|e| e.to_string())?;
-        let shift: &mut [D::V] = bytemuck::try_cast_slice_mut(out.shift.as_mut_slice()).map_err(|e| e.to_string())?;
+        let acc: &mut [D::V] =
+            bytemuck::try_cast_slice_mut(out.acc.as_mut_slice()).map_err(|e| e.to_string())?;
+        let shift: &mut [D::V] =
+            bytemuck::try_cast_slice_mut(out.shift.as_mut_slice()).map_err(|e| e.to_string())?;
         let drho = out.drho.as_mut_slice();
         let nu_t = out.nu_t.as_mut_slice();
         let has_nu_t = self.spec.eddy_viscosity;
-        let mut fields: Vec<&mut [f64]> = out.fields.as_mut_slice().iter_mut().map(|s| s.as_mut_slice()).collect();
-        if acc.len() != len || shift.len() != len || drho.len() != len || (has_nu_t && nu_t.len() != len) {
+        let mut fields: Vec<&mut [f64]> = out
+            .fields
+            .as_mut_slice()
+            .iter_mut()
+            .map(|s| s.as_mut_slice())
+            .collect();
+        if acc.len() != len
+            || shift.len() != len
+            || drho.len() != len
+            || (has_nu_t && nu_t.len() != len)
+        {
             return Err("host passed output arrays of inconsistent length".into());
         }
-        if fields.len() != ncomp.len() || fields.iter().zip(ncomp).any(|(f, c)| f.len() != len * c) {
+        if fields.len() != ncomp.len() || fields.iter().zip(ncomp).any(|(f, c)| f.len() != len * c)
+        {
             return Err("host passed field output arrays of inconsistent length".into());
         }
         let stride = D::D + 3;
@@ -538,7 +597,8 @@ impl<C: Closure> Adapter<C> {
                             w: g[D::D + 1],
                             f: g[D::D + 2],
                         };
-                        self.closure.pair(&pi, &Particle { v: &view, i: j }, &pair, &mut o);
+                        self.closure
+                            .pair(&pi, &Particle { v: &view, i: j }, &pair, &mut o);
                     }
                 }
                 phase::POST => self.closure.post(&pi, &mut o),
@@ -577,7 +637,8 @@ impl<C: Closure> ClosureFfi for Adapter<C> {
 
 /// The closure's `Info` (parameters documented with their defaults).
 pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
-    let defaults = toml::Table::try_from(C::Params::default()).map_err(|e| format!("Params::default() is not a TOML table: {e}"))?;
+    let defaults = toml::Table::try_from(C::Params::default())
+        .map_err(|e| format!("Params::default() is not a TOML table: {e}"))?;
     let mut params = C::param_docs();
     for p in &mut params {
         if let Some(v) = defaults.get(&p.key) {
@@ -586,7 +647,12 @@ pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
     }
     for (k, v) in &defaults {
         if !params.iter().any(|p| &p.key == k) {
-            params.push(ParamDoc { key: k.clone(), default: v.to_string(), unit: "?".into(), description: String::new() });
+            params.push(ParamDoc {
+                key: k.clone(),
+                default: v.to_string(),
+                unit: "?".into(),
+                description: String::new(),
+            });
         }
     }
     Ok(Info {
@@ -601,36 +667,48 @@ pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
 
 /// Parses a closure's parameter table: unknown keys are errors naming the key.
 pub fn parse_params<C: Closure>(params_toml: &str) -> Result<C::Params, String> {
-    let given: toml::Table = toml::from_str(params_toml).map_err(|e| format!("parameters are not valid TOML: {e}"))?;
+    let given: toml::Table =
+        toml::from_str(params_toml).map_err(|e| format!("parameters are not valid TOML: {e}"))?;
     let defaults = toml::Table::try_from(C::Params::default()).map_err(|e| e.to_string())?;
     for k in given.keys() {
         if !defaults.contains_key(k) {
             let known: Vec<&str> = defaults.keys().map(|s| s.as_str()).collect();
             return Err(format!(
                 "unknown parameter `{k}` (known: {})",
-                if known.is_empty() { "none".to_string() } else { known.join(", ") }
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
             ));
         }
     }
     let mut merged = defaults;
     merged.extend(given);
-    C::Params::deserialize(toml::Value::Table(merged)).map_err(|e| format!("invalid parameter: {}", e.message()))
+    C::Params::deserialize(toml::Value::Table(merged))
+        .map_err(|e| format!("invalid parameter: {}", e.message()))
 }
 
 use serde::Deserialize as _;
 
 /// Creates the ABI object for closure `C`. Public for the export macro and in-process tests.
 pub fn create<C: Closure>(params_toml: &str, scene_json: &str) -> Result<ClosureBox, String> {
-    let scene: Scene = serde_json::from_str(scene_json).map_err(|e| format!("host sent an unreadable scene: {e}"))?;
+    let scene: Scene = serde_json::from_str(scene_json)
+        .map_err(|e| format!("host sent an unreadable scene: {e}"))?;
     let params = parse_params::<C>(params_toml)?;
     let params_toml = toml::to_string(&params).unwrap_or_default();
     let closure = C::new(params, &scene)?;
     let mut spec = closure.spec();
-    spec.phases = (C::HAS_PRE as u32) | (C::HAS_PAIR as u32) << 1 | (C::HAS_POST as u32) << 2 | (C::HAS_DT as u32) << 3;
+    spec.phases = (C::HAS_PRE as u32)
+        | (C::HAS_PAIR as u32) << 1
+        | (C::HAS_POST as u32) << 2
+        | (C::HAS_DT as u32) << 3;
     let ncomp2: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(2)).collect();
     let ncomp3: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(3)).collect();
     if ncomp3.iter().sum::<usize>() > MAX_FIELD_COMPONENTS {
-        return Err(format!("declares more than {MAX_FIELD_COMPONENTS} field components"));
+        return Err(format!(
+            "declares more than {MAX_FIELD_COMPONENTS} field components"
+        ));
     }
     let adapter = Adapter {
         closure,
@@ -654,16 +732,27 @@ pub trait VersionOf {
 }
 
 extern "C" fn info_json_fn<C: Closure + VersionOf>() -> RResult<RString, RString> {
-    guarded(|| info_of::<C>(C::VERSION).and_then(|i| serde_json::to_string(&i).map_err(|e| e.to_string())).map(RString::from))
+    guarded(|| {
+        info_of::<C>(C::VERSION)
+            .and_then(|i| serde_json::to_string(&i).map_err(|e| e.to_string()))
+            .map(RString::from)
+    })
 }
 
-extern "C" fn create_fn<C: Closure + VersionOf>(params: RStr<'_>, scene: RStr<'_>) -> RResult<ClosureBox, RString> {
+extern "C" fn create_fn<C: Closure + VersionOf>(
+    params: RStr<'_>,
+    scene: RStr<'_>,
+) -> RResult<ClosureBox, RString> {
     guarded(|| create::<C>(params.as_str(), scene.as_str()))
 }
 
 /// The root module of closure `C` (what the plugin exports; tests can use it in-process).
 pub fn module_for<C: Closure + VersionOf>() -> ClosureLib_Ref {
-    ClosureLib { info_json: info_json_fn::<C>, create: create_fn::<C> }.leak_into_prefix()
+    ClosureLib {
+        info_json: info_json_fn::<C>,
+        create: create_fn::<C>,
+    }
+    .leak_into_prefix()
 }
 
 /// Exports a [`Closure`] as a tsph plugin: `tsph_sdk::export_closure!(MyClosure);`.

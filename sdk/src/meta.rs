@@ -40,7 +40,12 @@ pub struct ParamDoc {
 impl ParamDoc {
     /// A parameter's documentation; the default is filled in by the SDK.
     pub fn new(key: &str, unit: &str, description: &str) -> Self {
-        ParamDoc { key: key.into(), default: String::new(), unit: unit.into(), description: description.into() }
+        ParamDoc {
+            key: key.into(),
+            default: String::new(),
+            unit: unit.into(),
+            description: description.into(),
+        }
     }
 }
 
@@ -118,8 +123,12 @@ impl Needs {
     pub fn union(self, o: Needs) -> Needs {
         Needs {
             velocity_gradient: self.velocity_gradient.max(o.velocity_gradient),
-            smoothed_velocity: self.smoothed_velocity || o.smoothed_velocity || self.smoothed_velocity_gradient || o.smoothed_velocity_gradient,
-            smoothed_velocity_gradient: self.smoothed_velocity_gradient || o.smoothed_velocity_gradient,
+            smoothed_velocity: self.smoothed_velocity
+                || o.smoothed_velocity
+                || self.smoothed_velocity_gradient
+                || o.smoothed_velocity_gradient,
+            smoothed_velocity_gradient: self.smoothed_velocity_gradient
+                || o.smoothed_velocity_gradient,
             density_gradient: self.density_gradient || o.density_gradient,
         }
     }
@@ -177,11 +186,23 @@ pub struct FieldDecl {
 impl FieldDecl {
     /// A field recomputed every step.
     pub fn computed(name: &str, kind: FieldKind, unit: &str) -> Self {
-        FieldDecl { name: name.into(), kind, mode: FieldMode::Computed, unit: unit.into(), initial: 0.0 }
+        FieldDecl {
+            name: name.into(),
+            kind,
+            mode: FieldMode::Computed,
+            unit: unit.into(),
+            initial: 0.0,
+        }
     }
     /// A field the host integrates from the rate the closure writes.
     pub fn integrated(name: &str, kind: FieldKind, unit: &str, initial: f64) -> Self {
-        FieldDecl { name: name.into(), kind, mode: FieldMode::Integrated, unit: unit.into(), initial }
+        FieldDecl {
+            name: name.into(),
+            kind,
+            mode: FieldMode::Integrated,
+            unit: unit.into(),
+            initial,
+        }
     }
 }
 
@@ -198,8 +219,9 @@ pub struct Requires {
     pub dims: Vec<u32>,
 }
 
-/// Everything the host needs to know to schedule a closure.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+/// Everything the host needs to know to schedule a closure. `Spec::default()` keeps the host's
+/// pressure and viscous terms and declares nothing else.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default)]
 pub struct Spec {
     /// Derived fields read.
@@ -217,6 +239,20 @@ pub struct Spec {
     pub host_viscosity: bool,
     /// Phases implemented: bit 0 pre, 1 pair, 2 post, 3 dt bound.
     pub phases: u32,
+}
+
+impl Default for Spec {
+    fn default() -> Self {
+        Spec {
+            needs: Needs::default(),
+            fields: Vec::new(),
+            requires: Requires::default(),
+            eddy_viscosity: false,
+            host_pressure: true,
+            host_viscosity: true,
+            phases: 0,
+        }
+    }
 }
 
 /// Phase numbers, in the order the host calls them within a right-hand-side evaluation.

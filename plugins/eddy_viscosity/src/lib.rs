@@ -41,7 +41,11 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { mixing_length: 0.0, mixing_length_dx: 0.0, gradient: "plain".into() }
+        Params {
+            mixing_length: 0.0,
+            mixing_length_dx: 0.0,
+            gradient: "plain".into(),
+        }
     }
 }
 
@@ -55,39 +59,63 @@ impl Closure for EddyViscosity {
     type Params = Params;
     const NAME: &'static str = "eddy_viscosity";
     const DESCRIPTION: &'static str = "Mixing-length eddy viscosity, nu_t = L_m^2 |S|";
-    const REFERENCE: &'static str = "Violeau, Piccon & Chabard (2002); Violeau & Issa (2007) IJNMF 53:277, nu_t = L_m^2 S";
+    const REFERENCE: &'static str =
+        "Violeau, Piccon & Chabard (2002); Violeau & Issa (2007) IJNMF 53:277, nu_t = L_m^2 S";
     const HAS_PRE: bool = true;
 
     fn param_docs() -> Vec<ParamDoc> {
         vec![
             ParamDoc::new("mixing_length", "m", "mixing length L_m"),
-            ParamDoc::new("mixing_length_dx", "-", "L_m in units of the particle spacing (overrides mixing_length if > 0)"),
-            ParamDoc::new("gradient", "-", "velocity gradient operator: \"plain\" or \"corrected\""),
+            ParamDoc::new(
+                "mixing_length_dx",
+                "-",
+                "L_m in units of the particle spacing (overrides mixing_length if > 0)",
+            ),
+            ParamDoc::new(
+                "gradient",
+                "-",
+                "velocity gradient operator: \"plain\" or \"corrected\"",
+            ),
         ]
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
-        let lm = if p.mixing_length_dx > 0.0 { p.mixing_length_dx * scene.dx } else { p.mixing_length };
+        let lm = if p.mixing_length_dx > 0.0 {
+            p.mixing_length_dx * scene.dx
+        } else {
+            p.mixing_length
+        };
         if !(lm >= 0.0 && lm.is_finite()) {
             return Err(format!("mixing_length must be finite and >= 0, got {lm}"));
         }
         if !(p.mixing_length_dx >= 0.0) {
-            return Err(format!("mixing_length_dx must be >= 0, got {}", p.mixing_length_dx));
+            return Err(format!(
+                "mixing_length_dx must be >= 0, got {}",
+                p.mixing_length_dx
+            ));
         }
         let gradient = match p.gradient.as_str() {
             "plain" => Gradient::Plain,
             "corrected" => Gradient::Corrected,
-            g => return Err(format!("gradient must be \"plain\" or \"corrected\", got \"{g}\"")),
+            g => {
+                return Err(format!(
+                    "gradient must be \"plain\" or \"corrected\", got \"{g}\""
+                ))
+            }
         };
-        Ok(EddyViscosity { lm2: lm * lm, gradient })
+        Ok(EddyViscosity {
+            lm2: lm * lm,
+            gradient,
+        })
     }
 
     fn spec(&self) -> Spec {
         Spec {
-            needs: Needs { velocity_gradient: self.gradient, ..Needs::default() },
+            needs: Needs {
+                velocity_gradient: self.gradient,
+                ..Needs::default()
+            },
             eddy_viscosity: true,
-            host_pressure: true,
-            host_viscosity: true,
             ..Spec::default()
         }
     }
@@ -114,8 +142,14 @@ mod tests {
 
     #[test]
     fn negative_mixing_length_is_an_error() {
-        let s = Scene { dx: 0.02, ..Scene::default() };
-        let p = Params { mixing_length: -1.0, ..Params::default() };
+        let s = Scene {
+            dx: 0.02,
+            ..Scene::default()
+        };
+        let p = Params {
+            mixing_length: -1.0,
+            ..Params::default()
+        };
         assert!(EddyViscosity::new(p, &s).is_err());
     }
 }

@@ -1,0 +1,145 @@
+//! Closures through the real plugin boundary.
+
+use crate::util::*;
+
+const EDDY: &str = "[closure]\nname = \"eddy_viscosity\"\n[closure.params]\n";
+
+fn energy(dir: &std::path::Path) -> String {
+    std::fs::read_to_string(dir.join("energy.csv")).unwrap()
+}
+
+/// With L_m = 0 the closure adds ν_t = 0 exactly, so the run is bit-identical to standard SPH.
+#[test]
+fn eddy_viscosity_with_zero_mixing_length_is_identical_to_no_closure() {
+    let dir = tmp("eddy-zero");
+    let none = write_case(&dir, "none.toml", &small_tgv2d(""));
+    let zero = write_case(
+        &dir,
+        "zero.toml",
+        &small_tgv2d(&format!("{EDDY}mixing_length = 0.0\n")),
+    );
+    run_case(&none, &dir.join("none"), &[], None).unwrap();
+    let s = run_case(&zero, &dir.join("zero"), &[], None).unwrap();
+    assert_eq!(s["closure"]["name"], "eddy_viscosity");
+    assert!(s["closure"]["library"]
+        .as_str()
+        .unwrap()
+        .ends_with("libeddy_viscosity.so"));
+    assert_eq!(energy(&dir.join("none")), energy(&dir.join("zero")));
+}
+
+/// With L_m > 0 the extra viscosity ν_t = L_m²|S| dissipates more: E(t_end) is lower, and the
+/// energy lost grows with L_m. ν_t is in the snapshots.
+#[test]
+fn eddy_viscosity_decays_faster_and_writes_nu_t() {
+    let dir = tmp("eddy-positive");
+    let none = write_case(&dir, "none.toml", &small_tgv2d(""));
+    run_case(&none, &dir.join("none"), &[], None).unwrap();
+    let e_none = *column(&dir.join("none/energy.csv"), "kinetic_energy")
+        .last()
+        .unwrap();
+    let mut last = e_none;
+    for (k, lm) in ["0.02", "0.04"].iter().enumerate() {
+        let case = write_case(
+            &dir,
+            &format!("lm{k}.toml"),
+            &small_tgv2d(&format!("{EDDY}mixing_length = {lm}\n")),
+        );
+        let out = dir.join(format!("lm{k}"));
+        run_case(&case, &out, &["output.snapshots=true"], None).unwrap();
+        let e = *column(&out.join("energy.csv"), "kinetic_energy")
+            .last()
+            .unwrap();
+        assert!(e < last, "L_m = {lm}: E = {e} is not below {last}");
+        last = e;
+        let vtu = std::fs::read_to_string(out.join("snapshot_00001.vtu")).unwrap();
+        assert!(
+            vtu.contains("Name=\"nu_t\""),
+            "nu_t missing from the snapshot"
+        );
+        let pvd = std::fs::read_to_string(out.join("snapshots.pvd")).unwrap();
+        assert!(pvd.contains("snapshot_00001.vtu"));
+    }
+    // The extra dissipation is a real effect, not round-off: at least 1 % of E.
+    assert!(last < 0.99 * e_none, "E = {last} vs {e_none}");
+}
+
+/// The same plugin linked into this test as an rlib and loaded from its .so give identical results.
+#[test]
+fn linked_and_dlopened_plugin_give_identical_results() {
+    let dir = tmp("linked-vs-dlopen");
+    let case = write_case(
+        &dir,
+        "c.toml",
+        &small_tgv2d(&format!("{EDDY}mixing_length = 0.03\n")),
+    );
+    let a = run_case(&case, &dir.join("dl"), &[], None).unwrap();
+    let b = run_case(
+        &case,
+        &dir.join("linked"),
+        &[],
+        Some(eddy_viscosity::root_module()),
+    )
+    .unwrap();
+    assert!(a["closure"]["library"].is_string());
+    assert!(b["closure"]["library"].is_null());
+    assert_eq!(energy(&dir.join("dl")), energy(&dir.join("linked")));
+}
+
+/// Two different plugins load side by side in one process (abi_stable's caching loader would
+/// return the first for both).
+#[test]
+fn two_plugins_load_in_one_process() {
+    let a = tsph::closures::Plugin::load(&plugin("eddy_viscosity")).unwrap();
+    let b = tsph::closures::Plugin::load(&plugin("faulty")).unwrap();
+    assert_eq!(a.info.name, "eddy_viscosity");
+    assert_eq!(b.info.name, "faulty");
+    assert_eq!(a.info.sdk_version, tsph_sdk::SDK_VERSION);
+    let defaults: Vec<_> = a
+        .info
+        .params
+        .iter()
+        .map(|p| (p.key.as_str(), p.default.as_str()))
+        .collect();
+    assert!(defaults.contains(&("mixing_length", "0.0")), "{defaults:?}");
+}
+
+/// `tsph plugins` lists what is on the path, with version and parameters.
+#[test]
+fn plugins_command_lists_closures_with_parameters() {
+    let o = tsph_cmd(&["plugins"], &[]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    assert!(s.contains("eddy_viscosity 0.1.0"), "{s}");
+    assert!(s.contains("param mixing_length"), "{s}");
+}
+
+/// A case can load a library by file name, found on TSPH_PLUGIN_PATH.
+#[test]
+fn library_by_file_name_is_found_on_the_plugin_path() {
+    let dir = tmp("by-library");
+    // A renamed copy in a folder of its own can only be found through TSPH_PLUGIN_PATH.
+    let libs = dir.join("libs");
+    std::fs::create_dir_all(&libs).unwrap();
+    std::fs::copy(plugin("eddy_viscosity"), libs.join("libev_copy.so")).unwrap();
+    let case = write_case(
+        &dir,
+        "c.toml",
+        &small_tgv2d(
+            "[closure]\nlibrary = \"libev_copy.so\"\n[closure.params]\nmixing_length = 0.01\n",
+        ),
+    );
+    let out = dir.join("out");
+    let o = tsph_cmd(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+        &[("TSPH_PLUGIN_PATH", libs.to_str().unwrap())],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(summary(&out)["closure"]["name"], "eddy_viscosity");
+}

@@ -1,0 +1,128 @@
+//! The 2D Taylor–Green vortex against its exact decay (PHYSICS.md §4.1).
+
+use crate::util::*;
+
+fn errors(s: &serde_json::Value) -> (f64, f64, f64) {
+    let e = &s["errors"];
+    (
+        e["decay_rate"].as_f64().unwrap(),
+        e["kinetic_energy"].as_f64().unwrap(),
+        e["velocity_l2"].as_f64().unwrap(),
+    )
+}
+
+/// The shipped case at its default size (50², t = 2) tracks the exact decay: tolerance 3 % on the
+/// decay rate and 5 % on E(t_end) (PySPH's EDAC reaches +2.6 % / −4 % here, PEERS.md).
+#[test]
+fn tgv2d_default_case_matches_exact_decay() {
+    let out = tmp("tgv2d-default");
+    let s = run_case(
+        &root().join("cases/tgv2d.toml"),
+        &out,
+        &["output.snapshots=false"],
+        None,
+    )
+    .unwrap();
+    let (rate, ke, l2) = errors(&s);
+    eprintln!("tgv2d 50²: decay_rate {rate:+.4}, kinetic_energy {ke:+.4}, velocity_l2 {l2:.4}");
+    assert!(rate.abs() < 0.03, "decay-rate error {rate}");
+    assert!(ke.abs() < 0.05, "kinetic-energy error {ke}");
+    assert!(l2 < 0.05, "velocity L2 error {l2}");
+}
+
+/// Doubling the resolution lowers the error (25² → 50² → 100², to t = 0.5): the velocity L2
+/// error falls at every doubling; the kinetic-energy error falls until it reaches the
+/// weak-compressibility floor O(Ma²) = (U/c0)² = 1 %, below which its sign is not controlled.
+#[test]
+fn tgv2d_error_falls_with_resolution() {
+    let mut prev: Option<(f64, f64)> = None;
+    for res in [25, 50, 100] {
+        let out = tmp(&format!("tgv2d-conv-{res}"));
+        let r = format!("resolution={res}");
+        let s = run_case(
+            &root().join("cases/tgv2d.toml"),
+            &out,
+            &[&r, "t_end=0.5", "output.snapshots=false"],
+            None,
+        )
+        .unwrap();
+        let (rate, ke, l2) = errors(&s);
+        eprintln!(
+            "tgv2d {res}²: decay_rate {rate:+.5}, kinetic_energy {ke:+.5}, velocity_l2 {l2:.5}"
+        );
+        if let Some((pke, pl2)) = prev {
+            assert!(
+                l2 < pl2,
+                "{res}²: velocity L2 error {l2} did not fall from {pl2}"
+            );
+            assert!(ke.abs() < pke.max(0.01), "{res}²: kinetic-energy error {ke} neither fell from {pke} nor is below the 1 % floor");
+        }
+        prev = Some((ke.abs(), l2));
+    }
+}
+
+/// Pressure and viscous pair forces are antisymmetric, so the total momentum of the periodic box
+/// stays at round-off: |Σ m u| < 1e-13 Σ m |u|(0) at every output.
+#[test]
+fn periodic_tgv_conserves_momentum_to_round_off() {
+    let dir = tmp("momentum");
+    let case = write_case(&dir, "m.toml", &small_tgv2d(""));
+    run_case(&case, &dir.join("out"), &["t_end=0.3"], None).unwrap();
+    let e = dir.join("out/energy.csv");
+    // Σ m |u| at t = 0 is about ρ0 |Ω| · 2U/π ≈ 0.64.
+    for c in ["momentum_x", "momentum_y"] {
+        let m = column(&e, c);
+        let worst = m.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!(worst < 1e-13, "{c} drifted to {worst}");
+    }
+}
+
+/// The thread count does not change a single bit of the results.
+#[test]
+fn one_and_two_threads_give_identical_energy_csv() {
+    let dir = tmp("threads");
+    let case = write_case(&dir, "t.toml", &small_tgv2d(""));
+    let mut outs = Vec::new();
+    for n in ["1", "2"] {
+        let out = dir.join(format!("out{n}"));
+        let o = tsph_cmd(
+            &[
+                "run",
+                case.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+            ],
+            &[("RAYON_NUM_THREADS", n)],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(summary(&out)["threads"], n.parse::<u64>().unwrap());
+        outs.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+    }
+    assert!(outs[0].lines().count() > 5);
+    assert_eq!(outs[0], outs[1]);
+}
+
+/// The energy table has the documented columns and starts at E0 = U²/4.
+#[test]
+fn energy_csv_has_documented_columns() {
+    let dir = tmp("columns");
+    let case = write_case(&dir, "c.toml", &small_tgv2d(""));
+    run_case(&case, &dir.join("out"), &[], None).unwrap();
+    let (h, rows) = csv(&dir.join("out/energy.csv"));
+    for c in [
+        "t",
+        "kinetic_energy",
+        "kinetic_energy_exact",
+        "momentum_x",
+        "momentum_y",
+        "max_mach",
+    ] {
+        assert!(h.iter().any(|x| x == c), "missing column {c}");
+    }
+    assert!((rows[0][1] - 0.25).abs() < 1e-3, "E(0) = {}", rows[0][1]);
+    assert!(
+        (rows.last().unwrap()[0] - 0.1).abs() < 1e-12,
+        "last row must be at t_end"
+    );
+}

@@ -1,0 +1,125 @@
+//! Shared helpers: paths, running cases in-process and through the binary, reading outputs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// The folder of the built binaries and plugins (target/<profile>).
+pub fn bin_dir() -> PathBuf {
+    // The test executable lives in target/<profile>/deps.
+    let exe = std::env::current_exe().unwrap();
+    exe.parent().unwrap().parent().unwrap().to_path_buf()
+}
+
+/// Path of the `tsph` binary; panics with the remedy if it is not built.
+pub fn tsph() -> PathBuf {
+    let p = bin_dir().join("tsph");
+    assert!(
+        p.is_file(),
+        "{} not built: run `cargo build --release --workspace` before the tests",
+        p.display()
+    );
+    p
+}
+
+/// Path of a plugin library in the build folder.
+pub fn plugin(name: &str) -> PathBuf {
+    let p = bin_dir().join(format!("lib{name}.so"));
+    assert!(
+        p.is_file(),
+        "{} not built: run `cargo build --release --workspace` before the tests",
+        p.display()
+    );
+    p
+}
+
+/// A fresh temporary folder for one test.
+pub fn tmp(name: &str) -> PathBuf {
+    let d = bin_dir().join("test-tmp").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `tsph` with arguments (and extra environment), from the workspace root.
+pub fn tsph_cmd(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(tsph());
+    c.args(args)
+        .current_dir(root())
+        .env_remove("TSPH_PLUGIN_PATH");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+/// Writes a case file into `dir` and returns its path.
+pub fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A small, fast 2D Taylor–Green case (25², t_end 0.1, no snapshots unless asked).
+pub fn small_tgv2d(extra: &str) -> String {
+    format!(
+        "dimension = 2\nresolution = 25\nt_end = 0.1\n[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\nperturbation = 0.1\n\
+         [sph]\ndelta_sph = 0.1\nshifting = 0.1\n[output]\nevery = 0.01\nsnapshots = false\n{extra}"
+    )
+}
+
+/// Reads summary.json.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Reads a CSV into (header, rows).
+pub fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|s| s.to_string())
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Column `name` of a CSV.
+pub fn column(path: &Path, name: &str) -> Vec<f64> {
+    let (h, rows) = csv(path);
+    let k = h
+        .iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name} in {}", path.display()));
+    rows.iter().map(|r| r[k]).collect()
+}
+
+/// Runs a case in-process with `tsph::run`.
+pub fn run_case(
+    case: &Path,
+    out: &Path,
+    sets: &[&str],
+    linked: Option<tsph_sdk::abi::ClosureLib_Ref>,
+) -> Result<serde_json::Value, String> {
+    let opts = tsph::RunOptions {
+        out: out.to_path_buf(),
+        sets: sets.iter().map(|s| s.to_string()).collect(),
+        plugin_dirs: vec![bin_dir()],
+        force: true,
+        progress: false,
+        linked,
+    };
+    tsph::run(case, &opts).map_err(|e| e.to_string())
+}
