@@ -23,21 +23,27 @@ pub struct Grid {
     pub cell_size: [f64; 3],
     /// Dimension.
     pub dim: usize,
+    /// Stencil reach in cells: cells are at least support/reach wide.
+    pub reach: i64,
 }
 
 impl Grid {
-    /// A grid of cells at least `support` wide; errors if fewer than 3 cells fit along an edge.
+    /// A grid of cells at least `support/2` wide (a 5^d stencil visits ~30 % fewer candidates
+    /// than 3^d cells of width `support`), falling back to `support`-wide cells in small boxes;
+    /// errors if fewer than three supports fit along an edge.
     pub fn new(dim: usize, size: [f64; 3], support: f64) -> Result<Grid, String> {
         let mut cells = [1; 3];
         let mut cell_size = [0.0; 3];
+        let fits = |k: f64| (0..dim).all(|d| (size[d] * k / support).floor() >= 2.0 * k + 1.0);
+        if !fits(1.0) {
+            let edge = (0..dim).map(|d| size[d]).fold(f64::INFINITY, f64::min);
+            return Err(format!(
+                "box edge {edge} is smaller than three kernel supports ({support}): raise the resolution or lower h"
+            ));
+        }
+        let reach = if fits(2.0) { 2 } else { 1 };
         for d in 0..dim {
-            let n = (size[d] / support).floor();
-            if !(n >= 3.0) {
-                return Err(format!(
-                    "box edge {} is smaller than three kernel supports ({support}): raise the resolution or lower h",
-                    size[d]
-                ));
-            }
+            let n = (size[d] * reach as f64 / support).floor();
             cells[d] = n as usize;
             cell_size[d] = size[d] / n;
         }
@@ -46,6 +52,7 @@ impl Grid {
             cells,
             cell_size,
             dim,
+            reach,
         })
     }
 
@@ -109,6 +116,16 @@ pub struct Neighbours {
     pub geom: Vec<f64>,
     /// First particle of each cell, `ncells + 1` (after sorting).
     pub cell_start: Vec<u32>,
+    /// Per-chunk build buffers, kept between steps.
+    pub bufs: Vec<ChunkBuf>,
+}
+
+/// One chunk's part of the list while it is being built.
+#[derive(Clone, Debug, Default)]
+pub struct ChunkBuf {
+    counts: Vec<u32>,
+    j: Vec<u32>,
+    geom: Vec<f64>,
 }
 
 impl Neighbours {
@@ -140,8 +157,9 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> (Vec<u32>, Vec<u32>) {
     (perm, cell_start)
 }
 
-/// A neighbouring cell and the periodic image shift of its particles relative to the centre cell.
-pub type StencilCell = (u32, [f64; 3]);
+/// A run of consecutive neighbouring cells `[first, last)` and the periodic image shift of their
+/// particles relative to the centre cell.
+pub type StencilCell = (u32, u32, [f64; 3]);
 
 /// Periodic stencil of every cell: the 3^d cells around it, sorted by index (so the neighbour
 /// order depends only on positions), each with its image shift so no minimum-image test is
@@ -157,8 +175,9 @@ pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
                 coord[d] = rest % cells[d];
                 rest /= cells[d];
             }
-            let range = |d: usize| if d < dim { -1i64..=1 } else { 0..=0 };
-            let mut st = Vec::with_capacity(27);
+            let reach = grid.reach;
+            let range = |d: usize| if d < dim { -reach..=reach } else { 0..=0 };
+            let mut st: Vec<(u32, [f64; 3])> = Vec::with_capacity(125);
             for dz in range(2) {
                 for dy in range(1) {
                     for dx in range(0) {
@@ -177,7 +196,15 @@ pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
                 }
             }
             st.sort_unstable_by_key(|c| c.0);
-            st
+            // Cells adjacent in index with the same shift hold adjacent particles: merge them.
+            let mut runs: Vec<StencilCell> = Vec::new();
+            for (c, sh) in st {
+                match runs.last_mut() {
+                    Some(r) if r.1 == c && r.2 == sh => r.1 = c + 1,
+                    _ => runs.push((c, c + 1, sh)),
+                }
+            }
+            runs
         })
         .collect()
 }
@@ -194,9 +221,9 @@ fn for_each_neighbour<D: Dim>(
     mut f: impl FnMut(usize, D::V, f64),
 ) {
     let xi = pos[i];
-    for (cc, shift) in &stencil[grid.cell_of(xi)] {
+    for (c0, c1, shift) in &stencil[grid.cell_of(xi)] {
         let xs = xi - D::V::from_slice_(shift);
-        for j in cell_start[*cc as usize] as usize..cell_start[*cc as usize + 1] as usize {
+        for j in cell_start[*c0 as usize] as usize..cell_start[*c1 as usize] as usize {
             let d = xs - pos[j];
             let r2 = d.norm2();
             if r2 < r2max && j != i {
@@ -206,9 +233,9 @@ fn for_each_neighbour<D: Dim>(
     }
 }
 
-/// Builds the neighbour list of particles already sorted by cell, reusing `nb`'s storage: a
-/// counting pass, a prefix sum, then a filling pass into disjoint slices (no locks, no
-/// per-step allocation once the list has reached its size).
+/// Builds the neighbour list of particles already sorted by cell, in one pass: each chunk of
+/// particles fills its own persistent buffer (capacity kept between steps, so no allocation in
+/// the time loop), then the buffers are copied into the flat CSR arrays in parallel.
 pub fn build<D: Dim>(
     grid: &Grid,
     stencil: &[Vec<StencilCell>],
@@ -220,61 +247,52 @@ pub fn build<D: Dim>(
     let n = pos.len();
     let stride = D::D + 3;
     let r2max = kernel.support * kernel.support;
-    nb.start.resize(n + 1, 0);
-    nb.start[0] = 0;
-    nb.start[1..]
-        .par_chunks_mut(CHUNK)
-        .enumerate()
-        .for_each(|(c, out)| {
-            for (l, o) in out.iter_mut().enumerate() {
-                let mut k = 0u32;
-                for_each_neighbour::<D>(
-                    grid,
-                    stencil,
-                    &cell_start,
-                    pos,
-                    r2max,
-                    c * CHUNK + l,
-                    |_, _, _| k += 1,
-                );
-                *o = k;
-            }
-        });
-    for i in 0..n {
-        nb.start[i + 1] += nb.start[i];
+    let nchunks = n.div_ceil(CHUNK);
+    nb.bufs.resize_with(nchunks, Default::default);
+    nb.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        buf.counts.clear();
+        buf.j.clear();
+        buf.geom.clear();
+        for i in a..b {
+            let before = buf.j.len();
+            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, i, |j, d, r2| {
+                let r = r2.sqrt();
+                let (w, f) = kernel.eval(r);
+                buf.j.push(j as u32);
+                for k in 0..D::D {
+                    buf.geom.push(d.get(k));
+                }
+                buf.geom.push(r);
+                buf.geom.push(w);
+                buf.geom.push(f);
+            });
+            buf.counts.push((buf.j.len() - before) as u32);
+        }
+    });
+    nb.start.clear();
+    nb.start.push(0);
+    for buf in &nb.bufs {
+        for &c in &buf.counts {
+            let last = *nb.start.last().unwrap();
+            nb.start.push(last + c);
+        }
     }
     let total = nb.start[n] as usize;
     nb.j.resize(total, 0);
     nb.geom.resize(total * stride, 0.0);
-    // Split the outputs at chunk boundaries.
-    let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
+    let mut work = Vec::with_capacity(nchunks);
     let (mut js, mut gs) = (&mut nb.j[..], &mut nb.geom[..]);
-    for c in 0..n.div_ceil(CHUNK) {
-        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-        let len = (nb.start[b] - nb.start[a]) as usize;
-        let (j0, j1) = std::mem::take(&mut js).split_at_mut(len);
-        let (g0, g1) = std::mem::take(&mut gs).split_at_mut(len * stride);
+    for buf in &nb.bufs {
+        let (j0, j1) = std::mem::take(&mut js).split_at_mut(buf.j.len());
+        let (g0, g1) = std::mem::take(&mut gs).split_at_mut(buf.geom.len());
         js = j1;
         gs = g1;
-        work.push((a, b, j0, g0));
+        work.push((buf, j0, g0));
     }
-    work.into_par_iter().for_each(|(a, b, js, gs)| {
-        let mut k = 0;
-        for i in a..b {
-            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, i, |j, d, r2| {
-                let r = r2.sqrt();
-                let (w, f) = kernel.eval(r);
-                js[k] = j as u32;
-                let g = &mut gs[k * stride..(k + 1) * stride];
-                for c in 0..D::D {
-                    g[c] = d.get(c);
-                }
-                g[D::D] = r;
-                g[D::D + 1] = w;
-                g[D::D + 2] = f;
-                k += 1;
-            });
-        }
+    work.into_par_iter().for_each(|(buf, j, g)| {
+        j.copy_from_slice(&buf.j);
+        g.copy_from_slice(&buf.geom);
     });
     nb.cell_start = cell_start;
 }

@@ -188,56 +188,73 @@ pub fn derived<D: Dim>(
     if need.smoothed_v || need.grad_smoothed_v {
         out.smoothed_v.resize(n, D::V::ZERO);
     }
-    if need.corrected {
-        out.m_inv.par_iter_mut().enumerate().for_each(|(i, m)| {
-            let mut a = D::M::ZERO_M;
+    // One fused pass for M, ∇u, ∇ρ and ⟨u⟩, then the corrections; ∇⟨u⟩ needs ⟨u⟩ first.
+    fn chunks<T>(v: &mut [T], nch: usize) -> Vec<&mut [T]> {
+        if v.is_empty() {
+            (0..nch).map(|_| Default::default()).collect()
+        } else {
+            v.chunks_mut(CHUNK).collect()
+        }
+    }
+    let nch = n.div_ceil(CHUNK);
+    let work: Vec<_> = chunks(&mut out.m_inv, nch)
+        .into_iter()
+        .zip(chunks(&mut out.grad_v, nch))
+        .zip(chunks(&mut out.grad_rho, nch))
+        .zip(chunks(&mut out.smoothed_v, nch))
+        .enumerate()
+        .collect();
+    let want_sv = need.smoothed_v || need.grad_smoothed_v;
+    work.into_par_iter().for_each(|(c, (((mc, gc), rc), sc))| {
+        for l in 0..(n - c * CHUNK).min(CHUNK) {
+            let i = c * CHUNK + l;
+            let (vi, rhoi) = (vel[i], rho[i]);
+            let mut m = D::M::ZERO_M;
+            let mut g = D::M::ZERO_M;
+            let mut gr = D::V::ZERO;
+            let mut sv = vi * (vol[i] * pr.w0);
             for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, dx, _, _, f) = geom::<D>(nb, k);
-                // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
-                a += (-dx).outer(dx * (f * vol[j]));
-            }
-            *m = correction::<D>(a);
-        });
-    }
-    let m_inv = &out.m_inv;
-    if need.grad_v {
-        out.grad_v.par_iter_mut().enumerate().for_each(|(i, g)| {
-            let raw = gradient::<D>(nb, i, vel, &vol);
-            *g = if need.corrected {
-                raw.matmul(&m_inv[i])
-            } else {
-                raw
-            };
-        });
-    }
-    if need.grad_rho {
-        out.grad_rho.par_iter_mut().enumerate().for_each(|(i, g)| {
-            let mut s = D::V::ZERO;
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, dx, _, _, f) = geom::<D>(nb, k);
-                s += dx * (f * vol[j] * (rho[j] - rho[i]));
-            }
-            // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
-            *g = if need.corrected {
-                m_inv[i].tr().apply(s)
-            } else {
-                s
-            };
-        });
-    }
-    if need.smoothed_v || need.grad_smoothed_v {
-        out.smoothed_v
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, s)| {
-                let mut a = vel[i] * (vol[i] * pr.w0);
-                for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                    let (j, _, _, w, _) = geom::<D>(nb, k);
-                    a += vel[j] * (vol[j] * w);
+                let (j, dx, _, w, f) = geom::<D>(nb, k);
+                let vgw = dx * (f * vol[j]);
+                if need.corrected {
+                    // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
+                    m += (-dx).outer(vgw);
                 }
-                *s = a;
-            });
-    }
+                if need.grad_v {
+                    g += (vel[j] - vi).outer(vgw);
+                }
+                if need.grad_rho {
+                    gr += vgw * (rho[j] - rhoi);
+                }
+                if want_sv {
+                    sv += vel[j] * (vol[j] * w);
+                }
+            }
+            let minv = if need.corrected {
+                correction::<D>(m)
+            } else {
+                D::M::EYE
+            };
+            if need.corrected {
+                mc[l] = minv;
+            }
+            if need.grad_v {
+                gc[l] = if need.corrected { g.matmul(&minv) } else { g };
+            }
+            if need.grad_rho {
+                // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
+                rc[l] = if need.corrected {
+                    minv.tr().apply(gr)
+                } else {
+                    gr
+                };
+            }
+            if want_sv {
+                sc[l] = sv;
+            }
+        }
+    });
+    let m_inv = &out.m_inv;
     if need.grad_smoothed_v {
         let sv = &out.smoothed_v;
         out.grad_smoothed_v

@@ -397,11 +397,7 @@ impl<D: Dim> Sim<D> {
                 self.needs,
                 &mut self.derived,
             );
-            passes += self.needs.grad_v as u64
-                + self.needs.grad_rho as u64
-                + self.needs.smoothed_v as u64
-                + self.needs.grad_smoothed_v as u64
-                + self.needs.corrected as u64;
+            passes += 1 + self.needs.grad_smoothed_v as u64;
         }
         self.times.derived_fields += t1.elapsed().as_secs_f64();
         self.acc.par_iter_mut().for_each(|a| *a = D::V::ZERO);
