@@ -118,6 +118,10 @@ pub struct Neighbours {
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
     pub bufs: Vec<ChunkBuf>,
+    /// Scratch: lower-entry counts.
+    lower: Vec<u32>,
+    /// Scratch: fill cursors.
+    cursor: Vec<u32>,
 }
 
 /// One chunk's part of the list while it is being built.
@@ -223,19 +227,25 @@ fn for_each_neighbour<D: Dim>(
     let xi = pos[i];
     for (c0, c1, shift) in &stencil[grid.cell_of(xi)] {
         let xs = xi - D::V::from_slice_(shift);
-        for j in cell_start[*c0 as usize] as usize..cell_start[*c1 as usize] as usize {
+        // Half stencil: only j > i (the pair's lower index finds it).
+        let lo = (cell_start[*c0 as usize] as usize).max(i + 1);
+        for j in lo..cell_start[*c1 as usize] as usize {
             let d = xs - pos[j];
             let r2 = d.norm2();
-            if r2 < r2max && j != i {
+            if r2 < r2max {
                 f(j, d, r2);
             }
         }
     }
 }
 
-/// Builds the neighbour list of particles already sorted by cell, in one pass: each chunk of
-/// particles fills its own persistent buffer (capacity kept between steps, so no allocation in
-/// the time loop), then the buffers are copied into the flat CSR arrays in parallel.
+/// Builds the neighbour list of particles already sorted by cell.
+///
+/// Each unordered pair is found and its kernel evaluated once, from its lower index (half
+/// stencil): chunks fill persistent buffers with their "upper" entries (j > i) in parallel, the
+/// upper parts are copied into the CSR in parallel, then one sequential pass writes the mirrored
+/// "lower" entries (x_ji = −x_ij, same r, W, F). Each list holds its lower entries (ascending i)
+/// then its upper entries (cell order), so the order depends only on positions.
 pub fn build<D: Dim>(
     grid: &Grid,
     stencil: &[Vec<StencilCell>],
@@ -270,30 +280,78 @@ pub fn build<D: Dim>(
             buf.counts.push((buf.j.len() - before) as u32);
         }
     });
+    // Lower counts, offsets.
+    nb.lower.clear();
+    nb.lower.resize(n, 0);
+    for buf in &nb.bufs {
+        for &j in &buf.j {
+            nb.lower[j as usize] += 1;
+        }
+    }
     nb.start.clear();
     nb.start.push(0);
+    let mut i = 0;
     for buf in &nb.bufs {
         for &c in &buf.counts {
             let last = *nb.start.last().unwrap();
-            nb.start.push(last + c);
+            nb.start.push(last + c + nb.lower[i]);
+            i += 1;
         }
     }
     let total = nb.start[n] as usize;
     nb.j.resize(total, 0);
     nb.geom.resize(total * stride, 0.0);
-    let mut work = Vec::with_capacity(nchunks);
-    let (mut js, mut gs) = (&mut nb.j[..], &mut nb.geom[..]);
-    for buf in &nb.bufs {
-        let (j0, j1) = std::mem::take(&mut js).split_at_mut(buf.j.len());
-        let (g0, g1) = std::mem::take(&mut gs).split_at_mut(buf.geom.len());
-        js = j1;
-        gs = g1;
-        work.push((buf, j0, g0));
+    // Upper entries: chunk c owns the contiguous CSR range of its particles.
+    {
+        let mut work = Vec::with_capacity(nchunks);
+        let (mut js, mut gs) = (&mut nb.j[..], &mut nb.geom[..]);
+        for (c, buf) in nb.bufs.iter().enumerate() {
+            let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            let len = (nb.start[b] - nb.start[a]) as usize;
+            let (j0, j1) = std::mem::take(&mut js).split_at_mut(len);
+            let (g0, g1) = std::mem::take(&mut gs).split_at_mut(len * stride);
+            js = j1;
+            gs = g1;
+            work.push((a, buf, j0, g0));
+        }
+        let (start, lower) = (&nb.start, &nb.lower);
+        work.into_par_iter().for_each(|(a, buf, j, g)| {
+            let base = start[a] as usize;
+            let mut src = 0;
+            for (l, &cnt) in buf.counts.iter().enumerate() {
+                let i = a + l;
+                let dst = start[i] as usize + lower[i] as usize - base;
+                let cnt = cnt as usize;
+                j[dst..dst + cnt].copy_from_slice(&buf.j[src..src + cnt]);
+                g[dst * stride..(dst + cnt) * stride]
+                    .copy_from_slice(&buf.geom[src * stride..(src + cnt) * stride]);
+                src += cnt;
+            }
+        });
     }
-    work.into_par_iter().for_each(|(buf, j, g)| {
-        j.copy_from_slice(&buf.j);
-        g.copy_from_slice(&buf.geom);
-    });
+    // Lower entries, mirrored, in ascending source order.
+    nb.cursor.clear();
+    nb.cursor.extend_from_slice(&nb.start[..n]);
+    let mut i = 0usize;
+    for buf in &nb.bufs {
+        let mut src = 0;
+        for &cnt in &buf.counts {
+            for e in src..src + cnt as usize {
+                let j = buf.j[e] as usize;
+                let dst = nb.cursor[j] as usize;
+                nb.cursor[j] += 1;
+                nb.j[dst] = i as u32;
+                let g = &buf.geom[e * stride..(e + 1) * stride];
+                let o = &mut nb.geom[dst * stride..(dst + 1) * stride];
+                for k in 0..D::D {
+                    o[k] = -g[k];
+                }
+                o[D::D..].copy_from_slice(&g[D::D..]);
+            }
+            src += cnt as usize;
+            i += 1;
+        }
+    }
     nb.cell_start = cell_start;
 }
 

@@ -24,6 +24,8 @@ use tsph_sdk::{phase, DensityMode, Dim, Gradient, Scene, Vector};
 /// Wall time per phase (s).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct PhaseTimes {
+    /// Sorting particles by cell (included in `neighbours`).
+    pub sort: f64,
     /// Sorting and neighbour lists.
     pub neighbours: f64,
     /// Summation density and EOS.
@@ -360,6 +362,7 @@ impl<D: Dim> Sim<D> {
         let t0 = Instant::now();
         let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
         self.permute_all(&perm);
+        self.times.sort += t0.elapsed().as_secs_f64();
         neighbours::build::<D>(
             &self.grid,
             &self.stencil,
