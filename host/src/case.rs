@@ -132,6 +132,9 @@ pub struct Sph {
     pub artificial_viscosity: f64,
     /// Particle-shifting coefficient ζ (0: off; Sun et al. 2017 δ⁺-SPH form, see physics.rs).
     pub shifting: f64,
+    /// Verlet skin as a fraction of the kernel support: the list holds pairs within
+    /// support·(1 + skin) and is rebuilt when a particle has moved half the skin (0: every step).
+    pub verlet_skin: f64,
 }
 
 impl Default for Sph {
@@ -145,6 +148,7 @@ impl Default for Sph {
             viscosity: ViscosityForm::Morris,
             artificial_viscosity: 0.0,
             shifting: 0.0,
+            verlet_skin: 0.1,
         }
     }
 }
@@ -519,7 +523,7 @@ fn validate(c: &Case) -> Result<(), String> {
     )?;
     // The box must hold at least three kernel supports per edge (cell stencil, minimum image).
     let edge = res as f64;
-    let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max());
+    let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max() * (1.0 + c.sph.verlet_skin));
     if cells < 3.0 {
         return Err(format!(
             "the box is smaller than three kernel supports ({edge} particles per edge, support {} Δx): raise `resolution` or lower `sph.h_over_dx`",

@@ -112,8 +112,10 @@ pub struct Neighbours {
     pub start: Vec<u32>,
     /// Neighbour indices (self excluded), in cell order.
     pub j: Vec<u32>,
-    /// Per pair `dim + 3` values: `x_ij`, `r`, `W`, `F`.
+    /// Per pair `dim + 3` values: `x_ij`, `r`, `W`, `F` (W = F = 0 for pairs in the skin).
     pub geom: Vec<f64>,
+    /// Per pair: periodic image code of j as seen from i.
+    pub shift: Vec<u8>,
     /// First particle of each cell, `ncells + 1` (after sorting).
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
@@ -129,11 +131,11 @@ pub struct Neighbours {
 pub struct ChunkBuf {
     counts: Vec<u32>,
     j: Vec<u32>,
-    geom: Vec<f64>,
+    shift: Vec<u8>,
 }
 
 impl Neighbours {
-    /// Number of pairs (each unordered pair counted twice).
+    /// Number of listed pairs (each unordered pair counted twice; includes the skin).
     pub fn pairs(&self) -> usize {
         self.j.len()
     }
@@ -163,7 +165,7 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> (Vec<u32>, Vec<u32>) {
 
 /// A run of consecutive neighbouring cells `[first, last)` and the periodic image shift of their
 /// particles relative to the centre cell.
-pub type StencilCell = (u32, u32, [f64; 3]);
+pub type StencilCell = (u32, u32, [f64; 3], u8);
 
 /// Periodic stencil of every cell: the 3^d cells around it, sorted by index (so the neighbour
 /// order depends only on positions), each with its image shift so no minimum-image test is
@@ -181,31 +183,34 @@ pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
             }
             let reach = grid.reach;
             let range = |d: usize| if d < dim { -reach..=reach } else { 0..=0 };
-            let mut st: Vec<(u32, [f64; 3])> = Vec::with_capacity(125);
+            let mut st: Vec<(u32, [f64; 3], u8)> = Vec::with_capacity(125);
             for dz in range(2) {
                 for dy in range(1) {
                     for dx in range(0) {
                         let off = [dx, dy, dz];
                         let mut cc = 0usize;
                         let mut shift = [0.0; 3];
+                        let mut code = 0u8;
                         for d in (0..dim).rev() {
                             let raw = coord[d] as i64 + off[d];
                             let k = raw.rem_euclid(cells[d] as i64) as usize;
                             // A wrapped cell's particles are seen one box length away.
-                            shift[d] = (raw - k as i64).signum() as f64 * grid.size[d];
+                            let sgn = (raw - k as i64).signum();
+                            shift[d] = sgn as f64 * grid.size[d];
+                            code = code * 3 + (sgn + 1) as u8;
                             cc = cc * cells[d] + k;
                         }
-                        st.push((cc as u32, shift));
+                        st.push((cc as u32, shift, code));
                     }
                 }
             }
             st.sort_unstable_by_key(|c| c.0);
             // Cells adjacent in index with the same shift hold adjacent particles: merge them.
             let mut runs: Vec<StencilCell> = Vec::new();
-            for (c, sh) in st {
+            for (c, sh, code) in st {
                 match runs.last_mut() {
-                    Some(r) if r.1 == c && r.2 == sh => r.1 = c + 1,
-                    _ => runs.push((c, c + 1, sh)),
+                    Some(r) if r.1 == c && r.3 == code => r.1 = c + 1,
+                    _ => runs.push((c, c + 1, sh, code)),
                 }
             }
             runs
@@ -222,65 +227,117 @@ fn for_each_neighbour<D: Dim>(
     pos: &[D::V],
     r2max: f64,
     i: usize,
-    mut f: impl FnMut(usize, D::V, f64),
+    mut f: impl FnMut(usize, u8),
 ) {
     let xi = pos[i];
-    for (c0, c1, shift) in &stencil[grid.cell_of(xi)] {
+    for (c0, c1, shift, code) in &stencil[grid.cell_of(xi)] {
         let xs = xi - D::V::from_slice_(shift);
         // Half stencil: only j > i (the pair's lower index finds it).
         let lo = (cell_start[*c0 as usize] as usize).max(i + 1);
         for j in lo..cell_start[*c1 as usize] as usize {
-            let d = xs - pos[j];
-            let r2 = d.norm2();
-            if r2 < r2max {
-                f(j, d, r2);
+            if (xs - pos[j]).norm2() < r2max {
+                f(j, *code);
             }
         }
     }
 }
 
-/// Builds the neighbour list of particles already sorted by cell.
+/// The image shift of shift code `code` (base-3 digits, least significant for x; 1 = no shift),
+/// as built by [`stencils`].
+#[inline(always)]
+fn shift_of<D: Dim>(grid: &Grid, mut code: u8) -> D::V {
+    let mut v = D::V::ZERO;
+    for d in 0..D::D {
+        v.set(d, (code % 3) as f64 - 1.0);
+        code /= 3;
+    }
+    for d in 0..D::D {
+        v.set(d, v.get(d) * grid.size[d]);
+    }
+    v
+}
+
+/// Recomputes the pair geometry of every listed pair from the current positions: `x_ij` (the
+/// stored periodic image), `r`, and `W`, `F` (zero for pairs in the skin, r ≥ support).
+pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &mut Neighbours) {
+    let n = pos.len();
+    let stride = D::D + 3;
+    let r2max = kernel.support * kernel.support;
+    let nchunks = n.div_ceil(CHUNK);
+    nb.geom.resize(nb.j.len() * stride, 0.0);
+    let table: Vec<D::V> = (0..(3u8.pow(D::D as u32)))
+        .map(|c| shift_of::<D>(grid, c))
+        .collect();
+    let mut work = Vec::with_capacity(nchunks);
+    let mut gs = &mut nb.geom[..];
+    for c in 0..nchunks {
+        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        let len = (nb.start[b] - nb.start[a]) as usize;
+        let (g0, g1) = std::mem::take(&mut gs).split_at_mut(len * stride);
+        gs = g1;
+        work.push((a, b, g0));
+    }
+    let (start, js, shifts) = (&nb.start, &nb.j, &nb.shift);
+    work.into_par_iter().for_each(|(a, b, g)| {
+        let base = start[a] as usize;
+        for i in a..b {
+            let xi = pos[i];
+            for k in start[i] as usize..start[i + 1] as usize {
+                let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
+                let r2 = d.norm2();
+                let o = &mut g[(k - base) * stride..(k - base + 1) * stride];
+                for c in 0..D::D {
+                    o[c] = d.get(c);
+                }
+                let r = r2.sqrt();
+                o[D::D] = r;
+                let (w, f) = if r2 < r2max {
+                    kernel.eval(r)
+                } else {
+                    (0.0, 0.0)
+                };
+                o[D::D + 1] = w;
+                o[D::D + 2] = f;
+            }
+        }
+    });
+}
+
+/// Builds the neighbour list (indices and periodic image codes, no geometry) of particles
+/// already sorted by cell, for pairs closer than `radius` (support + Verlet skin).
 ///
-/// Each unordered pair is found and its kernel evaluated once, from its lower index (half
-/// stencil): chunks fill persistent buffers with their "upper" entries (j > i) in parallel, the
-/// upper parts are copied into the CSR in parallel, then one sequential pass writes the mirrored
-/// "lower" entries (x_ji = −x_ij, same r, W, F). Each list holds its lower entries (ascending i)
-/// then its upper entries (cell order), so the order depends only on positions.
+/// Each unordered pair is found once, from its lower index (half stencil): chunks fill
+/// persistent buffers with their "upper" entries (j > i) in parallel, the upper parts are copied
+/// into the CSR in parallel, then one sequential pass writes the mirrored "lower" entries. Each
+/// list holds its lower entries (ascending i) then its upper entries (cell order), so the order
+/// depends only on positions.
 pub fn build<D: Dim>(
     grid: &Grid,
     stencil: &[Vec<StencilCell>],
-    kernel: &Kernel,
+    radius: f64,
     pos: &[D::V],
     cell_start: Vec<u32>,
     nb: &mut Neighbours,
 ) {
     let n = pos.len();
-    let stride = D::D + 3;
-    let r2max = kernel.support * kernel.support;
+    let r2max = radius * radius;
     let nchunks = n.div_ceil(CHUNK);
+    let flip = 3u8.pow(D::D as u32) - 1;
     nb.bufs.resize_with(nchunks, Default::default);
     nb.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
         let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         buf.counts.clear();
         buf.j.clear();
-        buf.geom.clear();
+        buf.shift.clear();
         for i in a..b {
             let before = buf.j.len();
-            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, i, |j, d, r2| {
-                let r = r2.sqrt();
-                let (w, f) = kernel.eval(r);
+            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, i, |j, code| {
                 buf.j.push(j as u32);
-                for k in 0..D::D {
-                    buf.geom.push(d.get(k));
-                }
-                buf.geom.push(r);
-                buf.geom.push(w);
-                buf.geom.push(f);
+                buf.shift.push(code);
             });
             buf.counts.push((buf.j.len() - before) as u32);
         }
     });
-    // Lower counts, offsets.
     nb.lower.clear();
     nb.lower.resize(n, 0);
     for buf in &nb.bufs {
@@ -300,22 +357,21 @@ pub fn build<D: Dim>(
     }
     let total = nb.start[n] as usize;
     nb.j.resize(total, 0);
-    nb.geom.resize(total * stride, 0.0);
-    // Upper entries: chunk c owns the contiguous CSR range of its particles.
+    nb.shift.resize(total, 0);
     {
         let mut work = Vec::with_capacity(nchunks);
-        let (mut js, mut gs) = (&mut nb.j[..], &mut nb.geom[..]);
+        let (mut js, mut ss) = (&mut nb.j[..], &mut nb.shift[..]);
         for (c, buf) in nb.bufs.iter().enumerate() {
             let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
             let len = (nb.start[b] - nb.start[a]) as usize;
             let (j0, j1) = std::mem::take(&mut js).split_at_mut(len);
-            let (g0, g1) = std::mem::take(&mut gs).split_at_mut(len * stride);
+            let (s0, s1) = std::mem::take(&mut ss).split_at_mut(len);
             js = j1;
-            gs = g1;
-            work.push((a, buf, j0, g0));
+            ss = s1;
+            work.push((a, buf, j0, s0));
         }
         let (start, lower) = (&nb.start, &nb.lower);
-        work.into_par_iter().for_each(|(a, buf, j, g)| {
+        work.into_par_iter().for_each(|(a, buf, j, sh)| {
             let base = start[a] as usize;
             let mut src = 0;
             for (l, &cnt) in buf.counts.iter().enumerate() {
@@ -323,16 +379,14 @@ pub fn build<D: Dim>(
                 let dst = start[i] as usize + lower[i] as usize - base;
                 let cnt = cnt as usize;
                 j[dst..dst + cnt].copy_from_slice(&buf.j[src..src + cnt]);
-                g[dst * stride..(dst + cnt) * stride]
-                    .copy_from_slice(&buf.geom[src * stride..(src + cnt) * stride]);
+                sh[dst..dst + cnt].copy_from_slice(&buf.shift[src..src + cnt]);
                 src += cnt;
             }
         });
     }
-    // Lower entries, mirrored, in ascending source order.
     nb.cursor.clear();
     nb.cursor.extend_from_slice(&nb.start[..n]);
-    let mut i = 0usize;
+    let mut i = 0u32;
     for buf in &nb.bufs {
         let mut src = 0;
         for &cnt in &buf.counts {
@@ -340,13 +394,9 @@ pub fn build<D: Dim>(
                 let j = buf.j[e] as usize;
                 let dst = nb.cursor[j] as usize;
                 nb.cursor[j] += 1;
-                nb.j[dst] = i as u32;
-                let g = &buf.geom[e * stride..(e + 1) * stride];
-                let o = &mut nb.geom[dst * stride..(dst + 1) * stride];
-                for k in 0..D::D {
-                    o[k] = -g[k];
-                }
-                o[D::D..].copy_from_slice(&g[D::D..]);
+                nb.j[dst] = i;
+                // The mirrored pair sees the opposite image.
+                nb.shift[dst] = flip - buf.shift[e];
             }
             src += cnt as usize;
             i += 1;
@@ -379,7 +429,7 @@ mod tests {
 
     fn check<D: Dim>(dim: usize, n: usize, size: [f64; 3]) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let grid = Grid::new(dim, size, 0.3).unwrap();
+        let grid = Grid::new(dim, size, 0.33).unwrap();
         let kernel = Kernel::new(KernelKind::WendlandC2, dim, 0.15);
         let pos: Vec<D::V> = (0..n)
             .map(|_| {
@@ -396,15 +446,20 @@ mod tests {
         build::<D>(
             &grid,
             &stencils(&grid),
-            &kernel,
+            kernel.support * 1.1,
             &sorted,
             cell_start,
             &mut nb,
         );
+        update_geometry::<D>(&grid, &kernel, &sorted, &mut nb);
         let bf = brute(&grid, &sorted, kernel.support);
         let mut wraps = 0;
         for i in 0..n {
-            let mut got: Vec<u32> = nb.j[nb.start[i] as usize..nb.start[i + 1] as usize].to_vec();
+            // Pairs in the skin carry W = 0; the others must be exactly the brute-force set.
+            let mut got: Vec<u32> = (nb.start[i] as usize..nb.start[i + 1] as usize)
+                .filter(|&k| nb.geom[k * (D::D + 3) + D::D] < kernel.support)
+                .map(|k| nb.j[k])
+                .collect();
             got.sort();
             assert_eq!(got, bf[i], "particle {i}");
             for k in nb.start[i] as usize..nb.start[i + 1] as usize {

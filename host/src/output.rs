@@ -155,11 +155,14 @@ impl Snapshots {
         s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <UnstructuredGrid>\n");
         let _ = writeln!(s, "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"0\">");
         s.push_str("      <Points>\n");
+        // Positions are wrapped only at list rebuilds; show them inside the box.
+        let wrapped: Vec<D::V> = sim.pos.iter().map(|x| sim.grid.wrap(*x)).collect();
+        let wrapped = &wrapped;
         data_array(
             &mut s,
             "position",
             3,
-            (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { sim.pos[i].get(d) } else { 0.0 })),
+            (0..n).flat_map(|i| (0..3).map(move |d| if d < dim { wrapped[i].get(d) } else { 0.0 })),
         );
         s.push_str("      </Points>\n      <PointData>\n");
         let vec3 = |v: &[D::V], i: usize, d: usize| if d < dim { v[i].get(d) } else { 0.0 };

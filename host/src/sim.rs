@@ -94,6 +94,12 @@ pub struct Sim<D: Dim> {
     pub rates: Vec<Vec<f64>>,
     /// Neighbour list of the current positions.
     pub nb: Neighbours,
+    /// Positions at the last list build (Verlet reference).
+    pub pos_ref: Vec<D::V>,
+    /// Verlet skin (m).
+    pub skin: f64,
+    /// Number of list builds.
+    pub rebuilds: u64,
     /// Time.
     pub t: f64,
     /// Steps taken.
@@ -156,7 +162,8 @@ impl<D: Dim> Sim<D> {
         for s in size.iter_mut().take(dim) {
             *s = edge;
         }
-        let grid = Grid::new(dim, size, kernel.support)?;
+        let skin = case.sph.verlet_skin * kernel.support;
+        let grid = Grid::new(dim, size, kernel.support + skin)?;
         let nu = nu_of(case);
         let pr = Params {
             dim,
@@ -276,6 +283,9 @@ impl<D: Dim> Sim<D> {
             fields_half: Vec::new(),
             rates: Vec::new(),
             nb: Neighbours::default(),
+            pos_ref: Vec::new(),
+            skin,
+            rebuilds: 0,
             pos,
             t: 0.0,
             step: 0,
@@ -357,20 +367,36 @@ impl<D: Dim> Sim<D> {
         }
     }
 
-    /// Sorts by cell and builds the neighbour list of the current positions.
+    /// Keeps the neighbour list valid: when some particle has moved more than half the Verlet skin
+    /// since the last build, wraps positions into the box, sorts by cell and rebuilds the list
+    /// (radius support + skin); then recomputes every pair's geometry at the current positions.
     pub fn neighbours(&mut self) {
         let t0 = Instant::now();
-        let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
-        self.permute_all(&perm);
-        self.times.sort += t0.elapsed().as_secs_f64();
-        neighbours::build::<D>(
-            &self.grid,
-            &self.stencil,
-            &self.kernel,
-            &self.pos,
-            cell_start,
-            &mut self.nb,
-        );
+        let half_skin2 = 0.25 * self.skin * self.skin;
+        let stale = self.pos_ref.len() != self.pos.len()
+            || self
+                .pos
+                .par_iter()
+                .zip(self.pos_ref.par_iter())
+                .any(|(x, r)| (*x - *r).norm2() >= half_skin2);
+        if stale {
+            let grid = &self.grid;
+            self.pos.par_iter_mut().for_each(|x| *x = grid.wrap(*x));
+            let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
+            self.permute_all(&perm);
+            self.times.sort += t0.elapsed().as_secs_f64();
+            neighbours::build::<D>(
+                &self.grid,
+                &self.stencil,
+                self.kernel.support + self.skin,
+                &self.pos,
+                cell_start,
+                &mut self.nb,
+            );
+            self.pos_ref.clone_from(&self.pos);
+            self.rebuilds += 1;
+        }
+        neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
 
@@ -630,7 +656,6 @@ impl<D: Dim> Sim<D> {
     pub fn advance(&mut self, dt: f64) -> Result<(), String> {
         let t0 = Instant::now();
         let half = 0.5 * dt;
-        let grid = &self.grid;
         let continuity = self.pr.density == DensityMode::Continuity;
         self.vel_half
             .par_iter_mut()
@@ -639,7 +664,8 @@ impl<D: Dim> Sim<D> {
             .zip(self.acc.par_iter().zip(self.shift.par_iter()))
             .for_each(|(((vh, v), x), (a, s))| {
                 *vh = *v + *a * half;
-                *x = grid.wrap(*x + (*vh + *s) * dt);
+                // Not wrapped here: the list's image shifts stay valid until the next build.
+                *x = *x + (*vh + *s) * dt;
                 *v = *vh + *a * half;
             });
         if continuity {
