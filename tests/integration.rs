@@ -5,6 +5,7 @@
 mod util;
 
 mod cases;
+mod closures;
 mod errors;
 mod plugins;
 mod tgv;

@@ -230,6 +230,9 @@ impl Instance {
                 "closure `{name}` requires a linear equation of state: set `eos.gamma = 1`"
             ));
         }
+        if r.no_background_pressure && scene.background_pressure != 0.0 {
+            return Err(format!("closure `{name}` applies its own background pressure: set `eos.background_pressure = 0`"));
+        }
         if !r.dims.is_empty() && !r.dims.contains(&scene.dim) {
             return Err(format!(
                 "closure `{name}` supports dimension {:?} only: change `dimension`",

@@ -788,3 +788,5 @@ macro_rules! export_closure {
         };
     };
 }
+
+pub mod testkit;

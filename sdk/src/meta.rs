@@ -217,6 +217,9 @@ pub struct Requires {
     pub linear_eos: bool,
     /// Allowed dimensions (empty: any).
     pub dims: Vec<u32>,
+    /// No EOS background pressure (`eos.background_pressure = 0`), e.g. because the closure
+    /// applies its own background pressure to the transport velocity only.
+    pub no_background_pressure: bool,
 }
 
 /// Everything the host needs to know to schedule a closure. `Spec::default()` keeps the host's

@@ -1,0 +1,210 @@
+//! Test kit for closure authors: run one phase of a closure on hand-made particle data, in
+//! process, through the same ABI object and chunk driver the host uses.
+//!
+//! ```ignore
+//! let obj = tsph_sdk::create::<MyClosure>("c1 = 2.0", &scene_json)?;
+//! let mut s = Inputs::<D2>::new(1000);
+//! s.grad_v = vec![...];
+//! let out = run_phase(&obj, &s, tsph_sdk::phase::POST)?;
+//! ```
+
+use crate::abi::{ChunkIn, ChunkOut, ClosureBox, StepInfo};
+use crate::{Dim, Spec, Vector};
+use abi_stable::std_types::{RSlice, RSliceMut};
+
+/// Per-particle inputs of a phase call (all arrays `n` long; empty derived arrays mean "not
+/// computed"). Neighbours: `nbr[i]` lists `(j, x_ij, W, F)`.
+#[derive(Clone, Debug)]
+pub struct Inputs<D: Dim> {
+    /// Step values (phase is set by [`run_phase`]).
+    pub info: StepInfo,
+    /// Ids.
+    pub id: Vec<u64>,
+    /// Positions.
+    pub pos: Vec<D::V>,
+    /// Velocities.
+    pub vel: Vec<D::V>,
+    /// Densities.
+    pub rho: Vec<f64>,
+    /// Pressures.
+    pub p: Vec<f64>,
+    /// Masses.
+    pub mass: Vec<f64>,
+    /// Eddy viscosity (empty: none).
+    pub nu_t: Vec<f64>,
+    /// Host acceleration (empty: none).
+    pub acc: Vec<D::V>,
+    /// Neighbours per particle: (j, x_ij, W, F).
+    pub nbr: Vec<Vec<(usize, D::V, f64, f64)>>,
+    /// Velocity gradient.
+    pub grad_v: Vec<D::M>,
+    /// Smoothed velocity.
+    pub smoothed_v: Vec<D::V>,
+    /// Gradient of the smoothed velocity.
+    pub grad_smoothed_v: Vec<D::M>,
+    /// Density gradient.
+    pub grad_rho: Vec<D::V>,
+    /// Own fields, flat, `n·components` each.
+    pub fields: Vec<Vec<f64>>,
+}
+
+impl<D: Dim> Inputs<D> {
+    /// `n` particles at rest, ρ = m = 1, ids 0..n, no neighbours, dt = 1e-3, seed 1.
+    pub fn new(n: usize) -> Self {
+        Inputs {
+            info: StepInfo {
+                phase: 0,
+                dim: D::D as u32,
+                step: 1,
+                t: 0.0,
+                dt: 1e-3,
+                seed: 1,
+                n: n as u64,
+            },
+            id: (0..n as u64).collect(),
+            pos: vec![D::V::ZERO; n],
+            vel: vec![D::V::ZERO; n],
+            rho: vec![1.0; n],
+            p: vec![0.0; n],
+            mass: vec![1.0; n],
+            nu_t: Vec::new(),
+            acc: Vec::new(),
+            nbr: vec![Vec::new(); n],
+            grad_v: Vec::new(),
+            smoothed_v: Vec::new(),
+            grad_smoothed_v: Vec::new(),
+            grad_rho: Vec::new(),
+            fields: Vec::new(),
+        }
+    }
+}
+
+/// What one phase wrote.
+#[derive(Clone, Debug)]
+pub struct Outputs<D: Dim> {
+    /// Acceleration added.
+    pub acc: Vec<D::V>,
+    /// Density rate added.
+    pub drho: Vec<f64>,
+    /// Shift added.
+    pub shift: Vec<D::V>,
+    /// Eddy viscosity.
+    pub nu_t: Vec<f64>,
+    /// Own-field outputs (values or rates).
+    pub fields: Vec<Vec<f64>>,
+    /// dt bound.
+    pub dt: f64,
+}
+
+/// The closure's declared spec.
+pub fn spec(obj: &ClosureBox) -> Spec {
+    serde_json::from_str(obj.spec_json().as_str()).unwrap_or_default()
+}
+
+/// Runs `phase` on all particles in one chunk; own-field outputs start from `inp.fields` (or 0).
+pub fn run_phase<D: Dim>(
+    obj: &ClosureBox,
+    inp: &Inputs<D>,
+    phase: u32,
+) -> Result<Outputs<D>, String> {
+    let n = inp.id.len();
+    let sp = spec(obj);
+    let mut start = vec![0u32];
+    let mut nbr_j = Vec::new();
+    let mut geom = Vec::new();
+    for l in &inp.nbr {
+        for &(j, dx, w, f) in l {
+            nbr_j.push(j as u32);
+            for c in 0..D::D {
+                geom.push(dx.get(c));
+            }
+            geom.push(dx.norm());
+            geom.push(w);
+            geom.push(f);
+        }
+        start.push(nbr_j.len() as u32);
+    }
+    let flat = |v: &[D::V]| -> Vec<f64> { bytemuck::cast_slice(v).to_vec() };
+    let flatm = |v: &[D::M]| -> Vec<f64> { bytemuck::cast_slice(v).to_vec() };
+    let (pos, vel, acc_in) = (flat(&inp.pos), flat(&inp.vel), flat(&inp.acc));
+    let (gv, sv, gsv, gr) = (
+        flatm(&inp.grad_v),
+        flat(&inp.smoothed_v),
+        flatm(&inp.grad_smoothed_v),
+        flat(&inp.grad_rho),
+    );
+    let ncomp: Vec<usize> = sp.fields.iter().map(|f| f.kind.components(D::D)).collect();
+    let fields_in: Vec<Vec<f64>> = ncomp
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            inp.fields
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| vec![0.0; n * c])
+        })
+        .collect();
+    let fin: Vec<RSlice<'_, f64>> = fields_in.iter().map(|f| RSlice::from_slice(f)).collect();
+    let ci = ChunkIn {
+        info: StepInfo {
+            phase,
+            n: n as u64,
+            dim: D::D as u32,
+            ..inp.info
+        },
+        start: 0,
+        end: n as u64,
+        id: RSlice::from_slice(&inp.id),
+        pos: RSlice::from_slice(&pos),
+        vel: RSlice::from_slice(&vel),
+        rho: RSlice::from_slice(&inp.rho),
+        p: RSlice::from_slice(&inp.p),
+        mass: RSlice::from_slice(&inp.mass),
+        nu_t: RSlice::from_slice(&inp.nu_t),
+        acc: RSlice::from_slice(&acc_in),
+        nbr_start: RSlice::from_slice(&start),
+        nbr_j: RSlice::from_slice(&nbr_j),
+        nbr_geom: RSlice::from_slice(&geom),
+        grad_v: RSlice::from_slice(&gv),
+        smoothed_v: RSlice::from_slice(&sv),
+        grad_smoothed_v: RSlice::from_slice(&gsv),
+        grad_rho: RSlice::from_slice(&gr),
+        fields: RSlice::from_slice(&fin),
+    };
+    let mut acc = vec![0.0; n * D::D];
+    let mut drho = vec![0.0; n];
+    let mut shift = vec![0.0; n * D::D];
+    let mut nu_t = if sp.eddy_viscosity {
+        vec![0.0; n]
+    } else {
+        Vec::new()
+    };
+    let mut fout = fields_in.clone();
+    let dt;
+    {
+        let mut fo: Vec<RSliceMut<'_, f64>> = fout
+            .iter_mut()
+            .map(|f| RSliceMut::from_mut_slice(f))
+            .collect();
+        let mut co = ChunkOut {
+            acc: RSliceMut::from_mut_slice(&mut acc),
+            drho: RSliceMut::from_mut_slice(&mut drho),
+            shift: RSliceMut::from_mut_slice(&mut shift),
+            nu_t: RSliceMut::from_mut_slice(&mut nu_t),
+            fields: RSliceMut::from_mut_slice(&mut fo),
+        };
+        dt = obj
+            .run_chunk(&ci, &mut co)
+            .into_result()
+            .map_err(|e| e.to_string())?;
+    }
+    let vecs = |v: Vec<f64>| -> Vec<D::V> { v.chunks(D::D).map(D::V::from_slice_).collect() };
+    Ok(Outputs {
+        acc: vecs(acc),
+        drho,
+        shift: vecs(shift),
+        nu_t,
+        fields: fout,
+        dt,
+    })
+}

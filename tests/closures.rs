@@ -1,0 +1,117 @@
+//! The seed's closures (glm, msph) through the plugin boundary, on the host.
+
+use crate::util::*;
+use tsph::sim::Sim;
+use tsph_sdk::D2;
+
+const GLM: &str = "[closure]\nlibrary = \"libglm.so\"\n[closure.params]\nmixing_length_dx = 1.0\n";
+
+fn run_bin(case: &std::path::Path, out: &std::path::Path, threads: &str, extra: &[&str]) -> String {
+    let bins = bin_dir();
+    let mut args = vec![
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--plugin-dir",
+        bins.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = tsph_cmd(&args, &[("RAYON_NUM_THREADS", threads)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read_to_string(out.join("energy.csv")).unwrap()
+}
+
+/// GLM's noise comes from a counter-based stream: the same seed gives bit-identical runs on 1
+/// and 2 threads; another seed gives another run.
+#[test]
+fn glm_is_reproducible_across_threads_and_seed_dependent() {
+    let dir = tmp("glm-repro");
+    let case = write_case(&dir, "g.toml", &small_tgv2d(GLM));
+    let a = run_bin(&case, &dir.join("a"), "1", &[]);
+    let b = run_bin(&case, &dir.join("b"), "2", &[]);
+    assert_eq!(a, b);
+    let c = run_bin(&case, &dir.join("c"), "2", &["--set", "seed=2"]);
+    assert_ne!(a, c);
+    // The noise is active: without it the run differs too.
+    let d = run_bin(
+        &case,
+        &dir.join("d"),
+        "2",
+        &["--set", "closure.params.noise=false"],
+    );
+    assert_ne!(a, d);
+    let s = summary(&dir.join("a"));
+    assert_eq!(s["closure"]["name"], "glm");
+    assert!(s["closure"]["library"]
+        .as_str()
+        .unwrap()
+        .ends_with("libglm.so"));
+}
+
+fn msph_case(extra_flow: &str) -> String {
+    format!(
+        "dimension = 2\nresolution = 30\nt_end = 0.2\n[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\n{extra_flow}\n\
+         [sph]\ndensity = \"summation\"\n[output]\nevery = 0.01\nsnapshots = false\n[closure]\nname = \"msph\"\n"
+    )
+}
+
+/// A perturbed lattice (almost at rest) relaxes towards uniformity under the background-pressure
+/// transport velocity: the spread of particle volumes (summation density) falls by at least 2×.
+#[test]
+fn msph_relaxes_a_perturbed_lattice() {
+    let dir = tmp("msph-relax");
+    let case = write_case(
+        &dir,
+        "r.toml",
+        &msph_case("velocity = 1e-9\nperturbation = 0.3"),
+    );
+    let lc = tsph::case::load(&case, &[]).unwrap();
+    let plugin = tsph::closures::Plugin::load(&plugin("msph")).unwrap();
+    let mut sim = Sim::<D2>::new(&lc.case).unwrap();
+    let inst = plugin
+        .create(&lc.case.closure.as_ref().unwrap().params, &sim.scene)
+        .unwrap();
+    sim.attach(inst).unwrap();
+    sim.evaluate(0.0).unwrap();
+    let spread = |rho: &[f64]| {
+        let m = rho.iter().sum::<f64>() / rho.len() as f64;
+        (rho.iter().map(|r| (r - m).powi(2)).sum::<f64>() / rho.len() as f64).sqrt() / m
+    };
+    let s0 = spread(&sim.rho);
+    for _ in 0..200 {
+        let dt = sim.compute_dt();
+        sim.advance(dt).unwrap();
+    }
+    let s1 = spread(&sim.rho);
+    eprintln!("volume spread {s0:.4e} -> {s1:.4e}");
+    assert!(s1 < 0.5 * s0, "spread {s0} -> {s1}");
+}
+
+/// mSPH's pair forces are antisymmetric: the periodic TGV keeps its momentum at round-off.
+#[test]
+fn msph_conserves_momentum() {
+    let dir = tmp("msph-momentum");
+    let case = write_case(&dir, "m.toml", &msph_case("perturbation = 0.1"));
+    run_case(&case, &dir.join("out"), &[], None).unwrap();
+    for c in ["momentum_x", "momentum_y"] {
+        let worst = column(&dir.join("out/energy.csv"), c)
+            .iter()
+            .fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!(worst < 1e-13, "{c} drifted to {worst}");
+    }
+}
+
+/// mSPH's requirements are checked before step 0, naming the key.
+#[test]
+fn msph_requires_summation_density() {
+    let dir = tmp("msph-requires");
+    let case = write_case(
+        &dir,
+        "q.toml",
+        &msph_case("").replace("density = \"summation\"", "density = \"continuity\""),
+    );
+    let e = run_case(&case, &dir.join("out"), &[], None).unwrap_err();
+    assert!(e.contains("msph") && e.contains("sph.density"), "{e}");
+}
