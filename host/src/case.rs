@@ -44,6 +44,52 @@ pub struct Case {
     /// Turbulence closure (absent: standard SPH).
     #[serde(default)]
     pub closure: Option<ClosureSel>,
+    /// Energy spectra.
+    #[serde(default)]
+    pub spectrum: SpectrumSel,
+    /// Reference data to compare with.
+    #[serde(default)]
+    pub reference: Option<ReferenceSel>,
+}
+
+/// Energy spectra written at chosen times.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpectrumSel {
+    /// Times (s) at which `spectrum_<t>.csv` is written (steps land on them).
+    pub times: Vec<f64>,
+    /// Interpolation to the grid.
+    pub interpolation: crate::spectrum::Interpolation,
+    /// Grid points per edge (0: `resolution`).
+    pub grid: u64,
+    /// Slope fit range in integer wavenumbers (0: initial peak + 1 to grid/4).
+    pub k_min: u64,
+    /// Upper end of the fit range (0: grid/4).
+    pub k_max: u64,
+}
+
+impl Default for SpectrumSel {
+    fn default() -> Self {
+        SpectrumSel { times: Vec::new(), interpolation: crate::spectrum::Interpolation::Mls, grid: 0, k_min: 0, k_max: 0 }
+    }
+}
+
+/// A reference dissipation curve ε(t).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSel {
+    /// File, relative to the case file.
+    pub dissipation: String,
+    /// Column of t (0-based).
+    #[serde(default)]
+    pub time_column: usize,
+    /// Column of ε (0-based).
+    #[serde(default = "two")]
+    pub dissipation_column: usize,
+}
+
+fn two() -> usize {
+    2
 }
 
 fn one() -> u64 {
@@ -529,6 +575,12 @@ fn validate(c: &Case) -> Result<(), String> {
             "the box is smaller than three kernel supports ({edge} particles per edge, support {} Δx): raise `resolution` or lower `sph.h_over_dx`",
             c.sph.h_over_dx * c.sph.kernel.q_max()
         ));
+    }
+    for &t in &c.spectrum.times {
+        check(t.is_finite() && t >= 0.0, "spectrum.times", "finite and >= 0", t)?;
+    }
+    if c.spectrum.grid > 1024 || (c.spectrum.grid as f64).powi(c.dimension as i32) > 1e9 {
+        return Err(format!("key `spectrum.grid` = {} is too large", c.spectrum.grid));
     }
     if let Some(cl) = &c.closure {
         match (&cl.name, &cl.library) {

@@ -8,6 +8,8 @@ pub mod kernel;
 pub mod neighbours;
 pub mod output;
 pub mod physics;
+pub mod reference;
+pub mod spectrum;
 pub mod sim;
 
 use case::{FlowKind, LoadedCase};
@@ -233,6 +235,7 @@ fn run_dim<D: Dim>(
 
     let wall0 = Instant::now();
     let mut rows: Vec<Diag> = Vec::new();
+    let mut spectra: Vec<Value> = Vec::new();
     let failure = (|| -> Result<(), String> {
         sim.evaluate(0.0)?;
         let closure_name = sim
@@ -261,6 +264,13 @@ fn run_dim<D: Dim>(
         let mut next_snap = 1u64;
         let dt0 = sim.compute_dt();
         let progress = ProgressLazy::new(opts.progress, case.t_end);
+        let mut spec_times: Vec<f64> = case.spectrum.times.iter().copied().filter(|&t| t <= case.t_end).collect();
+        spec_times.sort_by(f64::total_cmp);
+        let mut next_spec = 0;
+        while next_spec < spec_times.len() && spec_times[next_spec] <= 0.0 {
+            spectra.push(write_spectrum(&sim, out)?);
+            next_spec += 1;
+        }
         while sim.t < case.t_end * (1.0 - 1e-12) {
             if case.time.max_steps > 0 && sim.step >= case.time.max_steps {
                 break;
@@ -275,8 +285,11 @@ fn run_dim<D: Dim>(
                     sim.step, sim.t
                 ));
             }
-            // Land exactly on output times and on t_end.
-            let target = ((next_out as f64) * every).min(case.t_end);
+            // Land exactly on output times, spectrum times and t_end.
+            let mut target = ((next_out as f64) * every).min(case.t_end);
+            if let Some(&ts) = spec_times.get(next_spec) {
+                target = target.min(ts);
+            }
             if sim.t + dt >= target - 1e-12 * target.max(1.0) {
                 dt = target - sim.t;
             } else if sim.t + 2.0 * dt > target {
@@ -299,6 +312,10 @@ fn run_dim<D: Dim>(
                 return Err(format!("failed at step {}, t = {:.6}{closure_name}: the closure's time-step bound is {} (must be > 0)", sim.step, sim.t, sim.closure_dt));
             }
             let t_out = Instant::now();
+            while next_spec < spec_times.len() && sim.t >= spec_times[next_spec] - 1e-12 {
+                spectra.push(write_spectrum(&sim, out)?);
+                next_spec += 1;
+            }
             let at_out =
                 sim.t >= (next_out as f64) * every - 1e-12 || sim.t >= case.t_end * (1.0 - 1e-12);
             if at_out {
@@ -335,6 +352,9 @@ fn run_dim<D: Dim>(
         Ok(())
     })();
     energy.sync();
+    if let Err(e) = energy.finish(&mut rows) {
+        eprintln!("tsph: warning: {e}");
+    }
     let wall = wall0.elapsed().as_secs_f64();
     let n = sim.n() as f64;
     let steps = sim.step as f64;
@@ -368,6 +388,23 @@ fn run_dim<D: Dim>(
         }
         errors.insert("velocity_l2".into(), json!((num / den).sqrt()));
     }
+    if complete {
+        if let Some(r) = &case.reference {
+            let path = lc.dir.join(&r.dissipation);
+            match reference::Curve::read(&path, r.time_column, r.dissipation_column) {
+                Ok(curve) => {
+                    let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
+                    let e: Vec<f64> = rows.iter().map(|r| r.dissipation).collect();
+                    if let Some((l2, pk, pt)) = reference::dissipation_errors(&t, &e, &curve) {
+                        errors.insert("dissipation_l2".into(), json!(l2));
+                        errors.insert("dissipation_peak".into(), json!(pk));
+                        errors.insert("dissipation_peak_time".into(), json!(pt));
+                    }
+                }
+                Err(e) => eprintln!("tsph: warning: {e}"),
+            }
+        }
+    }
     let status = match &failure {
         Ok(()) if complete => "complete",
         Ok(()) => "incomplete",
@@ -392,6 +429,9 @@ fn run_dim<D: Dim>(
         "pair_passes_per_step": sim.pair_passes,
         "phase_seconds": sim.times,
         "errors": errors,
+        "spectrum": spectra.last(),
+        "spectra": spectra,
+        "reference": case.reference.as_ref().map(|r| lc.dir.join(&r.dissipation).display().to_string()),
         "tsph_version": env!("CARGO_PKG_VERSION"),
         "sdk_version": tsph_sdk::SDK_VERSION,
         "effective_case": toml::from_str::<toml::Table>(&lc.effective_toml).ok(),
@@ -402,6 +442,41 @@ fn run_dim<D: Dim>(
         Ok(()) => Ok(summary),
         Err(e) => Err(RunError::Run(e)),
     }
+}
+
+/// Computes and writes `spectrum_<t>.csv` of the current state; returns its summary entry.
+fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
+    let sel = &sim.case.spectrum;
+    let ng = if sel.grid > 0 { sel.grid } else { sim.case.resolution } as usize;
+    let dim = D::D;
+    let l = sim.grid.size[0];
+    let to3 = |v: D::V| {
+        let mut a = [0.0; 3];
+        for (d, x) in a.iter_mut().enumerate().take(dim) {
+            *x = v.get(d);
+        }
+        a
+    };
+    let pos: Vec<[f64; 3]> = sim.pos.iter().map(|x| to3(sim.grid.wrap(*x))).collect();
+    let vel: Vec<[f64; 3]> = sim.vel.iter().map(|v| to3(*v)).collect();
+    let vol: Vec<f64> = sim.mass.iter().zip(&sim.rho).map(|(m, r)| m / r).collect();
+    let field = spectrum::to_grid(dim, l, ng, &pos, &vel, &vol, &sim.kernel, sel.interpolation);
+    let e = spectrum::spectrum(dim, ng, &field);
+    // Fit above the initial peak (TGV: |n| = modes·√d) up to a quarter of the grid.
+    let peak = match sim.case.flow.kind {
+        FlowKind::TaylorGreen2d => (sim.case.flow.modes as f64 * 2f64.sqrt()).round() as usize,
+        FlowKind::TaylorGreen3d => 2,
+    };
+    let k_min = if sel.k_min > 0 { sel.k_min as usize } else { peak + 1 };
+    let k_max = if sel.k_max > 0 { sel.k_max as usize } else { (ng / 4).max(k_min + 2) };
+    let slope = spectrum::slope(&e, k_min, k_max);
+    let mut csv = String::from("k,energy\n");
+    for (k, v) in e.iter().enumerate() {
+        csv.push_str(&format!("{k},{v:.17e}\n"));
+    }
+    let name = format!("spectrum_{:.4}.csv", sim.t);
+    output::write_atomic(&out.join(&name), csv.as_bytes())?;
+    Ok(json!({"t": sim.t, "file": name, "slope": slope, "k_min": k_min, "k_max": k_max, "grid": ng, "interpolation": sel.interpolation}))
 }
 
 /// A progress bar that appears only once a run has taken more than two seconds, and only on a

@@ -35,6 +35,14 @@ pub struct Diag {
     pub kinetic_energy: f64,
     /// Exact value (NaN where unknown).
     pub kinetic_energy_exact: f64,
+    /// −dE/dt from the time series (backward difference while running, central in the final file).
+    pub dissipation: f64,
+    /// Enstrophy `ζ = (1/|Ω|) Σ V ½|ω|²`.
+    pub enstrophy: f64,
+    /// `2 ν ζ`.
+    pub dissipation_enstrophy: f64,
+    /// `(1/|Ω|) Σ V 2 ν_t S:S` (NaN without an eddy viscosity).
+    pub dissipation_model: f64,
     /// Total momentum `Σ m u`.
     pub momentum: [f64; 3],
     /// max |u| / c0.
@@ -45,7 +53,7 @@ pub struct Diag {
     pub dt: f64,
 }
 
-/// Computes the diagnostics of the current state.
+/// Computes the diagnostics of the current state (vorticity from a fresh plain-gradient pass).
 pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag {
     let mut e = 0.0;
     let mut mom = [0.0; 3];
@@ -60,10 +68,16 @@ pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag 
             mom[d] += m * v.get(d);
         }
     }
+    let (zeta, eps_model) = sim.enstrophy_and_model_dissipation();
+    let vol = sim.box_volume();
     Diag {
         t: sim.t,
-        kinetic_energy: e / (sim.pr.rho0 * sim.box_volume()),
+        kinetic_energy: e / (sim.pr.rho0 * vol),
         kinetic_energy_exact: exact_e.unwrap_or(f64::NAN),
+        dissipation: f64::NAN,
+        enstrophy: zeta,
+        dissipation_enstrophy: 2.0 * sim.pr.nu * zeta,
+        dissipation_model: eps_model,
         momentum: mom,
         max_mach: vmax2.sqrt() / sim.pr.c0,
         step: sim.step,
@@ -71,45 +85,91 @@ pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag 
     }
 }
 
-/// The append-only energy table.
+/// −dE/dt at each row: central differences inside (non-uniform spacing), one-sided at the ends.
+pub fn dissipation_series(rows: &mut [Diag]) {
+    let n = rows.len();
+    if n < 2 {
+        return;
+    }
+    let e: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.kinetic_energy)).collect();
+    for k in 0..n {
+        let (a, b) = if k == 0 { (0, 1) } else if k == n - 1 { (n - 2, n - 1) } else { (k - 1, k + 1) };
+        rows[k].dissipation = -(e[b].1 - e[a].1) / (e[b].0 - e[a].0);
+    }
+}
+
+/// The energy table: rows are appended as the run goes (so a crash keeps them), and the file is
+/// rewritten atomically at the end with central-difference dissipation.
 pub struct EnergyCsv {
     file: File,
+    path: PathBuf,
     dim: usize,
+    last: Option<(f64, f64)>,
 }
 
 impl EnergyCsv {
-    /// Creates `energy.csv` with its header.
-    pub fn create(dir: &Path, dim: usize) -> Result<EnergyCsv, String> {
-        let path = dir.join("energy.csv");
-        let mut file =
-            File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-        let mut h = String::from("t,kinetic_energy,kinetic_energy_exact,momentum_x,momentum_y");
+    fn header(dim: usize) -> String {
+        let mut h = String::from(
+            "t,kinetic_energy,kinetic_energy_exact,dissipation,enstrophy,dissipation_enstrophy,dissipation_model,momentum_x,momentum_y",
+        );
         if dim == 3 {
             h.push_str(",momentum_z");
         }
         h.push_str(",max_mach,step,dt\n");
-        file.write_all(h.as_bytes()).map_err(|e| e.to_string())?;
-        Ok(EnergyCsv { file, dim })
+        h
     }
 
-    /// Appends a row.
-    pub fn row(&mut self, d: &Diag) -> Result<(), String> {
+    fn line(dim: usize, d: &Diag) -> String {
         let mut s = format!(
-            "{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
-            d.t, d.kinetic_energy, d.kinetic_energy_exact, d.momentum[0], d.momentum[1]
+            "{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
+            d.t,
+            d.kinetic_energy,
+            d.kinetic_energy_exact,
+            d.dissipation,
+            d.enstrophy,
+            d.dissipation_enstrophy,
+            d.dissipation_model,
+            d.momentum[0],
+            d.momentum[1]
         );
-        if self.dim == 3 {
+        if dim == 3 {
             let _ = write!(s, ",{:.17e}", d.momentum[2]);
         }
         let _ = writeln!(s, ",{:.17e},{},{:.17e}", d.max_mach, d.step, d.dt);
-        self.file
-            .write_all(s.as_bytes())
-            .map_err(|e| format!("cannot write energy.csv: {e}"))
+        s
+    }
+
+    /// Creates `energy.csv` with its header.
+    pub fn create(dir: &Path, dim: usize) -> Result<EnergyCsv, String> {
+        let path = dir.join("energy.csv");
+        let mut file = File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        file.write_all(Self::header(dim).as_bytes()).map_err(|e| e.to_string())?;
+        Ok(EnergyCsv { file, path, dim, last: None })
+    }
+
+    /// Appends a row (dissipation by backward difference).
+    pub fn row(&mut self, d: &Diag) -> Result<(), String> {
+        let mut d = d.clone();
+        if let Some((t, e)) = self.last {
+            d.dissipation = -(d.kinetic_energy - e) / (d.t - t);
+        }
+        self.last = Some((d.t, d.kinetic_energy));
+        self.file.write_all(Self::line(self.dim, &d).as_bytes()).map_err(|e| format!("cannot write energy.csv: {e}"))
     }
 
     /// Flushes to disk.
     pub fn sync(&mut self) {
         let _ = self.file.sync_data();
+    }
+
+    /// Rewrites the file atomically from all rows, with central-difference dissipation.
+    pub fn finish(&mut self, rows: &mut [Diag]) -> Result<(), String> {
+        dissipation_series(rows);
+        let mut s = Self::header(self.dim);
+        for r in rows.iter() {
+            s.push_str(&Self::line(self.dim, r));
+        }
+        write_atomic(&self.path, s.as_bytes())
     }
 }
 

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
 use tsph_sdk::abi::StepInfo;
-use tsph_sdk::{phase, DensityMode, Dim, Gradient, Scene, Vector};
+use tsph_sdk::{phase, DensityMode, Dim, Gradient, Matrix, Scene, Vector};
 
 /// Wall time per phase (s).
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -754,6 +754,28 @@ impl<D: Dim> Sim<D> {
             "{field} at particle id {} (x = {:?}, rho = {:e})",
             self.id[bad], self.pos[bad], self.rho[bad]
         ))
+    }
+
+    /// Enstrophy `(1/|Ω|) Σ V ½|ω|²` and model dissipation `(1/|Ω|) Σ V 2 ν_t S:S` (NaN without
+    /// an eddy viscosity), from a plain velocity gradient of the current velocities.
+    pub fn enstrophy_and_model_dissipation(&self) -> (f64, f64) {
+        let mut d = Derived::<D>::default();
+        let need = DerivedNeeds { grad_v: true, ..Default::default() };
+        physics::derived::<D>(&self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d);
+        let (mut z, mut em) = (0.0, 0.0);
+        for i in 0..self.n() {
+            let g = d.grad_v[i];
+            let vol = self.mass[i] / self.rho[i];
+            // |ω|² = 2 R:R with R the antisymmetric part.
+            let r = (g - g.tr()) * 0.5;
+            z += vol * r.ddot(&r);
+            if !self.nu_t.is_empty() {
+                let s = g.sym();
+                em += vol * 2.0 * self.nu_t[i] * s.ddot(&s);
+            }
+        }
+        let v = self.box_volume();
+        (z / v, if self.nu_t.is_empty() { f64::NAN } else { em / v })
     }
 
     /// Volume of the box.
