@@ -16,7 +16,7 @@ fn eddy_viscosity_with_zero_mixing_length_is_identical_to_no_closure() {
     let zero = write_case(
         &dir,
         "zero.toml",
-        &small_tgv2d(&format!("{EDDY}mixing_length = 0.0\n")),
+        &small_tgv2d(&format!("{EDDY}mixing_length_dx = 0.0\n")),
     );
     run_case(&none, &dir.join("none"), &[], None).unwrap();
     let s = run_case(&zero, &dir.join("zero"), &[], None).unwrap();
@@ -142,4 +142,117 @@ fn library_by_file_name_is_found_on_the_plugin_path() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(summary(&out)["closure"]["name"], "eddy_viscosity");
+}
+
+/// `tsph compare` writes the table (one row per closure, best figures marked) and the plots.
+#[test]
+fn compare_writes_table_and_plots() {
+    let dir = tmp("compare");
+    let out = dir.join("out");
+    let bins = bin_dir();
+    let o = tsph_cmd(
+        &[
+            "compare",
+            "cases/tgv2d.toml",
+            "--closure",
+            "none",
+            "--closure",
+            "eddy_viscosity",
+            "--closure",
+            "no_such_closure",
+            "--set",
+            "resolution=25",
+            "--set",
+            "t_end=0.2",
+            "--set",
+            "output.snapshots=false",
+            "--plugin-dir",
+            bins.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (h, _) = (
+        std::fs::read_to_string(out.join("compare.csv")).unwrap(),
+        (),
+    );
+    let lines: Vec<&str> = h.lines().collect();
+    assert_eq!(lines.len(), 4, "{h}");
+    for col in [
+        "wall_s",
+        "particle_steps_per_s",
+        "error_decay_rate",
+        "error_kinetic_energy",
+        "error_velocity_l2",
+        "best_in",
+    ] {
+        assert!(lines[0].contains(col), "missing {col}: {}", lines[0]);
+    }
+    assert!(
+        lines[1].starts_with("\"none\",none,complete"),
+        "{}",
+        lines[1]
+    );
+    assert!(
+        lines[2].starts_with("\"eddy_viscosity\",eddy_viscosity,complete"),
+        "{}",
+        lines[2]
+    );
+    // The failing closure keeps its row, with the reason.
+    assert!(
+        lines[3].contains("refused") && lines[3].contains("libno_such_closure.so"),
+        "{}",
+        lines[3]
+    );
+    // The extra eddy viscosity dissipates: standard SPH has the smaller kinetic-energy error here,
+    // and it is marked best in that column.
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    assert!(md.contains("**"), "{md}");
+    assert!(lines[1].contains("error_kinetic_energy"), "{}", lines[1]);
+    for png in ["energy.png", "dissipation.png"] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert!(
+            bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG"),
+            "{png}"
+        );
+    }
+}
+
+/// `tsph sweep` over resolution: error falls and cost rises, on one table and one plot.
+#[test]
+fn sweep_over_resolution_trades_cost_for_accuracy() {
+    let dir = tmp("sweep");
+    let out = dir.join("out");
+    let o = tsph_cmd(
+        &[
+            "sweep",
+            "cases/tgv2d.toml",
+            "--set",
+            "resolution=16,32",
+            "--set",
+            "t_end=0.25",
+            "--set",
+            "output.snapshots=false",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = out.join("sweep.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |r: &str, name: &str| -> f64 {
+        let k = head.iter().position(|c| *c == name).unwrap();
+        r.split(',').nth(k).unwrap().parse().unwrap()
+    };
+    assert!(col(rows[1], "error_velocity_l2") < col(rows[0], "error_velocity_l2"));
+    assert!(col(rows[1], "wall_s") > col(rows[0], "wall_s"));
+    assert!(std::fs::read(out.join("pareto.png"))
+        .unwrap()
+        .starts_with(b"\x89PNG"));
 }

@@ -120,6 +120,7 @@ pub fn run_case(
         force: true,
         progress: false,
         linked,
+        closure_override: None,
     };
     tsph::run(case, &opts).map_err(|e| e.to_string())
 }

@@ -50,6 +50,17 @@ pub struct Case {
     /// Reference data to compare with.
     #[serde(default)]
     pub reference: Option<ReferenceSel>,
+    /// A documented sweep (`tsph sweep` adds these `--set` lists to its own).
+    #[serde(default)]
+    pub sweep: Option<SweepSel>,
+}
+
+/// Settings `tsph sweep` runs the product of.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSel {
+    /// `key=v1,v2,...` entries, as on the command line.
+    pub set: Vec<String>,
 }
 
 /// Energy spectra written at chosen times.
@@ -70,7 +81,13 @@ pub struct SpectrumSel {
 
 impl Default for SpectrumSel {
     fn default() -> Self {
-        SpectrumSel { times: Vec::new(), interpolation: crate::spectrum::Interpolation::Mls, grid: 0, k_min: 0, k_max: 0 }
+        SpectrumSel {
+            times: Vec::new(),
+            interpolation: crate::spectrum::Interpolation::Mls,
+            grid: 0,
+            k_min: 0,
+            k_max: 0,
+        }
     }
 }
 
@@ -577,10 +594,18 @@ fn validate(c: &Case) -> Result<(), String> {
         ));
     }
     for &t in &c.spectrum.times {
-        check(t.is_finite() && t >= 0.0, "spectrum.times", "finite and >= 0", t)?;
+        check(
+            t.is_finite() && t >= 0.0,
+            "spectrum.times",
+            "finite and >= 0",
+            t,
+        )?;
     }
     if c.spectrum.grid > 1024 || (c.spectrum.grid as f64).powi(c.dimension as i32) > 1e9 {
-        return Err(format!("key `spectrum.grid` = {} is too large", c.spectrum.grid));
+        return Err(format!(
+            "key `spectrum.grid` = {} is too large",
+            c.spectrum.grid
+        ));
     }
     if let Some(cl) = &c.closure {
         match (&cl.name, &cl.library) {

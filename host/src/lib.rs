@@ -4,13 +4,15 @@
 pub mod bench;
 pub mod case;
 pub mod closures;
+pub mod compare;
 pub mod kernel;
 pub mod neighbours;
 pub mod output;
 pub mod physics;
+pub mod plot;
 pub mod reference;
-pub mod spectrum;
 pub mod sim;
+pub mod spectrum;
 
 use case::{FlowKind, LoadedCase};
 use closures::{library_file, Plugin, SearchPath};
@@ -37,6 +39,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// A closure module linked in-process, used instead of searching for the case's library.
     pub linked: Option<ClosureLib_Ref>,
+    /// Replace the case's closure: `Some(None)` runs standard SPH, `Some(Some(name))` loads that
+    /// closure (keeping the case's parameters only if it names the same closure).
+    pub closure_override: Option<Option<String>>,
 }
 
 /// How a run ended.
@@ -109,7 +114,26 @@ pub fn prepare(
     case_path: &Path,
     opts: &RunOptions,
 ) -> Result<(LoadedCase, Option<Plugin>), String> {
-    let lc = case::load(case_path, &opts.sets)?;
+    let mut lc = case::load(case_path, &opts.sets)?;
+    if let Some(ov) = &opts.closure_override {
+        lc.case.closure = ov.as_ref().map(|name| {
+            let same = lc.case.closure.as_ref().is_some_and(|c| {
+                c.name.as_deref() == Some(name.as_str())
+                    || c.library.as_deref() == Some(closures::library_file(name).as_str())
+            });
+            let params = if same {
+                lc.case.closure.as_ref().unwrap().params.clone()
+            } else {
+                toml::Table::new()
+            };
+            case::ClosureSel {
+                name: Some(name.clone()),
+                library: None,
+                params,
+            }
+        });
+        lc.effective_toml = toml::to_string(&lc.case).unwrap_or_default();
+    }
     let plugin = resolve_plugin(&lc, &opts.plugin_dirs, opts.linked)?;
     Ok((lc, plugin))
 }
@@ -264,7 +288,13 @@ fn run_dim<D: Dim>(
         let mut next_snap = 1u64;
         let dt0 = sim.compute_dt();
         let progress = ProgressLazy::new(opts.progress, case.t_end);
-        let mut spec_times: Vec<f64> = case.spectrum.times.iter().copied().filter(|&t| t <= case.t_end).collect();
+        let mut spec_times: Vec<f64> = case
+            .spectrum
+            .times
+            .iter()
+            .copied()
+            .filter(|&t| t <= case.t_end)
+            .collect();
         spec_times.sort_by(f64::total_cmp);
         let mut next_spec = 0;
         while next_spec < spec_times.len() && spec_times[next_spec] <= 0.0 {
@@ -447,7 +477,11 @@ fn run_dim<D: Dim>(
 /// Computes and writes `spectrum_<t>.csv` of the current state; returns its summary entry.
 fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
     let sel = &sim.case.spectrum;
-    let ng = if sel.grid > 0 { sel.grid } else { sim.case.resolution } as usize;
+    let ng = if sel.grid > 0 {
+        sel.grid
+    } else {
+        sim.case.resolution
+    } as usize;
     let dim = D::D;
     let l = sim.grid.size[0];
     let to3 = |v: D::V| {
@@ -467,8 +501,16 @@ fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
         FlowKind::TaylorGreen2d => (sim.case.flow.modes as f64 * 2f64.sqrt()).round() as usize,
         FlowKind::TaylorGreen3d => 2,
     };
-    let k_min = if sel.k_min > 0 { sel.k_min as usize } else { peak + 1 };
-    let k_max = if sel.k_max > 0 { sel.k_max as usize } else { (ng / 4).max(k_min + 2) };
+    let k_min = if sel.k_min > 0 {
+        sel.k_min as usize
+    } else {
+        peak + 1
+    };
+    let k_max = if sel.k_max > 0 {
+        sel.k_max as usize
+    } else {
+        (ng / 4).max(k_min + 2)
+    };
     let slope = spectrum::slope(&e, k_min, k_max);
     let mut csv = String::from("k,energy\n");
     for (k, v) in e.iter().enumerate() {
@@ -476,7 +518,9 @@ fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
     }
     let name = format!("spectrum_{:.4}.csv", sim.t);
     output::write_atomic(&out.join(&name), csv.as_bytes())?;
-    Ok(json!({"t": sim.t, "file": name, "slope": slope, "k_min": k_min, "k_max": k_max, "grid": ng, "interpolation": sel.interpolation}))
+    Ok(
+        json!({"t": sim.t, "file": name, "slope": slope, "k_min": k_min, "k_max": k_max, "grid": ng, "interpolation": sel.interpolation}),
+    )
 }
 
 /// A progress bar that appears only once a run has taken more than two seconds, and only on a

@@ -50,6 +50,40 @@ enum Cmd {
         #[arg(long = "plugin-dir")]
         plugin_dirs: Vec<PathBuf>,
     },
+    /// Run one case once per closure (same particles, seed and settings) and compare them.
+    Compare {
+        /// Case file.
+        case: PathBuf,
+        /// Closure to compare (`none` for standard SPH); repeat.
+        #[arg(long = "closure", required = true)]
+        closures: Vec<String>,
+        /// Override a case key for every run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Extra plugin folder.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
+    Sweep {
+        /// Case file (its `[sweep] set = [...]` lists are included).
+        case: PathBuf,
+        /// Closures to sweep over (default: the case's own).
+        #[arg(long = "closure")]
+        closures: Vec<String>,
+        /// `KEY=V1,V2,...`; repeat for a product.
+        #[arg(long = "set", value_name = "KEY=V1,V2")]
+        sets: Vec<String>,
+        /// Extra plugin folder.
+        #[arg(long = "plugin-dir")]
+        plugin_dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// List the closure plugins found on the search path.
     Plugins {
         /// Extra plugin folder.
@@ -104,6 +138,7 @@ fn main() -> ExitCode {
                 force,
                 progress: !quiet,
                 linked: None,
+                closure_override: None,
             };
             match tsph::run(&case, &opts) {
                 Ok(s) => {
@@ -131,6 +166,28 @@ fn main() -> ExitCode {
                 ),
             }
         }
+        Cmd::Compare {
+            case,
+            closures,
+            sets,
+            plugin_dirs,
+            out,
+        } => report(
+            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out),
+            &out,
+            "compare.md",
+        ),
+        Cmd::Sweep {
+            case,
+            closures,
+            sets,
+            plugin_dirs,
+            out,
+        } => report(
+            tsph::compare::sweep(&case, &closures, &sets, &plugin_dirs, &out),
+            &out,
+            "sweep.md",
+        ),
         Cmd::Check {
             case,
             sets,
@@ -222,6 +279,28 @@ fn main() -> ExitCode {
                 Err(e) => fail(&e, 1),
             }
         }
+    }
+}
+
+fn report(
+    r: Result<Vec<tsph::compare::Row>, String>,
+    out: &std::path::Path,
+    table: &str,
+) -> ExitCode {
+    match r {
+        Ok(rows) => {
+            if let Ok(t) = std::fs::read_to_string(out.join(table)) {
+                println!("{t}");
+            }
+            let bad = rows.iter().filter(|r| r.status != "complete").count();
+            eprintln!(
+                "tsph: {} runs, {bad} not complete; tables and plots in {}",
+                rows.len(),
+                out.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(&e, 1),
     }
 }
 

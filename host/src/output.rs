@@ -93,7 +93,13 @@ pub fn dissipation_series(rows: &mut [Diag]) {
     }
     let e: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.kinetic_energy)).collect();
     for k in 0..n {
-        let (a, b) = if k == 0 { (0, 1) } else if k == n - 1 { (n - 2, n - 1) } else { (k - 1, k + 1) };
+        let (a, b) = if k == 0 {
+            (0, 1)
+        } else if k == n - 1 {
+            (n - 2, n - 1)
+        } else {
+            (k - 1, k + 1)
+        };
         rows[k].dissipation = -(e[b].1 - e[a].1) / (e[b].0 - e[a].0);
     }
 }
@@ -142,9 +148,16 @@ impl EnergyCsv {
     /// Creates `energy.csv` with its header.
     pub fn create(dir: &Path, dim: usize) -> Result<EnergyCsv, String> {
         let path = dir.join("energy.csv");
-        let mut file = File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-        file.write_all(Self::header(dim).as_bytes()).map_err(|e| e.to_string())?;
-        Ok(EnergyCsv { file, path, dim, last: None })
+        let mut file =
+            File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        file.write_all(Self::header(dim).as_bytes())
+            .map_err(|e| e.to_string())?;
+        Ok(EnergyCsv {
+            file,
+            path,
+            dim,
+            last: None,
+        })
     }
 
     /// Appends a row (dissipation by backward difference).
@@ -154,7 +167,9 @@ impl EnergyCsv {
             d.dissipation = -(d.kinetic_energy - e) / (d.t - t);
         }
         self.last = Some((d.t, d.kinetic_energy));
-        self.file.write_all(Self::line(self.dim, &d).as_bytes()).map_err(|e| format!("cannot write energy.csv: {e}"))
+        self.file
+            .write_all(Self::line(self.dim, &d).as_bytes())
+            .map_err(|e| format!("cannot write energy.csv: {e}"))
     }
 
     /// Flushes to disk.

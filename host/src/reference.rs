@@ -18,23 +18,36 @@ pub struct Curve {
 impl Curve {
     /// Reads columns `tc` and `yc` of a reference file.
     pub fn read(path: &Path, tc: usize, yc: usize) -> Result<Curve, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read reference file {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read reference file {}: {e}", path.display()))?;
         let (mut t, mut y) = (Vec::new(), Vec::new());
         for line in text.lines() {
             let l = line.trim();
             if l.is_empty() || l.starts_with('#') || l.starts_with('%') {
                 continue;
             }
-            let vals: Result<Vec<f64>, _> = l.split(|c: char| c == ',' || c.is_whitespace()).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>()).collect();
+            let vals: Result<Vec<f64>, _> = l
+                .split(|c: char| c == ',' || c.is_whitespace())
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse::<f64>())
+                .collect();
             let Ok(vals) = vals else { continue };
             if vals.len() <= tc.max(yc) {
-                return Err(format!("{}: a row has {} columns, the case asks for column {}", path.display(), vals.len(), tc.max(yc)));
+                return Err(format!(
+                    "{}: a row has {} columns, the case asks for column {}",
+                    path.display(),
+                    vals.len(),
+                    tc.max(yc)
+                ));
             }
             t.push(vals[tc]);
             y.push(vals[yc]);
         }
         if t.len() < 2 || t.windows(2).any(|w| !(w[1] > w[0])) {
-            return Err(format!("{}: need at least two rows with increasing time in column {tc}", path.display()));
+            return Err(format!(
+                "{}: need at least two rows with increasing time in column {tc}",
+                path.display()
+            ));
         }
         Ok(Curve { t, y })
     }
@@ -44,7 +57,10 @@ impl Curve {
         if t < self.t[0] || t > *self.t.last().unwrap() {
             return None;
         }
-        let k = self.t.partition_point(|&x| x <= t).clamp(1, self.t.len() - 1);
+        let k = self
+            .t
+            .partition_point(|&x| x <= t)
+            .clamp(1, self.t.len() - 1);
         let (t0, t1) = (self.t[k - 1], self.t[k]);
         let w = (t - t0) / (t1 - t0);
         Some(self.y[k - 1] * (1.0 - w) + self.y[k] * w)
@@ -65,7 +81,12 @@ impl Curve {
 /// Errors of a run's ε(t) against a reference: relative L2 over the run's span (trapezoidal in
 /// time, at the run's output times), relative error of the peak and absolute error of its time.
 pub fn dissipation_errors(t: &[f64], eps: &[f64], reference: &Curve) -> Option<(f64, f64, f64)> {
-    let pts: Vec<(f64, f64, f64)> = t.iter().zip(eps).filter_map(|(&t, &e)| reference.at(t).map(|r| (t, e, r))).filter(|p| p.1.is_finite()).collect();
+    let pts: Vec<(f64, f64, f64)> = t
+        .iter()
+        .zip(eps)
+        .filter_map(|(&t, &e)| reference.at(t).map(|r| (t, e, r)))
+        .filter(|p| p.1.is_finite())
+        .collect();
     if pts.len() < 3 {
         return None;
     }
@@ -107,7 +128,10 @@ mod tests {
         let c = Curve::read(&p, 0, 2).unwrap();
         assert!((c.y[0] - 4.6875e-4).abs() < 1e-7, "{}", c.y[0]);
         let (peak, tp) = c.peak(0.0, 20.0);
-        assert!((peak - 0.012858).abs() < 2e-6 && (tp - 8.97).abs() < 0.011, "{peak} at {tp}");
+        assert!(
+            (peak - 0.012858).abs() < 2e-6 && (tp - 8.97).abs() < 0.011,
+            "{peak} at {tp}"
+        );
         let i = Curve::read(&shared().join("incompact3d_TGV_Re1600.dat"), 0, 2).unwrap();
         let (pi, _) = i.peak(0.0, 20.0);
         assert!((pi / peak - 1.0).abs() < 5e-4);

@@ -140,6 +140,33 @@ pub fn nu_of(case: &Case) -> f64 {
     }
 }
 
+/// The scene a case sets up (what closures are told), without building particles.
+pub fn scene_of(case: &Case) -> Scene {
+    let dim = case.dimension as usize;
+    let edge = box_edge(case);
+    let dx = edge / case.resolution as f64;
+    let h = case.sph.h_over_dx * dx;
+    let mut size = [0.0; 3];
+    for s in size.iter_mut().take(dim) {
+        *s = edge;
+    }
+    Scene {
+        dim: dim as u32,
+        particles: case.resolution.pow(dim as u32),
+        dx,
+        h,
+        support: case.sph.kernel.q_max() * h,
+        box_size: size,
+        rho0: case.fluid.rho0,
+        c0: case.sph.c0,
+        nu: nu_of(case),
+        gamma: case.eos.gamma,
+        background_pressure: case.eos.background_pressure,
+        density: case.sph.density,
+        seed: case.seed,
+    }
+}
+
 /// Box edge for the case.
 pub fn box_edge(case: &Case) -> f64 {
     match case.flow.kind {
@@ -240,21 +267,7 @@ impl<D: Dim> Sim<D> {
         } else {
             mass
         };
-        let scene = Scene {
-            dim: dim as u32,
-            particles: n as u64,
-            dx,
-            h,
-            support: kernel.support,
-            box_size: size,
-            rho0,
-            c0: case.sph.c0,
-            nu,
-            gamma: case.eos.gamma,
-            background_pressure: case.eos.background_pressure,
-            density: case.sph.density,
-            seed: case.seed,
-        };
+        let scene = scene_of(case);
         let needs = DerivedNeeds {
             grad_rho: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity,
             corrected: case.sph.delta_sph > 0.0 && case.sph.density == DensityMode::Continuity,
@@ -312,6 +325,9 @@ impl<D: Dim> Sim<D> {
             self.nu_t = vec![0.0; n];
         }
         self.pr.pressure_on = spec.host_pressure;
+        if !spec.host_shifting {
+            self.pr.shifting = 0.0;
+        }
         self.pr.viscosity_on = spec.host_viscosity && (self.pr.nu > 0.0 || spec.eddy_viscosity);
         let nc = inst.ncomp(D::D);
         self.fields = spec
@@ -760,8 +776,13 @@ impl<D: Dim> Sim<D> {
     /// an eddy viscosity), from a plain velocity gradient of the current velocities.
     pub fn enstrophy_and_model_dissipation(&self) -> (f64, f64) {
         let mut d = Derived::<D>::default();
-        let need = DerivedNeeds { grad_v: true, ..Default::default() };
-        physics::derived::<D>(&self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d);
+        let need = DerivedNeeds {
+            grad_v: true,
+            ..Default::default()
+        };
+        physics::derived::<D>(
+            &self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d,
+        );
         let (mut z, mut em) = (0.0, 0.0);
         for i in 0..self.n() {
             let g = d.grad_v[i];
@@ -775,7 +796,14 @@ impl<D: Dim> Sim<D> {
             }
         }
         let v = self.box_volume();
-        (z / v, if self.nu_t.is_empty() { f64::NAN } else { em / v })
+        (
+            z / v,
+            if self.nu_t.is_empty() {
+                f64::NAN
+            } else {
+                em / v
+            },
+        )
     }
 
     /// Volume of the box.

@@ -23,7 +23,16 @@ pub enum Interpolation {
 /// Interpolates particle vectors (`dim` components each) to an `ng^dim` grid with cell-centred
 /// points `(k + ½) L/ng`. `pos` must lie in the box (wrapped). Grid values are row-major with x
 /// fastest, `dim` components per point.
-pub fn to_grid(dim: usize, box_len: f64, ng: usize, pos: &[[f64; 3]], vals: &[[f64; 3]], vol: &[f64], kernel: &Kernel, method: Interpolation) -> Vec<f64> {
+pub fn to_grid(
+    dim: usize,
+    box_len: f64,
+    ng: usize,
+    pos: &[[f64; 3]],
+    vals: &[[f64; 3]],
+    vol: &[f64],
+    kernel: &Kernel,
+    method: Interpolation,
+) -> Vec<f64> {
     let npts = ng.pow(dim as u32);
     let support = kernel.support;
     // Bin particles into cells of at least `support` width.
@@ -119,7 +128,11 @@ pub fn to_grid(dim: usize, box_len: f64, ng: usize, pos: &[[f64; 3]], vals: &[[f
             Interpolation::Sph => o.copy_from_slice(&sph[..dim]),
             Interpolation::Shepard => {
                 for c in 0..dim {
-                    o[c] = if m[0][0] > 0.0 { b[0][c] / m[0][0] } else { 0.0 };
+                    o[c] = if m[0][0] > 0.0 {
+                        b[0][c] / m[0][0]
+                    } else {
+                        0.0
+                    };
                 }
             }
             Interpolation::Mls => {
@@ -180,7 +193,9 @@ pub fn spectrum(dim: usize, ng: usize, field: &[f64]) -> Vec<f64> {
     let mut e = vec![0.0; kmax + 1];
     let norm = 1.0 / npts as f64;
     for comp in 0..dim {
-        let mut data: Vec<Complex<f64>> = (0..npts).map(|g| Complex::new(field[g * dim + comp], 0.0)).collect();
+        let mut data: Vec<Complex<f64>> = (0..npts)
+            .map(|g| Complex::new(field[g * dim + comp], 0.0))
+            .collect();
         // FFT along each axis in turn: stride ng^axis.
         for axis in 0..dim {
             let stride = ng.pow(axis as u32);
@@ -205,7 +220,11 @@ pub fn spectrum(dim: usize, ng: usize, field: &[f64]) -> Vec<f64> {
             for _ in 0..dim {
                 let n = rest % ng;
                 rest /= ng;
-                let kn = if n <= ng / 2 { n as f64 } else { n as f64 - ng as f64 };
+                let kn = if n <= ng / 2 {
+                    n as f64
+                } else {
+                    n as f64 - ng as f64
+                };
                 k2 += kn * kn;
             }
             let shell = (k2.sqrt() + 0.5).floor() as usize;
@@ -217,7 +236,10 @@ pub fn spectrum(dim: usize, ng: usize, field: &[f64]) -> Vec<f64> {
 
 /// Least-squares slope of log E against log k over integer k in [k_min, k_max] (E > 0 only).
 pub fn slope(e: &[f64], k_min: usize, k_max: usize) -> Option<f64> {
-    let pts: Vec<(f64, f64)> = (k_min.max(1)..=k_max.min(e.len() - 1)).filter(|&k| e[k] > 0.0).map(|k| ((k as f64).ln(), e[k].ln())).collect();
+    let pts: Vec<(f64, f64)> = (k_min.max(1)..=k_max.min(e.len() - 1))
+        .filter(|&k| e[k] > 0.0)
+        .map(|k| ((k as f64).ln(), e[k].ln()))
+        .collect();
     if pts.len() < 2 {
         return None;
     }
@@ -267,11 +289,16 @@ mod tests {
     fn parseval_holds_to_round_off() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for (dim, ng) in [(2usize, 32usize), (3, 12)] {
-            let f: Vec<f64> = (0..ng.pow(dim as u32) * dim).map(|_| rng.random::<f64>() - 0.5).collect();
+            let f: Vec<f64> = (0..ng.pow(dim as u32) * dim)
+                .map(|_| rng.random::<f64>() - 0.5)
+                .collect();
             let e = spectrum(dim, ng, &f);
             let total: f64 = e.iter().sum();
             let direct = mean_energy(dim, &f);
-            assert!((total / direct - 1.0).abs() < 1e-12, "{dim}D: Σ E = {total} vs ⟨½|u|²⟩ = {direct}");
+            assert!(
+                (total / direct - 1.0).abs() < 1e-12,
+                "{dim}D: Σ E = {total} vs ⟨½|u|²⟩ = {direct}"
+            );
         }
     }
 
@@ -290,7 +317,11 @@ mod tests {
                 y.push(e[k].ln());
             }
             let s = crate::slope(&x, &y);
-            assert!((s + 2.0 * gamma).abs() < 0.15, "{dim}D slope {s}, expected {}", -2.0 * gamma);
+            assert!(
+                (s + 2.0 * gamma).abs() < 0.15,
+                "{dim}D slope {s}, expected {}",
+                -2.0 * gamma
+            );
         }
     }
 
@@ -299,7 +330,9 @@ mod tests {
     fn white_noise_gives_plus_one_in_2d() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let ng = 256;
-        let f: Vec<f64> = (0..ng * ng * 2).map(|_| rng.random::<f64>() - 0.5).collect();
+        let f: Vec<f64> = (0..ng * ng * 2)
+            .map(|_| rng.random::<f64>() - 0.5)
+            .collect();
         let e = spectrum(2, ng, &f);
         let s = slope(&e, 8, ng / 2 - 1).unwrap();
         assert!((s - 1.0).abs() < 0.1, "slope {s}");
@@ -321,7 +354,10 @@ mod tests {
         }
         // A linear field away from the periodic seam: u = (0.3 + 0.2 x, -0.1 y) evaluated with the
         // minimum-image offset is linear around every grid point in the interior.
-        let vals: Vec<[f64; 3]> = pos.iter().map(|p| [0.3 + 0.2 * p[0], -0.1 * p[1], 0.0]).collect();
+        let vals: Vec<[f64; 3]> = pos
+            .iter()
+            .map(|p| [0.3 + 0.2 * p[0], -0.1 * p[1], 0.0])
+            .collect();
         let vol = vec![dx * dx; pos.len()];
         let g = to_grid(2, l, 16, &pos, &vals, &vol, &kernel, Interpolation::Mls);
         let h = l / 16.0;
@@ -330,7 +366,9 @@ mod tests {
             for ix in 3..13 {
                 let (x, y) = ((ix as f64 + 0.5) * h, (iy as f64 + 0.5) * h);
                 let k = (iy * 16 + ix) * 2;
-                worst = worst.max((g[k] - (0.3 + 0.2 * x)).abs()).max((g[k + 1] + 0.1 * y).abs());
+                worst = worst
+                    .max((g[k] - (0.3 + 0.2 * x)).abs())
+                    .max((g[k + 1] + 0.1 * y).abs());
             }
         }
         assert!(worst < 1e-12, "MLS error {worst}");

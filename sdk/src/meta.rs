@@ -240,6 +240,9 @@ pub struct Spec {
     pub host_pressure: bool,
     /// The host applies its viscous term (set false when the closure supplies its own).
     pub host_viscosity: bool,
+    /// The host applies its particle shifting `sph.shifting` (set false when the closure moves
+    /// particles with its own transport velocity).
+    pub host_shifting: bool,
     /// Phases implemented: bit 0 pre, 1 pair, 2 post, 3 dt bound.
     pub phases: u32,
 }
@@ -253,6 +256,7 @@ impl Default for Spec {
             eddy_viscosity: false,
             host_pressure: true,
             host_viscosity: true,
+            host_shifting: true,
             phases: 0,
         }
     }

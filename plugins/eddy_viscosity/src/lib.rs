@@ -12,15 +12,15 @@
 //!
 //! | key             | default | unit | meaning                                                    |
 //! |-----------------|---------|------|------------------------------------------------------------|
-//! | `mixing_length` | 0.0     | m    | L_m, used when `mixing_length_dx` is absent or 0            |
-//! | `mixing_length_dx` | 0.0  | -    | L_m as a multiple of the particle spacing Δx (overrides if > 0) |
+//! | `mixing_length` | 0.0     | m    | L_m in metres; used when > 0                               |
+//! | `mixing_length_dx` | 1.0  | -    | L_m as a multiple of the particle spacing Δx (when `mixing_length` is 0) |
 //! | `gradient`      | "plain" | -    | velocity gradient: "plain" or "corrected" (Bonet & Lok 1999) |
 //!
 //! ```toml
 //! [closure]
 //! name = "eddy_viscosity"
 //! [closure.params]
-//! mixing_length = 0.01
+//! mixing_length_dx = 1.0
 //! ```
 //!
 //! See also: `glm` (the Langevin model built on the same mixing length).
@@ -31,9 +31,9 @@ use tsph_sdk::prelude::*;
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Params {
-    /// Mixing length L_m (m).
+    /// Mixing length L_m (m); used when non-zero.
     pub mixing_length: f64,
-    /// Mixing length in units of Δx; overrides `mixing_length` when > 0.
+    /// Mixing length in units of Δx, used when `mixing_length` is 0.
     pub mixing_length_dx: f64,
     /// "plain" or "corrected".
     pub gradient: String,

@@ -118,6 +118,7 @@ impl Closure for Msph {
             },
             host_pressure: false,
             host_viscosity: false,
+            host_shifting: false,
             ..Spec::default()
         }
     }

@@ -1,0 +1,195 @@
+//! PNG plots for `tsph compare` and `tsph sweep` (plotters, bitmap backend, embedded DejaVu Sans
+//! so no system font is needed).
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Style {
+    /// Solid line.
+    Line,
+    /// Dashed black line (exact or reference curve, guide line).
+    Reference,
+    /// Markers only.
+    Points,
+    /// Large red markers (highlighted points, e.g. the Pareto front).
+    Highlight,
+}
+
+/// One labelled series.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points.
+    pub xy: Vec<(f64, f64)>,
+    /// Drawing style.
+    pub style: Style,
+}
+
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// A short tick label: 4 significant digits, scientific notation for very small or large values.
+fn tick(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() < 1e-3 || v.abs() >= 1e4 {
+        format!("{v:.2e}")
+    } else {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    }
+}
+
+/// Draws an x–y plot with optional log axes, axis labels and a legend, to a PNG file.
+pub fn xy_plot(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    logx: bool,
+    logy: bool,
+) -> Result<(), String> {
+    fonts();
+    let ok = |p: &(f64, f64)| {
+        p.0.is_finite() && p.1.is_finite() && (!logx || p.0 > 0.0) && (!logy || p.1 > 0.0)
+    };
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.xy.iter().copied().filter(ok))
+        .collect();
+    if pts.is_empty() {
+        return Err(format!("{}: nothing to plot", path.display()));
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in &pts {
+        x0 = x0.min(p.0);
+        x1 = x1.max(p.0);
+        y0 = y0.min(p.1);
+        y1 = y1.max(p.1);
+    }
+    let pad = |a: f64, b: f64, log: bool| {
+        if log {
+            (a / 1.3, b * 1.3)
+        } else if b > a {
+            (a - 0.05 * (b - a), b + 0.05 * (b - a))
+        } else {
+            (a - 1.0, b + 1.0)
+        }
+    };
+    let (x0, x1) = pad(x0, x1, logx);
+    let (y0, y1) = pad(y0, y1, logy);
+    let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    macro_rules! draw {
+        ($xr:expr, $yr:expr) => {{
+            let mut chart = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 24))
+                .margin(14)
+                .x_label_area_size(48)
+                .y_label_area_size(80)
+                .build_cartesian_2d($xr, $yr)
+                .map_err(|e| err(&e))?;
+            chart
+                .configure_mesh()
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .x_desc(xlabel)
+                .y_desc(ylabel)
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 18))
+                .draw()
+                .map_err(|e| err(&e))?;
+            let mut ci = 0;
+            for s in series {
+                let data: Vec<(f64, f64)> = s.xy.iter().copied().filter(ok).collect();
+                let color = COLORS[ci % COLORS.len()];
+                match s.style {
+                    Style::Line => {
+                        ci += 1;
+                        chart
+                            .draw_series(LineSeries::new(data, color.stroke_width(2)))
+                            .map_err(|e| err(&e))?
+                            .label(s.label.as_str())
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                            });
+                    }
+                    Style::Reference => {
+                        chart
+                            .draw_series(DashedLineSeries::new(data, 8, 5, BLACK.stroke_width(2)))
+                            .map_err(|e| err(&e))?
+                            .label(s.label.as_str())
+                            .legend(|(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+                            });
+                    }
+                    Style::Points => {
+                        ci += 1;
+                        chart
+                            .draw_series(
+                                data.into_iter()
+                                    .map(move |p| Circle::new(p, 4, color.filled())),
+                            )
+                            .map_err(|e| err(&e))?
+                            .label(s.label.as_str())
+                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                    }
+                    Style::Highlight => {
+                        chart
+                            .draw_series(
+                                data.into_iter()
+                                    .map(|p| Circle::new(p, 8, RED.stroke_width(2))),
+                            )
+                            .map_err(|e| err(&e))?
+                            .label(s.label.as_str())
+                            .legend(|(x, y)| Circle::new((x + 10, y), 7, RED.stroke_width(2)));
+                    }
+                }
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| err(&e))?;
+        }};
+    }
+    match (logx, logy) {
+        (false, false) => draw!(x0..x1, y0..y1),
+        (false, true) => draw!(x0..x1, (y0..y1).log_scale()),
+        (true, false) => draw!((x0..x1).log_scale(), y0..y1),
+        (true, true) => draw!((x0..x1).log_scale(), (y0..y1).log_scale()),
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
