@@ -7,6 +7,7 @@ mod util;
 mod cases;
 mod closures;
 mod errors;
+mod lose_nothing;
 mod plugins;
 mod tgv;
 mod thirdparty;

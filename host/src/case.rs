@@ -53,6 +53,19 @@ pub struct Case {
     /// A documented sweep (`tsph sweep` adds these `--set` lists to its own).
     #[serde(default)]
     pub sweep: Option<SweepSel>,
+    /// Checkpointing.
+    #[serde(default)]
+    pub checkpoint: CheckpointSel,
+}
+
+/// When checkpoints are written (always also at t_end and on SIGINT/SIGTERM).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CheckpointSel {
+    /// Every this many steps (0: off).
+    pub every_steps: u64,
+    /// Every this many minutes of wall time (0: off).
+    pub every_minutes: f64,
 }
 
 /// Settings `tsph sweep` runs the product of.
@@ -593,6 +606,12 @@ fn validate(c: &Case) -> Result<(), String> {
             c.sph.h_over_dx * c.sph.kernel.q_max()
         ));
     }
+    check(
+        c.checkpoint.every_minutes.is_finite() && c.checkpoint.every_minutes >= 0.0,
+        "checkpoint.every_minutes",
+        "finite and >= 0",
+        c.checkpoint.every_minutes,
+    )?;
     for &t in &c.spectrum.times {
         check(
             t.is_finite() && t >= 0.0,

@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod case;
+pub mod checkpoint;
 pub mod closures;
 pub mod compare;
 pub mod kernel;
@@ -175,16 +176,77 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
         .build()
         .map_err(|e| RunError::Input(e.to_string()))?;
     pool.install(|| match lc.case.dimension {
-        2 => run_dim::<D2>(&lc, plugin, opts),
-        _ => run_dim::<D3>(&lc, plugin, opts),
+        2 => run_dim::<D2>(&lc, plugin, opts, None),
+        _ => run_dim::<D3>(&lc, plugin, opts, None),
+    })
+}
+
+/// Continues the run whose output folder is `from` (its latest checkpoint) into `opts.out`;
+/// `opts.sets` apply on top of the checkpointed case (typically `t_end`). A closure library whose
+/// SHA-256 differs from the checkpointed one is a warning; a different SDK version is refused.
+pub fn restart(from: &Path, opts: &RunOptions) -> Result<Value, RunError> {
+    let (header, arrays) = checkpoint::read(from).map_err(RunError::Input)?;
+    let st: LoopState = serde_json::from_value(header.state.clone())
+        .map_err(|e| RunError::Input(format!("checkpoint state unreadable: {e}")))?;
+    let case_file = header.provenance["case_file"]
+        .as_str()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| from.join("case.toml"));
+    let mut lc =
+        case::load_str(&header.case_toml, &case_file, &opts.sets).map_err(RunError::Input)?;
+    lc.dir = PathBuf::from(&st.case_dir);
+    lc.path = case_file;
+    let mut plugin_dirs = opts.plugin_dirs.clone();
+    // Prefer the library the checkpoint was written with.
+    if let Some(lib) = header.closure["library"].as_str() {
+        if let Some(dir) = Path::new(lib).parent() {
+            plugin_dirs.insert(0, dir.to_path_buf());
+        }
+    }
+    let plugin = resolve_plugin(&lc, &plugin_dirs, opts.linked).map_err(RunError::Input)?;
+    if let (Some(p), Some(old)) = (&plugin, header.closure.as_object()) {
+        let old_sdk = old
+            .get("sdk_version")
+            .and_then(|v| v.as_str())
+            .unwrap_or("");
+        if old_sdk != p.info.sdk_version {
+            return Err(RunError::Input(format!(
+                "the checkpoint was written with closure `{}` built against tsph-sdk {old_sdk}; the library found ({}) is built against {}: restore the original library",
+                p.info.name,
+                p.path.as_ref().map(|x| x.display().to_string()).unwrap_or_default(),
+                p.info.sdk_version
+            )));
+        }
+        let old_sha = old.get("sha256").and_then(|v| v.as_str());
+        let new_sha = p.path.as_ref().and_then(|x| checkpoint::file_sha256(x));
+        if old_sha.is_some() && old_sha != new_sha.as_deref() {
+            eprintln!(
+                "tsph: warning: closure library {} differs from the one the checkpoint was written with (sha256 {} vs {}); results may not continue exactly",
+                p.path.as_ref().map(|x| x.display().to_string()).unwrap_or_default(),
+                new_sha.unwrap_or_default(),
+                old_sha.unwrap_or_default()
+            );
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .map_err(|e| RunError::Input(e.to_string()))?;
+    pool.install(|| match lc.case.dimension {
+        2 => run_dim::<D2>(&lc, plugin, opts, Some((header, arrays))),
+        _ => run_dim::<D3>(&lc, plugin, opts, Some((header, arrays))),
     })
 }
 
 fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
     if out.exists() {
-        let used = ["summary.json", "energy.csv", "snapshots.pvd"]
-            .iter()
-            .any(|f| out.join(f).exists());
+        let used = [
+            "summary.json",
+            "energy.csv",
+            "snapshots.pvd",
+            checkpoint::FILE,
+        ]
+        .iter()
+        .any(|f| out.join(f).exists());
         if used && !force {
             return Err(format!("{} holds an earlier run's output; choose another --out or pass --force to overwrite", out.display()));
         }
@@ -198,6 +260,8 @@ fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
                 let ours = name == "summary.json"
                     || name == "energy.csv"
                     || name == "snapshots.pvd"
+                    || name == checkpoint::FILE
+                    || name.starts_with("spectrum_")
                     || name.ends_with(".vtu")
                     || name.ends_with(".partial");
                 if ours && p.is_file() {
@@ -232,10 +296,112 @@ pub fn slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
+/// Provenance of this build and run: versions, commit, case hash, closure library hash.
+fn provenance(lc: &LoadedCase, closure: Option<&closures::Instance>) -> Value {
+    json!({
+        "tsph_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": env!("TSPH_GIT_COMMIT"),
+        "rustc": env!("TSPH_RUSTC_VERSION"),
+        "sdk_abi_version": tsph_sdk::SDK_VERSION,
+        "case_file": lc.path.display().to_string(),
+        "case_sha256": checkpoint::file_sha256(&lc.path),
+        "closure": closure.map(|c| json!({
+            "name": c.info.name, "version": c.info.version, "sdk_version": c.info.sdk_version,
+            "library": c.path.as_ref().map(|p| p.display().to_string()),
+            "sha256": c.path.as_ref().and_then(|p| checkpoint::file_sha256(p)),
+            "params": toml::from_str::<toml::Table>(&c.effective_params).ok(),
+        })),
+    })
+}
+
+/// Counters of the time loop (saved in checkpoints).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+struct LoopState {
+    next_out: u64,
+    next_snap: u64,
+    next_spec: usize,
+    /// Saved in the array `scalars` with `closure_dt` (JSON has no infinity).
+    #[serde(skip)]
+    dt0: f64,
+    #[serde(skip)]
+    closure_dt: f64,
+    rebuilds: u64,
+    pair_interactions: u64,
+    /// Saved as the array `rows` (JSON has no NaN).
+    #[serde(skip)]
+    rows: Vec<[f64; 13]>,
+    spectra: Vec<Value>,
+    case_dir: String,
+}
+
+fn diag_to_row(d: &Diag) -> [f64; 13] {
+    [
+        d.step as f64,
+        d.t,
+        d.kinetic_energy,
+        d.kinetic_energy_exact,
+        d.dissipation,
+        d.enstrophy,
+        d.dissipation_enstrophy,
+        d.dissipation_model,
+        d.momentum[0],
+        d.momentum[1],
+        d.momentum[2],
+        d.max_mach,
+        d.dt,
+    ]
+}
+
+fn row_to_diag(r: &[f64; 13]) -> Diag {
+    let r1 = &r[1..];
+    Diag {
+        t: r1[0],
+        kinetic_energy: r1[1],
+        kinetic_energy_exact: r1[2],
+        dissipation: r1[3],
+        enstrophy: r1[4],
+        dissipation_enstrophy: r1[5],
+        dissipation_model: r1[6],
+        momentum: [r1[7], r1[8], r1[9]],
+        max_mach: r1[10],
+        step: r[0] as u64,
+        dt: r1[11],
+    }
+}
+
+/// How the time loop ended early.
+struct Stop {
+    status: &'static str,
+    message: String,
+    instability: Option<sim::Instability>,
+}
+
+impl Stop {
+    fn failed(message: String) -> Stop {
+        let status = if message.starts_with("unstable") {
+            "unstable"
+        } else {
+            "failed"
+        };
+        Stop {
+            status,
+            message,
+            instability: None,
+        }
+    }
+}
+
+impl From<String> for Stop {
+    fn from(m: String) -> Stop {
+        Stop::failed(m)
+    }
+}
+
 fn run_dim<D: Dim>(
     lc: &LoadedCase,
     plugin: Option<Plugin>,
     opts: &RunOptions,
+    restart: Option<(checkpoint::Header, Vec<(String, checkpoint::Array)>)>,
 ) -> Result<Value, RunError> {
     let case = &lc.case;
     let mut sim = Sim::<D>::new(case).map_err(RunError::Input)?;
@@ -245,79 +411,158 @@ fn run_dim<D: Dim>(
             .map_err(RunError::Input)?;
         sim.attach(inst).map_err(RunError::Input)?;
     }
+    let mut st = LoopState {
+        next_out: 1,
+        next_snap: 1,
+        case_dir: lc.dir.display().to_string(),
+        ..Default::default()
+    };
+    let mut rows: Vec<Diag> = Vec::new();
+    if let Some((h, arrays)) = &restart {
+        if h.dim as usize != D::D || h.n as usize != sim.n() {
+            return Err(RunError::Input(format!(
+                "checkpoint holds {} particles in {}D; the case gives {} in {}D",
+                h.n,
+                h.dim,
+                sim.n(),
+                D::D
+            )));
+        }
+        sim.load_arrays(arrays).map_err(RunError::Input)?;
+        st = serde_json::from_value(h.state.clone())
+            .map_err(|e| RunError::Input(format!("checkpoint state unreadable: {e}")))?;
+        match arrays.iter().find(|a| a.0 == "scalars") {
+            Some((_, checkpoint::Array::F64(v))) if v.len() == 3 => {
+                st.dt0 = v[0];
+                st.closure_dt = v[1];
+                // The exact time (the JSON header's copy is for people).
+                sim.t = v[2];
+            }
+            _ => return Err(RunError::Input("checkpoint lacks its scalars".into())),
+        }
+        sim.step = h.step;
+        sim.closure_dt = st.closure_dt;
+        sim.rebuilds = st.rebuilds;
+        rows = match arrays.iter().find(|a| a.0 == "rows") {
+            Some((_, checkpoint::Array::F64(v))) if v.len() % 13 == 0 => v
+                .chunks(13)
+                .map(|c| row_to_diag(c.try_into().unwrap()))
+                .collect(),
+            _ => return Err(RunError::Input("checkpoint lacks its energy rows".into())),
+        };
+    }
     prepare_out(&opts.out, opts.force).map_err(RunError::Input)?;
     let out = &opts.out;
+    let prov = provenance(lc, sim.closure.as_ref());
     let mut energy = EnergyCsv::create(out, D::D).map_err(RunError::Input)?;
-    let mut snaps = Snapshots::new(out);
-    let closure_json = sim.closure.as_ref().map(|c| {
-        json!({
-            "name": c.info.name, "version": c.info.version, "sdk_version": c.info.sdk_version,
-            "library": c.path.as_ref().map(|p| p.display().to_string()),
-            "params": toml::from_str::<toml::Table>(&c.effective_params).ok(),
-        })
-    });
+    for r in &rows {
+        energy.row(r).map_err(RunError::Input)?;
+    }
+    let mut snaps = Snapshots::new(
+        out,
+        format!(
+            "tsph {} ({}), case {} sha256 {}",
+            env!("CARGO_PKG_VERSION"),
+            env!("TSPH_GIT_COMMIT"),
+            lc.path.display(),
+            prov["case_sha256"].as_str().unwrap_or("?")
+        ),
+    );
+    let stop_flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, stop_flag.clone());
+    }
+    let save = |sim: &Sim<D>, st: &LoopState, rows: &[Diag]| -> Result<(), String> {
+        let mut st = st.clone();
+        st.closure_dt = sim.closure_dt;
+        st.rebuilds = sim.rebuilds;
+        st.pair_interactions = sim.pair_interactions;
+        st.rows = rows.iter().map(diag_to_row).collect();
+        let header = checkpoint::Header {
+            provenance: prov.clone(),
+            case_toml: lc.effective_toml.clone(),
+            closure: prov["closure"].clone(),
+            dim: D::D as u32,
+            n: sim.n() as u64,
+            step: sim.step,
+            t: sim.t,
+            state: serde_json::to_value(&st).map_err(|e| e.to_string())?,
+        };
+        let mut arrays = sim.save_arrays();
+        arrays.push((
+            "rows".into(),
+            checkpoint::Array::F64(st.rows.iter().flatten().copied().collect()),
+        ));
+        arrays.push((
+            "scalars".into(),
+            checkpoint::Array::F64(vec![st.dt0, st.closure_dt, sim.t]),
+        ));
+        let refs: Vec<(&str, checkpoint::Array)> =
+            arrays.into_iter().map(|(n, a)| (leak(n), a)).collect();
+        checkpoint::write(out, &header, &refs)
+    };
 
     let wall0 = Instant::now();
-    let mut rows: Vec<Diag> = Vec::new();
-    let mut spectra: Vec<Value> = Vec::new();
-    let failure = (|| -> Result<(), String> {
-        sim.evaluate(0.0)?;
-        let closure_name = sim
-            .closure
-            .as_ref()
-            .map(|c| format!(" (closure `{}`)", c.info.name))
-            .unwrap_or_default();
-        if let Some(bad) = sim.check_state() {
-            return Err(format!("unstable at step 0{closure_name}: {bad}"));
+    let mut last_ckpt = Instant::now();
+    let closure_name = sim
+        .closure
+        .as_ref()
+        .map(|c| format!(" (closure `{}`)", c.info.name))
+        .unwrap_or_default();
+    let every = case.output.every;
+    let snap_every = case.output.snapshot_every;
+    let mut spec_times: Vec<f64> = case
+        .spectrum
+        .times
+        .iter()
+        .copied()
+        .filter(|&t| t <= case.t_end)
+        .collect();
+    spec_times.sort_by(f64::total_cmp);
+    let failure = (|| -> Result<(), Stop> {
+        if restart.is_none() {
+            sim.evaluate(0.0)?;
+            if let Some(bad) = sim.check_state() {
+                return Err(Stop {
+                    status: "unstable",
+                    message: format!("unstable at step 0{closure_name}: {}", bad.detail),
+                    instability: Some(bad),
+                });
+            }
+            if !(sim.closure_dt > 0.0) {
+                return Err(Stop::failed(format!("failed at step 0{closure_name}: the closure's time-step bound is {} (must be > 0)", sim.closure_dt)));
+            }
+            let d = diagnostics(&sim, exact_energy(case, 0.0), 0.0);
+            energy.row(&d)?;
+            rows.push(d);
+            if case.output.snapshots {
+                snaps.write(&sim)?;
+            }
+            st.dt0 = sim.compute_dt();
+            while st.next_spec < spec_times.len() && spec_times[st.next_spec] <= 0.0 {
+                st.spectra.push(write_spectrum(&sim, out)?);
+                st.next_spec += 1;
+            }
         }
-        if !(sim.closure_dt > 0.0) {
-            return Err(format!(
-                "failed at step 0{closure_name}: the closure's time-step bound is {} (must be > 0)",
-                sim.closure_dt
-            ));
-        }
-        let d = diagnostics(&sim, exact_energy(case, 0.0), 0.0);
-        energy.row(&d)?;
-        rows.push(d);
-        if case.output.snapshots {
-            snaps.write(&sim)?;
-        }
-        let every = case.output.every;
-        let snap_every = case.output.snapshot_every;
-        let mut next_out = 1u64;
-        let mut next_snap = 1u64;
-        let dt0 = sim.compute_dt();
         let progress = ProgressLazy::new(opts.progress, case.t_end);
-        let mut spec_times: Vec<f64> = case
-            .spectrum
-            .times
-            .iter()
-            .copied()
-            .filter(|&t| t <= case.t_end)
-            .collect();
-        spec_times.sort_by(f64::total_cmp);
-        let mut next_spec = 0;
-        while next_spec < spec_times.len() && spec_times[next_spec] <= 0.0 {
-            spectra.push(write_spectrum(&sim, out)?);
-            next_spec += 1;
-        }
         while sim.t < case.t_end * (1.0 - 1e-12) {
             if case.time.max_steps > 0 && sim.step >= case.time.max_steps {
                 break;
             }
+            if stop_flag.load(std::sync::atomic::Ordering::Relaxed) {
+                save(&sim, &st, &rows)?;
+                return Err(Stop { status: "interrupted", message: format!("interrupted at step {}, t = {:.6}; checkpoint written (resume with --restart)", sim.step, sim.t), instability: None });
+            }
             let mut dt = sim.compute_dt();
             if !dt.is_finite() || dt <= 0.0 {
-                return Err(format!("unstable at step {}, t = {:.6}: non-finite velocity or acceleration (dt = {dt})", sim.step, sim.t));
+                return Err(Stop::failed(format!("unstable at step {}, t = {:.6}{closure_name}: non-finite velocity or acceleration (dt = {dt})", sim.step, sim.t)));
             }
-            if dt < 1e-6 * dt0 {
-                return Err(format!(
-                    "unstable at step {}, t = {:.6}: dt collapsed to {dt:.3e} (initial {dt0:.3e})",
-                    sim.step, sim.t
-                ));
+            if dt < 1e-6 * st.dt0 {
+                return Err(Stop::failed(format!("unstable at step {}, t = {:.6}{closure_name}: dt collapsed to {dt:.3e} (initial {:.3e})", sim.step, sim.t, st.dt0)));
             }
             // Land exactly on output times, spectrum times and t_end.
-            let mut target = ((next_out as f64) * every).min(case.t_end);
-            if let Some(&ts) = spec_times.get(next_spec) {
+            let mut target = ((st.next_out as f64) * every).min(case.t_end);
+            if let Some(&ts) = spec_times.get(st.next_spec) {
                 target = target.min(ts);
             }
             if sim.t + dt >= target - 1e-12 * target.max(1.0) {
@@ -327,50 +572,55 @@ fn run_dim<D: Dim>(
                 dt = 0.5 * (target - sim.t);
             }
             sim.advance(dt)?;
-            let closure_name = sim
-                .closure
-                .as_ref()
-                .map(|c| format!(" (closure `{}`)", c.info.name))
-                .unwrap_or_default();
             if let Some(bad) = sim.check_state() {
-                return Err(format!(
-                    "unstable at step {}, t = {:.6}{closure_name}: {bad}",
-                    sim.step, sim.t
-                ));
+                let message = format!(
+                    "unstable at step {}, t = {:.6}{closure_name}: {}",
+                    sim.step, sim.t, bad.detail
+                );
+                return Err(Stop {
+                    status: "unstable",
+                    message,
+                    instability: Some(bad),
+                });
             }
             if !(sim.closure_dt > 0.0) {
-                return Err(format!("failed at step {}, t = {:.6}{closure_name}: the closure's time-step bound is {} (must be > 0)", sim.step, sim.t, sim.closure_dt));
+                return Err(Stop::failed(format!("failed at step {}, t = {:.6}{closure_name}: the closure's time-step bound is {} (must be > 0)", sim.step, sim.t, sim.closure_dt)));
             }
             let t_out = Instant::now();
-            while next_spec < spec_times.len() && sim.t >= spec_times[next_spec] - 1e-12 {
-                spectra.push(write_spectrum(&sim, out)?);
-                next_spec += 1;
+            while st.next_spec < spec_times.len() && sim.t >= spec_times[st.next_spec] - 1e-12 {
+                st.spectra.push(write_spectrum(&sim, out)?);
+                st.next_spec += 1;
             }
-            let at_out =
-                sim.t >= (next_out as f64) * every - 1e-12 || sim.t >= case.t_end * (1.0 - 1e-12);
+            let at_out = sim.t >= (st.next_out as f64) * every - 1e-12
+                || sim.t >= case.t_end * (1.0 - 1e-12);
             if at_out {
-                while (next_out as f64) * every <= sim.t + 1e-12 {
-                    next_out += 1;
+                while (st.next_out as f64) * every <= sim.t + 1e-12 {
+                    st.next_out += 1;
                 }
                 let d = diagnostics(&sim, exact_energy(case, sim.t), dt);
                 if !d.kinetic_energy.is_finite() {
-                    return Err(format!(
-                        "unstable at step {}, t = {:.6}: kinetic energy is not finite",
-                        sim.step, sim.t
-                    ));
+                    return Err(Stop::failed(format!("unstable at step {}, t = {:.6}{closure_name}: kinetic energy is not finite", sim.step, sim.t)));
                 }
                 energy.row(&d)?;
                 rows.push(d);
             }
             if case.output.snapshots
                 && snap_every > 0.0
-                && sim.t >= (next_snap as f64) * snap_every - 1e-12
+                && sim.t >= (st.next_snap as f64) * snap_every - 1e-12
                 && sim.t < case.t_end * (1.0 - 1e-12)
             {
-                while (next_snap as f64) * snap_every <= sim.t + 1e-12 {
-                    next_snap += 1;
+                while (st.next_snap as f64) * snap_every <= sim.t + 1e-12 {
+                    st.next_snap += 1;
                 }
                 snaps.write(&sim)?;
+            }
+            let ck = &case.checkpoint;
+            if (ck.every_steps > 0 && sim.step % ck.every_steps == 0)
+                || (ck.every_minutes > 0.0
+                    && last_ckpt.elapsed().as_secs_f64() >= 60.0 * ck.every_minutes)
+            {
+                save(&sim, &st, &rows)?;
+                last_ckpt = Instant::now();
             }
             sim.times.output += t_out.elapsed().as_secs_f64();
             progress.tick(sim.t, sim.step);
@@ -379,11 +629,28 @@ fn run_dim<D: Dim>(
         if case.output.snapshots {
             snaps.write(&sim)?;
         }
+        // Always a checkpoint at the end, so the run can be extended with --restart.
+        save(&sim, &st, &rows)?;
         Ok(())
     })();
     energy.sync();
     if let Err(e) = energy.finish(&mut rows) {
         eprintln!("tsph: warning: {e}");
+    }
+    // On a blow-up: a snapshot of the offending particles and their neighbours.
+    let mut unstable_file = None;
+    if let Err(Stop {
+        instability: Some(bad),
+        ..
+    }) = &failure
+    {
+        let idx = sim.with_neighbours(&bad.indices);
+        if snaps
+            .write_subset(&sim, &idx, "unstable_particles.vtu")
+            .is_ok()
+        {
+            unstable_file = Some("unstable_particles.vtu");
+        }
     }
     let wall = wall0.elapsed().as_secs_f64();
     let n = sim.n() as f64;
@@ -404,10 +671,12 @@ fn run_dim<D: Dim>(
             );
         }
         let last = rows.last().unwrap();
-        errors.insert(
-            "kinetic_energy".into(),
-            json!(last.kinetic_energy / last.kinetic_energy_exact - 1.0),
-        );
+        if last.kinetic_energy_exact > 0.0 {
+            errors.insert(
+                "kinetic_energy".into(),
+                json!(last.kinetic_energy / last.kinetic_energy_exact - 1.0),
+            );
+        }
         let (mut num, mut den) = (0.0, 0.0);
         for i in 0..sim.n() {
             let x = sim.pos[i];
@@ -438,40 +707,59 @@ fn run_dim<D: Dim>(
     let status = match &failure {
         Ok(()) if complete => "complete",
         Ok(()) => "incomplete",
-        Err(e) if e.starts_with("unstable") => "unstable",
-        Err(_) => "failed",
+        Err(s) => s.status,
+    };
+    let instability = match &failure {
+        Err(Stop {
+            instability: Some(b),
+            message,
+            ..
+        }) => Some(json!({
+            "step": sim.step, "t": sim.t, "check": b.check, "field": b.field, "particles": b.particles,
+            "closure": sim.closure.as_ref().map(|c| c.info.name.clone()), "message": message,
+            "snapshot": unstable_file, "last_checkpoint": out.join(checkpoint::FILE).exists().then_some(checkpoint::FILE),
+        })),
+        _ => None,
     };
     let summary = json!({
         "case": case.name,
         "case_file": lc.path.display().to_string(),
         "status": status,
-        "error": failure.as_ref().err(),
-        "closure": closure_json,
+        "error": failure.as_ref().err().map(|s| s.message.clone()),
+        "instability": instability,
+        "closure": prov["closure"].clone(),
         "dimension": D::D,
         "particles": sim.n(),
         "steps": sim.step,
         "t_end": sim.t,
+        "restarted_from": restart.as_ref().map(|(h, _)| json!({"step": h.step, "t": h.t})),
         "wall_seconds": wall,
         "threads": rayon::current_num_threads(),
         "particle_steps_per_second": if wall > 0.0 { n * steps / wall } else { 0.0 },
         "pair_interactions_per_second": if wall > 0.0 { sim.pair_interactions as f64 / wall } else { 0.0 },
         "pairs_per_step": sim.nb.pairs(),
         "pair_passes_per_step": sim.pair_passes,
+        "neighbour_rebuilds": sim.rebuilds,
         "phase_seconds": sim.times,
         "errors": errors,
-        "spectrum": spectra.last(),
-        "spectra": spectra,
+        "spectrum": st.spectra.last(),
+        "spectra": st.spectra,
         "reference": case.reference.as_ref().map(|r| lc.dir.join(&r.dissipation).display().to_string()),
-        "tsph_version": env!("CARGO_PKG_VERSION"),
-        "sdk_version": tsph_sdk::SDK_VERSION,
+        "checkpoint": out.join(checkpoint::FILE).exists().then_some(checkpoint::FILE),
+        "provenance": prov,
         "effective_case": toml::from_str::<toml::Table>(&lc.effective_toml).ok(),
     });
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
     output::write_atomic(&out.join("summary.json"), text.as_bytes()).map_err(RunError::Run)?;
     match failure {
         Ok(()) => Ok(summary),
-        Err(e) => Err(RunError::Run(e)),
+        Err(e) => Err(RunError::Run(e.message)),
     }
+}
+
+/// Array names are few and static in practice; checkpoint::encode wants `&str`.
+fn leak(s: String) -> &'static str {
+    Box::leak(s.into_boxed_str())
 }
 
 /// Computes and writes `spectrum_<t>.csv` of the current state; returns its summary entry.

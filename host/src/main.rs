@@ -21,8 +21,13 @@ struct Cli {
 enum Cmd {
     /// Run a case.
     Run {
-        /// Case file (TOML).
-        case: PathBuf,
+        /// Case file (TOML); not needed with --restart.
+        #[arg(required_unless_present = "restart")]
+        case: Option<PathBuf>,
+        /// Continue the run whose output folder is DIR from its latest checkpoint (`--set t_end=…`
+        /// extends it).
+        #[arg(long, value_name = "DIR")]
+        restart: Option<PathBuf>,
         /// Output folder (default: out/<case name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -118,18 +123,25 @@ fn main() -> ExitCode {
     match cli.cmd {
         Cmd::Run {
             case,
+            restart,
             out,
             sets,
             plugin_dirs,
             force,
             quiet,
         } => {
+            let stem = case
+                .as_ref()
+                .or(restart.as_ref())
+                .and_then(|c| c.file_stem())
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into());
             let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(
-                    case.file_stem()
-                        .map(|s| s.to_string_lossy().into_owned())
-                        .unwrap_or_else(|| "run".into()),
-                )
+                PathBuf::from("out").join(if restart.is_some() {
+                    format!("{stem}-restart")
+                } else {
+                    stem
+                })
             });
             let opts = RunOptions {
                 out: out.clone(),
@@ -140,7 +152,12 @@ fn main() -> ExitCode {
                 linked: None,
                 closure_override: None,
             };
-            match tsph::run(&case, &opts) {
+            let result = match (&restart, &case) {
+                (Some(dir), _) => tsph::restart(dir, &opts),
+                (None, Some(case)) => tsph::run(case, &opts),
+                (None, None) => return fail("give a case file or --restart DIR", 1),
+            };
+            match result {
                 Ok(s) => {
                     let e = &s["errors"];
                     eprintln!(
@@ -160,6 +177,7 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 }
                 Err(RunError::Input(e)) => fail(&e, 1),
+                Err(RunError::Run(e)) if e.starts_with("interrupted") => fail(&e, 130),
                 Err(RunError::Run(e)) => fail(
                     &format!("{e} (outputs so far kept in {})", out.display()),
                     2,

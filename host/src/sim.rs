@@ -9,6 +9,7 @@
 //! ```
 
 use crate::case::{Case, FlowKind};
+use crate::checkpoint::Array;
 use crate::closures::{ChunkBufs, Instance, PhaseIn};
 use crate::kernel::Kernel;
 use crate::neighbours::{self, Grid, Neighbours, CHUNK};
@@ -20,6 +21,22 @@ use std::f64::consts::PI;
 use std::time::Instant;
 use tsph_sdk::abi::StepInfo;
 use tsph_sdk::{phase, DensityMode, Dim, Gradient, Matrix, Scene, Vector};
+
+/// What the blow-up checks found.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Instability {
+    /// Which check failed.
+    pub check: String,
+    /// The first field affected.
+    pub field: String,
+    /// Ids of the first particles affected.
+    pub particles: Vec<u64>,
+    /// Their current indices.
+    #[serde(skip)]
+    pub indices: Vec<usize>,
+    /// One line for the user.
+    pub detail: String,
+}
 
 /// Wall time per phase (s).
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -100,6 +117,8 @@ pub struct Sim<D: Dim> {
     pub skin: f64,
     /// Number of list builds.
     pub rebuilds: u64,
+    /// Largest particle displacement of the last step.
+    pub max_step_disp: f64,
     /// Time.
     pub t: f64,
     /// Steps taken.
@@ -299,6 +318,7 @@ impl<D: Dim> Sim<D> {
             pos_ref: Vec::new(),
             skin,
             rebuilds: 0,
+            max_step_disp: 0.0,
             pos,
             t: 0.0,
             step: 0,
@@ -710,6 +730,14 @@ impl<D: Dim> Sim<D> {
                     });
             }
         }
+        self.max_step_disp = self
+            .vel_half
+            .par_iter()
+            .zip(self.shift.par_iter())
+            .map(|(v, s)| (*v + *s).norm2())
+            .reduce(|| 0.0, f64::max)
+            .sqrt()
+            * dt;
         self.t += dt;
         self.step += 1;
         self.times.integration += t0.elapsed().as_secs_f64();
@@ -745,31 +773,185 @@ impl<D: Dim> Sim<D> {
         Ok(())
     }
 
-    /// The first particle with a non-finite or out-of-range value, as "field of particle id at x".
-    pub fn check_state(&self) -> Option<String> {
-        let bad = (0..self.n()).into_par_iter().find_first(|&i| {
+    /// The first particles with a non-finite or out-of-range value (up to 8, in index order),
+    /// and what is wrong with the first. Checks: non-finite position, velocity, acceleration,
+    /// density or closure field; density ratio outside (0, 10]; a step longer than a cell.
+    pub fn check_state(&self) -> Option<Instability> {
+        let cell = self.grid.cell_size[..D::D]
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        let fields = &self.fields;
+        let bad_fields = |i: usize| -> Option<usize> {
+            fields.iter().position(|f| {
+                let c = f.len() / self.n().max(1);
+                f[i * c..(i + 1) * c].iter().any(|x| !x.is_finite())
+            })
+        };
+        let is_bad = |i: usize| {
             !(self.vel[i].finite()
                 && self.acc[i].finite()
                 && self.rho[i].is_finite()
                 && self.pos[i].finite())
                 || !(self.rho[i] > 0.0)
                 || self.rho[i] / self.pr.rho0 > 10.0
-        })?;
-        let field = if !self.pos[bad].finite() {
-            "position is not finite"
-        } else if !self.vel[bad].finite() {
-            "velocity is not finite"
-        } else if !self.acc[bad].finite() {
-            "acceleration is not finite"
-        } else if !self.rho[bad].is_finite() {
-            "density is not finite"
-        } else {
-            "density ratio out of range (0, 10]"
+                || (!self.nu_t.is_empty() && !self.nu_t[i].is_finite())
+                || bad_fields(i).is_some()
         };
-        Some(format!(
-            "{field} at particle id {} (x = {:?}, rho = {:e})",
-            self.id[bad], self.pos[bad], self.rho[bad]
-        ))
+        let first = (0..self.n()).into_par_iter().find_first(|&i| is_bad(i));
+        let Some(bad) = first else {
+            if self.max_step_disp > cell {
+                return Some(Instability {
+                    check: "particle moved more than a cell in one step".into(),
+                    field: "position".into(),
+                    particles: Vec::new(),
+                    indices: Vec::new(),
+                    detail: format!(
+                        "a particle moved {:.3e} in one step (cell {:.3e})",
+                        self.max_step_disp, cell
+                    ),
+                });
+            }
+            return None;
+        };
+        let (check, field) = if !self.pos[bad].finite() {
+            ("non-finite value", "position".to_string())
+        } else if !self.vel[bad].finite() {
+            ("non-finite value", "velocity".to_string())
+        } else if !self.acc[bad].finite() {
+            ("non-finite value", "acceleration".to_string())
+        } else if !self.rho[bad].is_finite() {
+            ("non-finite value", "density".to_string())
+        } else if !self.nu_t.is_empty() && !self.nu_t[bad].is_finite() {
+            ("non-finite value", "nu_t".to_string())
+        } else if let Some(k) = bad_fields(bad) {
+            (
+                "non-finite value",
+                self.closure
+                    .as_ref()
+                    .map(|c| c.spec.fields[k].name.clone())
+                    .unwrap_or_default(),
+            )
+        } else {
+            ("density ratio out of range (0, 10]", "density".to_string())
+        };
+        let indices: Vec<usize> = (bad..self.n()).filter(|&i| is_bad(i)).take(8).collect();
+        Some(Instability {
+            check: check.into(),
+            field: field.clone(),
+            particles: indices.iter().map(|&i| self.id[i]).collect(),
+            detail: format!(
+                "{check}: {field} at particle id {} (x = {:?}, rho = {:e})",
+                self.id[bad], self.pos[bad], self.rho[bad]
+            ),
+            indices,
+        })
+    }
+
+    /// Neighbours (current list) of the given particles, with the particles themselves.
+    pub fn with_neighbours(&self, idx: &[usize]) -> Vec<usize> {
+        let mut v: Vec<usize> = idx.to_vec();
+        for &i in idx {
+            v.extend(
+                self.nb.j[self.nb.start[i] as usize..self.nb.start[i + 1] as usize]
+                    .iter()
+                    .map(|&j| j as usize),
+            );
+        }
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// The state arrays a checkpoint holds (everything a step reads that the step does not
+    /// recompute first).
+    pub fn save_arrays(&self) -> Vec<(String, Array)> {
+        let f = |v: &[D::V]| Array::F64(bytemuck::cast_slice(v).to_vec());
+        let mut a = vec![
+            ("id".to_string(), Array::U64(self.id.clone())),
+            ("pos".to_string(), f(&self.pos)),
+            ("vel".to_string(), f(&self.vel)),
+            ("rho".to_string(), Array::F64(self.rho.clone())),
+            ("mass".to_string(), Array::F64(self.mass.clone())),
+            ("acc".to_string(), f(&self.acc)),
+            ("drho".to_string(), Array::F64(self.drho.clone())),
+            ("shift".to_string(), f(&self.shift)),
+            ("nu_t".to_string(), Array::F64(self.nu_t.clone())),
+            ("pos_ref".to_string(), f(&self.pos_ref)),
+        ];
+        for k in 0..self.fields.len() {
+            a.push((format!("field{k}"), Array::F64(self.fields[k].clone())));
+            a.push((format!("rate{k}"), Array::F64(self.rates[k].clone())));
+        }
+        a
+    }
+
+    /// Restores the arrays of [`Sim::save_arrays`] (lengths checked) and rebuilds the neighbour
+    /// list exactly as it was: from the reference positions of its last build, which are already
+    /// sorted by cell.
+    pub fn load_arrays(&mut self, arrays: &[(String, Array)]) -> Result<(), String> {
+        let n = self.n();
+        let get = |name: &str| {
+            arrays
+                .iter()
+                .find(|a| a.0 == name)
+                .map(|a| &a.1)
+                .ok_or(format!("checkpoint lacks array `{name}`"))
+        };
+        let fl = |name: &str, want: usize| -> Result<Vec<f64>, String> {
+            match get(name)? {
+                Array::F64(v) if v.len() == want => Ok(v.clone()),
+                Array::F64(v) => Err(format!(
+                    "checkpoint array `{name}` has {} values, this case needs {want}",
+                    v.len()
+                )),
+                _ => Err(format!("checkpoint array `{name}` has the wrong type")),
+            }
+        };
+        let vecs = |name: &str| -> Result<Vec<D::V>, String> {
+            Ok(fl(name, n * D::D)?
+                .chunks(D::D)
+                .map(D::V::from_slice_)
+                .collect())
+        };
+        self.id = match get("id")? {
+            Array::U64(v) if v.len() == n => v.clone(),
+            _ => return Err(format!("checkpoint array `id` does not hold {n} ids")),
+        };
+        self.pos = vecs("pos")?;
+        self.vel = vecs("vel")?;
+        self.rho = fl("rho", n)?;
+        self.mass = fl("mass", n)?;
+        self.acc = vecs("acc")?;
+        self.drho = fl("drho", n)?;
+        self.shift = vecs("shift")?;
+        self.nu_t = fl("nu_t", self.nu_t.len())?;
+        self.pos_ref = vecs("pos_ref")?;
+        for k in 0..self.fields.len() {
+            self.fields[k] = fl(&format!("field{k}"), self.fields[k].len())?;
+            self.rates[k] = fl(&format!("rate{k}"), self.rates[k].len())?;
+        }
+        self.fields_half = self.fields.clone();
+        self.vel_half = self.vel.clone();
+        self.rho_half = self.rho.clone();
+        let pr = &self.pr;
+        self.p = self.rho.iter().map(|&r| pr.pressure(r)).collect();
+        let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos_ref);
+        if perm.iter().enumerate().any(|(i, &p)| p as usize != i) {
+            return Err(
+                "checkpoint's reference positions are not in cell order (corrupted state)".into(),
+            );
+        }
+        neighbours::build::<D>(
+            &self.grid,
+            &self.stencil,
+            self.kernel.support + self.skin,
+            &self.pos_ref,
+            cell_start,
+            &mut self.nb,
+        );
+        neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
+        Ok(())
     }
 
     /// Enstrophy `(1/|Ω|) Σ V ½|ω|²` and model dissipation `(1/|Ω|) Σ V 2 ν_t S:S` (NaN without
