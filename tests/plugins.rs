@@ -25,7 +25,26 @@ fn eddy_viscosity_with_zero_mixing_length_is_identical_to_no_closure() {
         .as_str()
         .unwrap()
         .ends_with("libeddy_viscosity.so"));
-    assert_eq!(energy(&dir.join("none")), energy(&dir.join("zero")));
+    // Every column but `dissipation_model` (0 with an eddy viscosity, NaN without one).
+    let strip = |d: &str| -> String {
+        let (h, rows) = csv(&dir.join(d).join("energy.csv"));
+        let k = h.iter().position(|c| c == "dissipation_model").unwrap();
+        rows.iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != k)
+                    .map(|(_, x)| format!("{:e}", x))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(strip("none"), strip("zero"));
+    assert!(column(&dir.join("zero/energy.csv"), "dissipation_model")
+        .iter()
+        .all(|&x| x == 0.0));
 }
 
 /// With L_m > 0 the extra viscosity ν_t = L_m²|S| dissipates more: E(t_end) is lower, and the
