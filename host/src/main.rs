@@ -330,9 +330,80 @@ fn print_plugin(p: &Plugin, path: &std::path::Path) {
     println!("  built against tsph-sdk {}", i.sdk_version);
     for par in &i.params {
         println!(
-            "  param {:<20} default {:<12} [{}] {}",
+            "  param {:<28} default {:<10} [{}] {}",
             par.key, par.default, par.unit, par.description
         );
+    }
+    // Requirements, needs and fields come from an instance with default parameters.
+    let scene = tsph_sdk::Scene {
+        dim: 2,
+        dx: 0.02,
+        h: 0.02,
+        support: 0.06,
+        rho0: 1.0,
+        c0: 10.0,
+        nu: 0.01,
+        gamma: 1.0,
+        ..Default::default()
+    };
+    match p.create(&toml::Table::new(), &scene) {
+        Ok(inst) => {
+            let s = &inst.spec;
+            let r = &s.requires;
+            let mut req = Vec::new();
+            if r.summation_density {
+                req.push("sph.density = \"summation\"".to_string());
+            }
+            if r.linear_eos {
+                req.push("eos.gamma = 1".to_string());
+            }
+            if r.no_background_pressure {
+                req.push("eos.background_pressure = 0".to_string());
+            }
+            if !r.dims.is_empty() {
+                req.push(format!("dimension in {:?}", r.dims));
+            }
+            println!(
+                "  requires: {}",
+                if req.is_empty() {
+                    "nothing".into()
+                } else {
+                    req.join(", ")
+                }
+            );
+            println!(
+                "  reads: velocity gradient {:?}, smoothed velocity {}, its gradient {}, density gradient {}",
+                s.needs.velocity_gradient, s.needs.smoothed_velocity, s.needs.smoothed_velocity_gradient, s.needs.density_gradient
+            );
+            let fields: Vec<String> = s
+                .fields
+                .iter()
+                .map(|f| format!("{} [{}]", f.name, f.unit))
+                .collect();
+            println!(
+                "  fields: {}{}",
+                if s.eddy_viscosity {
+                    "nu_t [m^2/s] "
+                } else {
+                    ""
+                },
+                fields.join(", ")
+            );
+            let mut off = Vec::new();
+            if !s.host_pressure {
+                off.push("pressure");
+            }
+            if !s.host_viscosity {
+                off.push("viscosity");
+            }
+            if !s.host_shifting {
+                off.push("shifting");
+            }
+            if !off.is_empty() {
+                println!("  replaces the host's {}", off.join(", "));
+            }
+        }
+        Err(e) => println!("  (cannot create with default parameters: {e})"),
     }
     println!();
 }

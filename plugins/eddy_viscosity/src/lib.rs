@@ -43,7 +43,7 @@ impl Default for Params {
     fn default() -> Self {
         Params {
             mixing_length: 0.0,
-            mixing_length_dx: 0.0,
+            mixing_length_dx: 1.0,
             gradient: "plain".into(),
         }
     }
@@ -65,11 +65,15 @@ impl Closure for EddyViscosity {
 
     fn param_docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc::new("mixing_length", "m", "mixing length L_m"),
+            ParamDoc::new(
+                "mixing_length",
+                "m",
+                "mixing length L_m (used when non-zero)",
+            ),
             ParamDoc::new(
                 "mixing_length_dx",
                 "-",
-                "L_m in units of the particle spacing (overrides mixing_length if > 0)",
+                "L_m in units of the particle spacing (used when mixing_length = 0)",
             ),
             ParamDoc::new(
                 "gradient",
@@ -80,10 +84,10 @@ impl Closure for EddyViscosity {
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
-        let lm = if p.mixing_length_dx > 0.0 {
-            p.mixing_length_dx * scene.dx
-        } else {
+        let lm = if p.mixing_length != 0.0 {
             p.mixing_length
+        } else {
+            p.mixing_length_dx * scene.dx
         };
         if !(lm >= 0.0 && lm.is_finite()) {
             return Err(format!("mixing_length must be finite and >= 0, got {lm}"));
