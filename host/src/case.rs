@@ -262,6 +262,9 @@ pub struct Time {
     pub dt_max: f64,
     /// Stop after this many steps (0: no limit); the run is then marked incomplete in the summary.
     pub max_steps: u64,
+    /// The run is unstable when the kinetic energy exceeds this multiple of its initial value
+    /// (the shipped flows only decay or conserve energy; 0: no check).
+    pub energy_growth_limit: f64,
 }
 
 impl Default for Time {
@@ -272,6 +275,7 @@ impl Default for Time {
             force: 0.25,
             dt_max: 0.0,
             max_steps: 0,
+            energy_growth_limit: 1.25,
         }
     }
 }
@@ -578,6 +582,12 @@ fn validate(c: &Case) -> Result<(), String> {
         "time.force",
         "finite and > 0",
         c.time.force,
+    )?;
+    check(
+        c.time.energy_growth_limit.is_finite() && c.time.energy_growth_limit >= 0.0,
+        "time.energy_growth_limit",
+        "finite and >= 0",
+        c.time.energy_growth_limit,
     )?;
     check(
         c.time.dt_max.is_finite() && c.time.dt_max >= 0.0,

@@ -598,6 +598,19 @@ fn run_dim<D: Dim>(
                     st.next_out += 1;
                 }
                 let d = diagnostics(&sim, exact_energy(case, sim.t), dt);
+                let e0 = rows
+                    .first()
+                    .map(|r| r.kinetic_energy)
+                    .unwrap_or(d.kinetic_energy);
+                let limit = case.time.energy_growth_limit;
+                if limit > 0.0 && d.kinetic_energy > limit * e0 {
+                    return Err(Stop::failed(format!(
+                        "unstable at step {}, t = {:.6}{closure_name}: kinetic energy grew to {:.3}× its initial value (limit time.energy_growth_limit = {limit})",
+                        sim.step,
+                        sim.t,
+                        d.kinetic_energy / e0
+                    )));
+                }
                 if !d.kinetic_energy.is_finite() {
                     return Err(Stop::failed(format!("unstable at step {}, t = {:.6}{closure_name}: kinetic energy is not finite", sim.step, sim.t)));
                 }
