@@ -593,11 +593,12 @@ pub fn sweep(
         &rows,
         if dim == 2 { -3.0 } else { -5.0 / 3.0 },
     )?;
-    // Error against cost: the first error every complete run has.
+    // Error against cost: the first of these errors that complete runs have (the velocity-field
+    // error converges monotonically; the energy errors stop at the O(Ma²) floor).
     let key = [
-        "errors.decay_rate",
-        "errors.dissipation_l2",
         "errors.velocity_l2",
+        "errors.dissipation_l2",
+        "errors.decay_rate",
         "errors.kinetic_energy",
     ]
     .into_iter()
