@@ -64,7 +64,8 @@ pub struct ChunkIn<'a> {
     pub nu_t: RSlice<'a, f64>,
     /// Host acceleration (filled in the `post` and `dt` phases, empty otherwise), `n·dim`.
     pub acc: RSlice<'a, f64>,
-    /// CSR offsets into `nbr_j`, `n + 1`.
+    /// CSR offsets into `nbr_j`, `n + 1`. The lists are Verlet lists: they may hold pairs in the
+    /// skin (r ≥ support) with W = F = 0, which contribute nothing to kernel-weighted sums.
     pub nbr_start: RSlice<'a, u32>,
     /// Neighbour indices (self excluded).
     pub nbr_j: RSlice<'a, u32>,

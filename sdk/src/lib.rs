@@ -339,7 +339,7 @@ impl<'a, D: Dim> Particle<'a, D> {
         let (s, c) = self.v.fields[k];
         D::V::from_slice_(&s[self.i * c..])
     }
-    /// Number of neighbours (self excluded).
+    /// Number of listed neighbours (self excluded), including Verlet-skin pairs with W = 0.
     #[inline(always)]
     pub fn neighbours(&self) -> usize {
         (self.v.nbr_start[self.i + 1] - self.v.nbr_start[self.i]) as usize
