@@ -10,4 +10,5 @@ mod errors;
 mod lose_nothing;
 mod plugins;
 mod tgv;
+mod tgv3d;
 mod thirdparty;
