@@ -275,3 +275,37 @@ fn sweep_over_resolution_trades_cost_for_accuracy() {
         .unwrap()
         .starts_with(b"\x89PNG"));
 }
+
+/// `tsph sweep` reports each run as complete or "unstable at step N, t = …: <check>"; the
+/// comparison carries on past the unstable one.
+#[test]
+fn sweep_reports_unstable_runs_with_the_reason() {
+    let dir = tmp("sweep-unstable");
+    let case = write_case(
+        &dir,
+        "s.toml",
+        &small_tgv2d("[sweep]\nset = [\"time.cfl=2.0,0.25\"]\n")
+            .replace("t_end = 0.1", "t_end = 0.3")
+            .replace("reynolds = 100.0", "reynolds = inf"),
+    );
+    let out = dir.join("out");
+    let o = tsph_cmd(
+        &[
+            "sweep",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    assert!(
+        rows[0].contains(",unstable,") && rows[0].contains("unstable at step"),
+        "{}",
+        rows[0]
+    );
+    assert!(rows[1].contains(",complete,"), "{}", rows[1]);
+}

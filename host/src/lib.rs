@@ -443,6 +443,7 @@ fn run_dim<D: Dim>(
         sim.step = h.step;
         sim.closure_dt = st.closure_dt;
         sim.rebuilds = st.rebuilds;
+        sim.pair_interactions = st.pair_interactions;
         rows = match arrays.iter().find(|a| a.0 == "rows") {
             Some((_, checkpoint::Array::F64(v))) if v.len() % 13 == 0 => v
                 .chunks(13)

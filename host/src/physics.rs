@@ -32,7 +32,8 @@ pub struct Params {
     pub delta: f64,
     /// Viscous form.
     pub viscosity: ViscosityForm,
-    /// Artificial viscosity α.
+    /// Artificial viscosity α; the mean sound speed c̄_ij is taken as c0 (exact for the linear
+    /// EOS, off by O(Ma²) for Tait γ > 1).
     pub alpha: f64,
     /// Particle-shifting coefficient ζ (0: off): `δv_i = −ζ h c0 Σ_j V_j [1 + R (W_ij/W(Δx))^4] ∇W_ij`.
     pub shifting: f64,

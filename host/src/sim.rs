@@ -395,6 +395,7 @@ impl<D: Dim> Sim<D> {
         p(&mut self.mass, perm);
         p(&mut self.acc, perm);
         p(&mut self.shift, perm);
+        p(&mut self.nu_t, perm);
         let n = self.pos.len();
         for k in 0..self.fields.len() {
             let c = self.fields[k].len() / n.max(1);

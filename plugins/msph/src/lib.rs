@@ -6,7 +6,8 @@
 //! V_i = m_i/ρ_i,   p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j),   η = ρ0 ν
 //! du_i/dt = (1/m_i) Σ_j (V_i² + V_j²) [ −p̃_ij ∇_iW_ij + ½(A_i + A_j)·∇_iW_ij + η u_ij F_ij ]   (PHYSICS §1.5, §2.3; seed eq. 2.18)
 //! A = ρ u ⊗ (ũ − u)                     (from the previous step's shift; `stress_correction`)
-//! ũ_i − u_i = −δt (p_b/m_i) Σ_j (V_i² + V_j²) ∇_iW_ij,   p_b = ρ0 c0² · background_pressure_factor
+//! ũ_i − u_i = −(δt/2) (p_b/m_i) Σ_j (V_i² + V_j²) ∇_iW_ij,   p_b = ρ0 c0² · background_pressure_factor
+//!                                        (the kick–drift–kick form, Adami et al. 2013 eq. 15)
 //! dx_i/dt = ũ_i                          (the host adds the shift to the advection velocity)
 //! ```
 //! `F = (1/r) dW/dr`, so `η u_ij F` is the Hu–Adams viscous term `η (u_ij/r) ∂W/∂r`. The host's own
@@ -151,7 +152,9 @@ impl Closure for Msph {
             a += (ai + aj) * 0.5;
         }
         out.acc += a * c;
-        let s = gw * (-i.dt() * self.pb * c);
+        // Half a step of the background-pressure acceleration, as in the KDK form of Adami et al.
+        // (2013) eq. 15 (PySPH: uhat = u + dt/2 auhat); the step's dt lags by one step here.
+        let s = gw * (-0.5 * i.dt() * self.pb * c);
         out.shift += s;
         out.add_vec(SHIFT_NEW, s);
     }
