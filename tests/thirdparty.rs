@@ -149,5 +149,26 @@ fn readme_template_builds_out_of_tree_and_runs() {
         "{err}"
     );
     assert!(err.lines().count() <= 2, "{err}");
+
+    // Restarting the first run with the library replaced by the old-SDK build is refused.
+    std::fs::copy(
+        target.join("release/libconstant_nu_t.so"),
+        work.join("libconstant_nu_t.so"),
+    )
+    .unwrap();
+    let o = tsph_cmd(
+        &[
+            "run",
+            "--restart",
+            out.to_str().unwrap(),
+            "--out",
+            work.join("restarted").to_str().unwrap(),
+            "--quiet",
+        ],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("0.0.9") && err.contains("rebuild"), "{err}");
     let _ = std::fs::remove_dir_all(&work);
 }
