@@ -309,3 +309,54 @@ fn sweep_reports_unstable_runs_with_the_reason() {
     );
     assert!(rows[1].contains(",complete,"), "{}", rows[1]);
 }
+
+/// `compare --resume` reuses complete runs and reruns only what did not finish.
+#[test]
+fn compare_resume_reuses_complete_runs() {
+    let dir = tmp("compare-resume");
+    let out = dir.join("out");
+    let bins = bin_dir();
+    let args = |resume: bool| {
+        let mut a = vec![
+            "compare",
+            "cases/tgv2d.toml",
+            "--closure",
+            "none",
+            "--closure",
+            "no_such_closure",
+            "--set",
+            "resolution=20",
+            "--set",
+            "t_end=0.05",
+            "--set",
+            "output.snapshots=false",
+            "--plugin-dir",
+            bins.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            a.push("--resume");
+        }
+        tsph_cmd(
+            &a.iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>(),
+            &[],
+        )
+    };
+    assert!(args(false).status.success());
+    let o = args(true);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("reusing the complete run").count(), 1, "{err}");
+    assert!(err.contains("running no_such_closure"), "{err}");
+    let table = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    assert!(
+        table.lines().nth(1).unwrap().contains(",complete,"),
+        "{table}"
+    );
+}

@@ -459,25 +459,53 @@ pub fn plots(
     made
 }
 
-/// `tsph compare`.
+/// A complete earlier run of variant `label` in `dir` (for `compare --resume`).
+fn finished(label: &str, dir: &Path) -> Option<Row> {
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
+    if s["status"] != "complete" {
+        return None;
+    }
+    Some(Row {
+        label: label.to_string(),
+        closure: s["closure"]["name"].as_str().unwrap_or("none").to_string(),
+        sets: Vec::new(),
+        adjusted: Vec::new(),
+        status: "complete".into(),
+        reason: None,
+        summary: Some(s),
+        out: dir.to_path_buf(),
+    })
+}
+
+/// `tsph compare` (`resume`: reuse variants whose folder already holds a complete run).
 pub fn compare(
     case_path: &Path,
     closures: &[String],
     sets: &[String],
     plugin_dirs: &[PathBuf],
     out: &Path,
+    resume: bool,
 ) -> Result<Vec<Row>, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let lc = case::load(case_path, sets)?;
     let mut rows = Vec::new();
     for c in closures {
+        let dir = out.join(c);
+        if resume {
+            if let Some(row) = finished(c, &dir) {
+                eprintln!("tsph: {c}: reusing the complete run in {}", dir.display());
+                rows.push(row);
+                continue;
+            }
+        }
         rows.push(run_variant(
             case_path,
             c,
             Some(c),
             sets,
             plugin_dirs,
-            &out.join(c),
+            &dir,
             true,
         ));
     }

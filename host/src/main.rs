@@ -71,6 +71,9 @@ enum Cmd {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
+        /// Reuse closures whose folder under --out already holds a complete run.
+        #[arg(long)]
+        resume: bool,
     },
     /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
     Sweep {
@@ -190,8 +193,9 @@ fn main() -> ExitCode {
             sets,
             plugin_dirs,
             out,
+            resume,
         } => report(
-            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out),
+            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out, resume),
             &out,
             "compare.md",
         ),
