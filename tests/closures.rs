@@ -4,21 +4,15 @@ use crate::util::*;
 use tsph::sim::Sim;
 use tsph_sdk::D2;
 
-const GLM: &str = "[closure]\nlibrary = \"libglm.so\"\n[closure.params]\nmixing_length_dx = 1.0\n";
-
 fn run_bin(case: &std::path::Path, out: &std::path::Path, threads: &str, extra: &[&str]) -> String {
-    let bins = bin_dir();
     let mut args = vec![
         "run",
         case.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-        "--quiet",
-        "--plugin-dir",
-        bins.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let o = tsph_cmd(&args, &[("RAYON_NUM_THREADS", threads)]);
+    let o = tsph_run(&args, &[("RAYON_NUM_THREADS", threads)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::read_to_string(out.join("energy.csv")).unwrap()
 }

@@ -6,13 +6,8 @@ use std::process::Command;
 use std::time::Duration;
 use tsph::checkpoint;
 
-const GLM: &str = "[closure]\nlibrary = \"libglm.so\"\n[closure.params]\nmixing_length_dx = 1.0\n";
-
 fn bin_run(args: &[&str]) -> std::process::Output {
-    let bins = bin_dir();
-    let mut a = args.to_vec();
-    a.extend_from_slice(&["--quiet", "--plugin-dir", bins.to_str().unwrap()]);
-    tsph_cmd(&a, &[])
+    tsph_run(args, &[])
 }
 
 fn arrays(dir: &Path) -> Vec<(String, checkpoint::Array)> {

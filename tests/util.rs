@@ -60,6 +60,18 @@ pub fn tsph_cmd(args: &[&str], env: &[(&str, &str)]) -> Output {
     c.output().unwrap()
 }
 
+/// Runs `tsph ARGS --quiet --plugin-dir <build folder>` (with extra environment).
+pub fn tsph_run(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let bins = bin_dir();
+    let mut a = args.to_vec();
+    a.extend_from_slice(&["--quiet", "--plugin-dir", bins.to_str().unwrap()]);
+    tsph_cmd(&a, env)
+}
+
+/// Case lines loading the GLM closure by its library file name, L_m = Δx.
+pub const GLM: &str =
+    "[closure]\nlibrary = \"libglm.so\"\n[closure.params]\nmixing_length_dx = 1.0\n";
+
 /// Writes a case file into `dir` and returns its path.
 pub fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);

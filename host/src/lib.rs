@@ -278,8 +278,7 @@ fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
 fn exact_energy(case: &case::Case, t: f64) -> Option<f64> {
     match case.flow.kind {
         FlowKind::TaylorGreen2d => {
-            let kk = 2.0 * std::f64::consts::PI * case.flow.modes as f64 / case.flow.length;
-            let b = -2.0 * kk * kk * sim::nu_of(case);
+            let (_, b) = sim::tgv2d_wavenumber_and_rate(case);
             Some(case.flow.velocity.powi(2) / 4.0 * (2.0 * b * t).exp())
         }
         FlowKind::TaylorGreen3d => None,
@@ -329,44 +328,9 @@ struct LoopState {
     pair_interactions: u64,
     /// Saved as the array `rows` (JSON has no NaN).
     #[serde(skip)]
-    rows: Vec<[f64; 13]>,
+    rows: Vec<[f64; Diag::ROW]>,
     spectra: Vec<Value>,
     case_dir: String,
-}
-
-fn diag_to_row(d: &Diag) -> [f64; 13] {
-    [
-        d.step as f64,
-        d.t,
-        d.kinetic_energy,
-        d.kinetic_energy_exact,
-        d.dissipation,
-        d.enstrophy,
-        d.dissipation_enstrophy,
-        d.dissipation_model,
-        d.momentum[0],
-        d.momentum[1],
-        d.momentum[2],
-        d.max_mach,
-        d.dt,
-    ]
-}
-
-fn row_to_diag(r: &[f64; 13]) -> Diag {
-    let r1 = &r[1..];
-    Diag {
-        t: r1[0],
-        kinetic_energy: r1[1],
-        kinetic_energy_exact: r1[2],
-        dissipation: r1[3],
-        enstrophy: r1[4],
-        dissipation_enstrophy: r1[5],
-        dissipation_model: r1[6],
-        momentum: [r1[7], r1[8], r1[9]],
-        max_mach: r1[10],
-        step: r[0] as u64,
-        dt: r1[11],
-    }
 }
 
 /// How the time loop ended early.
@@ -445,9 +409,9 @@ fn run_dim<D: Dim>(
         sim.rebuilds = st.rebuilds;
         sim.pair_interactions = st.pair_interactions;
         rows = match arrays.iter().find(|a| a.0 == "rows") {
-            Some((_, checkpoint::Array::F64(v))) if v.len() % 13 == 0 => v
-                .chunks(13)
-                .map(|c| row_to_diag(c.try_into().unwrap()))
+            Some((_, checkpoint::Array::F64(v))) if v.len() % Diag::ROW == 0 => v
+                .chunks(Diag::ROW)
+                .map(|c| Diag::from_row(c.try_into().unwrap()))
                 .collect(),
             _ => return Err(RunError::Input("checkpoint lacks its energy rows".into())),
         };
@@ -478,7 +442,7 @@ fn run_dim<D: Dim>(
         st.closure_dt = sim.closure_dt;
         st.rebuilds = sim.rebuilds;
         st.pair_interactions = sim.pair_interactions;
-        st.rows = rows.iter().map(diag_to_row).collect();
+        st.rows = rows.iter().map(Diag::to_row).collect();
         let header = checkpoint::Header {
             provenance: prov.clone(),
             case_toml: lc.effective_toml.clone(),
@@ -674,8 +638,8 @@ fn run_dim<D: Dim>(
     if complete && case.flow.kind == FlowKind::TaylorGreen2d && rows.len() >= 3 {
         let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
         let ln_e: Vec<f64> = rows.iter().map(|r| r.kinetic_energy.ln()).collect();
-        let kk = 2.0 * std::f64::consts::PI * case.flow.modes as f64 / case.flow.length;
-        let exact_rate = -4.0 * kk * kk * sim::nu_of(case);
+        // E ∝ e^{2bt}.
+        let exact_rate = 2.0 * sim::tgv2d_wavenumber_and_rate(case).1;
         if exact_rate != 0.0 {
             // Relative error of the decay rate λ = −d ln E/dt (PySPH's convention, PEERS.md):
             // positive means the flow decays too fast.

@@ -53,6 +53,48 @@ pub struct Diag {
     pub dt: f64,
 }
 
+impl Diag {
+    /// Values per row in a checkpoint.
+    pub const ROW: usize = 13;
+
+    /// The row as stored in a checkpoint (raw f64, NaN and ∞ kept).
+    pub fn to_row(&self) -> [f64; Self::ROW] {
+        let m = self.momentum;
+        [
+            self.step as f64,
+            self.t,
+            self.kinetic_energy,
+            self.kinetic_energy_exact,
+            self.dissipation,
+            self.enstrophy,
+            self.dissipation_enstrophy,
+            self.dissipation_model,
+            m[0],
+            m[1],
+            m[2],
+            self.max_mach,
+            self.dt,
+        ]
+    }
+
+    /// Inverse of [`Diag::to_row`].
+    pub fn from_row(r: &[f64; Self::ROW]) -> Diag {
+        Diag {
+            step: r[0] as u64,
+            t: r[1],
+            kinetic_energy: r[2],
+            kinetic_energy_exact: r[3],
+            dissipation: r[4],
+            enstrophy: r[5],
+            dissipation_enstrophy: r[6],
+            dissipation_model: r[7],
+            momentum: [r[8], r[9], r[10]],
+            max_mach: r[11],
+            dt: r[12],
+        }
+    }
+}
+
 /// Computes the diagnostics of the current state (vorticity from a fresh plain-gradient pass).
 pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag {
     let mut e = 0.0;

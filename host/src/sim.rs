@@ -140,14 +140,19 @@ pub struct Sim<D: Dim> {
 /// The analytic 2D Taylor–Green velocity at time t (PHYSICS §4.1), wavenumber `k` per box.
 pub fn tgv2d_velocity(case: &Case, x: f64, y: f64, t: f64) -> (f64, f64) {
     let u = case.flow.velocity;
-    let l = case.flow.length;
-    let kk = 2.0 * PI * case.flow.modes as f64 / l;
-    let b = -2.0 * kk * kk * nu_of(case);
+    let (kk, b) = tgv2d_wavenumber_and_rate(case);
     let e = (b * t).exp();
     (
         -u * e * (kk * x).cos() * (kk * y).sin(),
         u * e * (kk * x).sin() * (kk * y).cos(),
     )
+}
+
+/// Wavenumber k = 2π·modes/L of the 2D Taylor–Green field and its velocity decay rate
+/// b = −2k²ν (E decays as e^{2bt}).
+pub fn tgv2d_wavenumber_and_rate(case: &Case) -> (f64, f64) {
+    let kk = 2.0 * PI * case.flow.modes as f64 / case.flow.length;
+    (kk, -2.0 * kk * kk * nu_of(case))
 }
 
 /// Kinematic viscosity from the Reynolds number (0 for `inf`).
@@ -249,7 +254,7 @@ impl<D: Dim> Sim<D> {
             let (v, p) = match case.flow.kind {
                 FlowKind::TaylorGreen2d => {
                     let (a, b) = tgv2d_velocity(case, x.get(0), x.get(1), 0.0);
-                    let kk = 2.0 * PI * case.flow.modes as f64 / case.flow.length;
+                    let (kk, _) = tgv2d_wavenumber_and_rate(case);
                     let p = -rho0 * u0 * u0 / 4.0
                         * ((2.0 * kk * x.get(0)).cos() + (2.0 * kk * x.get(1)).cos());
                     let mut v = D::V::ZERO;
