@@ -1,6 +1,6 @@
 //! Reference time series (DNS dissipation curves) and the errors of a run against them.
 //!
-//! Files are read as they are distributed (`../shared/reference/README.md`): lines starting with
+//! Files are read as they are distributed (`reference/README.md`): lines starting with
 //! `#` or `%` and lines that are not all numbers (CSV headers) are skipped; columns are separated
 //! by whitespace or commas. The case names the time and dissipation columns (0-based).
 
@@ -113,18 +113,15 @@ mod tests {
     use super::*;
 
     fn shared() -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/tgv3d")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference/tgv3d")
     }
 
     /// The Re = 1600 spectral DNS as documented in its README: ε(0) = 4.6875e-4, peak 0.012858 at
     /// t = 8.97; and the Incompact3d file agrees on the peak to 0.02 %.
     #[test]
     fn reads_the_dns_files_as_documented() {
+        // The repository ships the file (reference/); a missing one is a failure, not a skip.
         let p = shared().join("spectral_Re1600_512.gdiag");
-        if !p.exists() {
-            eprintln!("skipping: {} not present", p.display());
-            return;
-        }
         let c = Curve::read(&p, 0, 2).unwrap();
         assert!((c.y[0] - 4.6875e-4).abs() < 1e-7, "{}", c.y[0]);
         let (peak, tp) = c.peak(0.0, 20.0);
