@@ -83,7 +83,7 @@ pub fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
 pub fn small_tgv2d(extra: &str) -> String {
     format!(
         "dimension = 2\nresolution = 25\nt_end = 0.1\n[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\nperturbation = 0.1\n\
-         [sph]\ndelta_sph = 0.1\nshifting = 0.1\n[output]\nevery = 0.01\nsnapshots = false\n{extra}"
+         [sph]\ndelta_sph = 0.1\nshifting = 0.5\n[output]\nevery = 0.01\nsnapshots = false\n{extra}"
     )
 }
 
@@ -135,4 +135,23 @@ pub fn run_case(
         closure_override: None,
     };
     tsph::run(case, &opts).map_err(|e| e.to_string())
+}
+
+/// Splits one CSV record (RFC 4180: quoted fields, doubled inner quotes).
+pub fn csv_record(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
 }

@@ -206,7 +206,7 @@ pub struct Sph {
     pub viscosity: ViscosityForm,
     /// Monaghan artificial viscosity α (0: off).
     pub artificial_viscosity: f64,
-    /// Particle-shifting coefficient ζ (0: off; Sun et al. 2017 δ⁺-SPH form, see physics.rs).
+    /// Particle-shifting strength ζ (0: off; 1: Sun et al. 2017, δu = −ζ 2hU Σ…, see physics.rs).
     pub shifting: f64,
     /// Verlet skin as a fraction of the kernel support: the list holds pairs within
     /// support·(1 + skin) and is rebuilt when a particle has moved half the skin (0: every step).
@@ -606,6 +606,14 @@ fn validate(c: &Case) -> Result<(), String> {
         "output.snapshot_every",
         "finite and >= 0",
         c.output.snapshot_every,
+    )?;
+    // A negative or NaN skin would make the list radius smaller than the support and drop pairs
+    // silently; above 1 the list only grows.
+    check(
+        c.sph.verlet_skin.is_finite() && (0.0..=1.0).contains(&c.sph.verlet_skin),
+        "sph.verlet_skin",
+        "in [0, 1]",
+        c.sph.verlet_skin,
     )?;
     // The box must hold at least three kernel supports per edge (cell stencil, minimum image).
     let edge = res as f64;

@@ -35,8 +35,11 @@ pub struct Params {
     /// Artificial viscosity α; the mean sound speed c̄_ij is taken as c0 (exact for the linear
     /// EOS, off by O(Ma²) for Tait γ > 1).
     pub alpha: f64,
-    /// Particle-shifting coefficient ζ (0: off): `δv_i = −ζ h c0 Σ_j V_j [1 + R (W_ij/W(Δx))^4] ∇W_ij`.
+    /// Particle-shifting strength ζ (0: off; 1: Sun et al. 2017):
+    /// `δv_i = −ζ 2h U Σ_j V_j [1 + R (W_ij/W(Δx))^4] ∇W_ij`, capped at `|δv_i| ≤ U/2`.
     pub shifting: f64,
+    /// Velocity scale U of the flow (shifting scale and cap).
+    pub u_ref: f64,
     /// `W(Δx)`, the reference kernel value of the shifting term.
     pub w_dx: f64,
     /// Apply the pressure term.
@@ -214,6 +217,7 @@ pub fn derived<D: Dim>(
             let mut g = D::M::ZERO_M;
             let mut gr = D::V::ZERO;
             let mut sv = vi * (vol[i] * pr.w0);
+            let mut shepard = vol[i] * pr.w0;
             for k in nb.start[i] as usize..nb.start[i + 1] as usize {
                 let (j, dx, _, w, f) = geom::<D>(nb, k);
                 let vgw = dx * (f * vol[j]);
@@ -229,6 +233,7 @@ pub fn derived<D: Dim>(
                 }
                 if want_sv {
                     sv += vel[j] * (vol[j] * w);
+                    shepard += vol[j] * w;
                 }
             }
             let minv = if need.corrected {
@@ -251,7 +256,9 @@ pub fn derived<D: Dim>(
                 };
             }
             if want_sv {
-                sc[l] = sv;
+                // Shepard-normalised: a uniform field is its own mean, so u' = u − ⟨u⟩ carries
+                // no (1 − Σ V_j W_ij) u_i part that a closure would damp as a fluctuation.
+                sc[l] = sv * (1.0 / shepard);
             }
         }
     });
@@ -288,6 +295,17 @@ pub struct ForceIn<'a, D: Dim> {
     pub grad_rho: &'a [D::V],
 }
 
+/// `v` scaled down to length `cap` if it is longer (the shifting cap `|δu| ≤ U_max/2`).
+#[inline(always)]
+pub fn cap_length<V: Vector>(v: V, cap: f64) -> V {
+    let l2 = v.dot_(v);
+    if l2 > cap * cap {
+        v * (cap / l2.sqrt())
+    } else {
+        v
+    }
+}
+
 /// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`.
 pub fn forces<D: Dim>(
     pr: &Params,
@@ -308,7 +326,10 @@ pub fn forces<D: Dim>(
     let alpha_h_c = pr.alpha * pr.h * pr.c0;
     let has_nut = !inp.nu_t.is_empty();
     let has_grad_rho = !inp.grad_rho.is_empty();
-    let zeta = pr.shifting * pr.h * pr.c0;
+    // Sun et al. 2017 (δ⁺-SPH) scale the shift with the flow, CFL·Ma·(2h)² per step of
+    // CFL·2h/c0, i.e. a velocity 2hU: it must not grow with the artificial c0.
+    let zeta = pr.shifting * 2.0 * pr.h * pr.u_ref;
+    let shift_cap = 0.5 * pr.u_ref;
     let inv_wdx = 1.0 / pr.w_dx;
     acc.par_chunks_mut(CHUNK)
         .zip(drho.par_chunks_mut(CHUNK))
@@ -383,7 +404,7 @@ pub fn forces<D: Dim>(
                 acc_c[l] += a;
                 drho_c[l] += dr;
                 if zeta != 0.0 {
-                    shift_c[l] -= sh * zeta;
+                    shift_c[l] -= cap_length(sh * zeta, shift_cap);
                 }
             }
         });

@@ -230,6 +230,7 @@ impl<D: Dim> Sim<D> {
             viscosity: case.sph.viscosity,
             alpha: case.sph.artificial_viscosity,
             shifting: case.sph.shifting,
+            u_ref: case.flow.velocity,
             w_dx: kernel.eval(dx).0,
             pressure_on: true,
             viscosity_on: nu > 0.0,
