@@ -65,3 +65,61 @@ fn resolution_override_refines_any_case() {
     .unwrap();
     assert_eq!(s["particles"], 900);
 }
+
+/// Every numeric key documented in docs/case-format.md, set to −1, 0, NaN and ∞ on a valid case,
+/// is either refused with an error naming the key (or its table), or accepted with that value's
+/// meaning written in the key's row ("0: off", "≥ 0", "`inf`: inviscid"). Negative and NaN values
+/// are never accepted. Catches: a new key without a range check (e.g. `sph.verlet_skin = -1`
+/// used to be accepted and silently dropped pairs).
+#[test]
+fn every_documented_numeric_key_refuses_or_documents_extreme_values() {
+    let doc = std::fs::read_to_string(root().join("docs/case-format.md")).unwrap();
+    let base = root().join("cases/tgv2d.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let mut section = String::new();
+    let mut tried = 0;
+    for line in doc.lines() {
+        if let Some(h) = line.strip_prefix("## ") {
+            section = h
+                .split('`')
+                .nth(1)
+                .map(|s| s.trim_matches(['[', ']']).to_string())
+                .unwrap_or_default();
+            continue;
+        }
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() < 4 || !cells[1].starts_with('`') {
+            continue;
+        }
+        let default = cells[2];
+        let numeric = default.starts_with(|c: char| c.is_ascii_digit())
+            || (default == "**required**" && !["kind", "dissipation"].contains(&cells[1].trim_matches('`')));
+        if !numeric {
+            continue;
+        }
+        let row = line;
+        for name in cells[1].split(',').map(|k| k.trim().trim_matches('`')) {
+            let key = if section.is_empty() { name.to_string() } else { format!("{section}.{name}") };
+            for v in ["-1", "0", "nan", "inf"] {
+                let set = format!("{key}={v}");
+                let r = tsph::case::load_str(&text, &base, std::slice::from_ref(&set));
+                tried += 1;
+                match r {
+                    Err(e) => assert!(
+                        e.contains(&key) || e.contains(name) || (!section.is_empty() && e.contains(&section)),
+                        "{set}: the error does not name the key: {e}"
+                    ),
+                    Ok(_) => {
+                        let documented = match v {
+                            "0" => ["0:", "(0", "≥ 0", ">= 0", "[0", "0-based"].iter().any(|p| row.contains(p)),
+                            "inf" => row.contains("`inf`"),
+                            _ => false,
+                        };
+                        assert!(documented, "{set} is accepted but its meaning is not documented in: {row}");
+                    }
+                }
+            }
+        }
+    }
+    assert!(tried > 80, "only {tried} values tried: has the table layout changed?");
+}

@@ -51,15 +51,17 @@ fn msph_case(extra_flow: &str) -> String {
     )
 }
 
-/// A perturbed lattice (almost at rest) relaxes towards uniformity under the background-pressure
-/// transport velocity: the spread of particle volumes (summation density) falls by at least 2×.
-#[test]
-fn msph_relaxes_a_perturbed_lattice() {
-    let dir = tmp("msph-relax");
+/// Spread of particle volumes (summation density) before and after 200 steps of a perturbed
+/// lattice almost at rest, with p_b = `factor`·ρ0c0².
+fn msph_relaxation(factor: f64) -> (f64, f64) {
+    let dir = tmp(&format!("msph-relax-{factor}"));
     let case = write_case(
         &dir,
         "r.toml",
-        &msph_case("velocity = 1e-9\nperturbation = 0.3"),
+        &format!(
+            "{}[closure.params]\nbackground_pressure_factor = {factor:?}\n",
+            msph_case("velocity = 1e-9\nperturbation = 0.3")
+        ),
     );
     let lc = tsph::case::load(&case, &[]).unwrap();
     let plugin = tsph::closures::Plugin::load(&plugin("msph")).unwrap();
@@ -78,9 +80,20 @@ fn msph_relaxes_a_perturbed_lattice() {
         let dt = sim.compute_dt();
         sim.advance(dt).unwrap();
     }
-    let s1 = spread(&sim.rho);
-    eprintln!("volume spread {s0:.4e} -> {s1:.4e}");
+    (s0, spread(&sim.rho))
+}
+
+/// A perturbed lattice (almost at rest) relaxes towards uniformity under the background-pressure
+/// transport velocity: the spread of particle volumes falls by at least 2×, and by at least 2×
+/// more than in the control with p_b = 0 (same pressure and viscous forces, no transport
+/// velocity). Catches: the transport shift not applied, or applied with the wrong sign.
+#[test]
+fn msph_relaxes_a_perturbed_lattice() {
+    let (s0, s1) = msph_relaxation(1.0);
+    let (c0, c1) = msph_relaxation(0.0);
+    eprintln!("volume spread p_b = ρ0c0²: {s0:.4e} -> {s1:.4e}; p_b = 0: {c0:.4e} -> {c1:.4e}");
     assert!(s1 < 0.5 * s0, "spread {s0} -> {s1}");
+    assert!(s1 < 0.5 * c1, "p_b = 0 relaxes as well: {c1} vs {s1}");
 }
 
 /// mSPH's pair forces are antisymmetric: the periodic TGV keeps its momentum at round-off.

@@ -65,6 +65,22 @@ fn restart_continues_bit_for_bit() {
     let sb = summary(&b);
     assert_eq!(sb["restarted_from"]["t"], 0.1);
     assert_eq!(sb["status"], "complete");
+    // A --set that would change the continuation is refused, naming the key and the allowed ones.
+    let o = bin_run(&[
+        "run",
+        "--restart",
+        a.to_str().unwrap(),
+        "--out",
+        dir.join("c").to_str().unwrap(),
+        "--set",
+        "t_end=0.2",
+        "--set",
+        "sph.c0=20",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("sph.c0") && err.contains("t_end"), "{err}");
+    assert!(!dir.join("c").join("summary.json").exists());
 }
 
 /// A truncated or corrupted checkpoint is refused with a clear error (exit 1), never a panic.
@@ -367,6 +383,7 @@ fn mutated_case_files_and_sets_never_panic() {
         "9999999999999999999999",
     ];
     let path = Path::new("fuzz.toml");
+    let mut reached = 0;
     for _ in 0..3000 {
         let mut b = bytes.to_vec();
         for _ in 0..1 + rnd(4) {
@@ -388,7 +405,15 @@ fn mutated_case_files_and_sets_never_panic() {
         let text = String::from_utf8_lossy(&b).into_owned();
         let r = std::panic::catch_unwind(|| tsph::case::load_str(&text, path, &[]));
         match r {
-            Ok(Ok(_)) => {}
+            Ok(Ok(lc)) => {
+                // A case that loads goes on to particle creation, the cell grid, the neighbour
+                // list and one evaluation: none may panic; a refusal is a message.
+                if lc.case.resolution.pow(lc.case.dimension) <= 4096 {
+                    let built = std::panic::catch_unwind(|| first_evaluation(&lc.case));
+                    assert!(built.is_ok(), "set-up panicked on:\n{text}");
+                    reached += 1;
+                }
+            }
             Ok(Err(e)) => assert!(
                 e.starts_with("fuzz.toml"),
                 "refusal does not name the file: {e}"
@@ -396,6 +421,8 @@ fn mutated_case_files_and_sets_never_panic() {
             Err(_) => panic!("the loader panicked on:\n{text}"),
         }
     }
+    // The mutations must leave enough valid cases for the set-up path to be exercised.
+    assert!(reached > 100, "only {reached} mutated cases reached particle creation");
     let keys = [
         "resolution",
         "sph.c0",
@@ -437,6 +464,18 @@ fn mutated_case_files_and_sets_never_panic() {
                 Err(_) => panic!("--set {set} panicked"),
             }
         }
+    }
+}
+
+/// Particles, grid, neighbour list and the first right-hand side of a case (no closure).
+fn first_evaluation(case: &tsph::case::Case) -> Result<(), String> {
+    use tsph_sdk::{D2, D3};
+    if case.dimension == 2 {
+        let mut sim = tsph::sim::Sim::<D2>::new(case)?;
+        sim.evaluate(0.0)
+    } else {
+        let mut sim = tsph::sim::Sim::<D3>::new(case)?;
+        sim.evaluate(0.0)
     }
 }
 

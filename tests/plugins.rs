@@ -178,6 +178,8 @@ fn compare_writes_table_and_plots() {
             "--closure",
             "eddy_viscosity",
             "--closure",
+            "msph",
+            "--closure",
             "no_such_closure",
             "--set",
             "resolution=25",
@@ -198,7 +200,16 @@ fn compare_writes_table_and_plots() {
         (),
     );
     let lines: Vec<&str> = h.lines().collect();
-    assert_eq!(lines.len(), 4, "{h}");
+    assert_eq!(lines.len(), 5, "{h}");
+    // Every record parses to the header's width (msph's `adjusted` cell holds quotes and the
+    // refusal's reason may hold commas: both must be escaped).
+    let width = csv_record(lines[0]).len();
+    for l in &lines {
+        assert_eq!(csv_record(l).len(), width, "{l}");
+    }
+    let msph = csv_record(lines[3]);
+    let adjusted = csv_record(lines[0]).iter().position(|c| c == "adjusted").unwrap();
+    assert_eq!(msph[adjusted], "sph.density=\"summation\"", "{}", lines[3]);
     for col in [
         "wall_s",
         "particle_steps_per_s",
@@ -209,21 +220,17 @@ fn compare_writes_table_and_plots() {
     ] {
         assert!(lines[0].contains(col), "missing {col}: {}", lines[0]);
     }
+    assert!(lines[1].starts_with("none,none,complete,"), "{}", lines[1]);
     assert!(
-        lines[1].starts_with("\"none\",none,complete"),
-        "{}",
-        lines[1]
-    );
-    assert!(
-        lines[2].starts_with("\"eddy_viscosity\",eddy_viscosity,complete"),
+        lines[2].starts_with("eddy_viscosity,eddy_viscosity,complete,"),
         "{}",
         lines[2]
     );
     // The failing closure keeps its row, with the reason.
     assert!(
-        lines[3].contains("refused") && lines[3].contains("libno_such_closure.so"),
+        lines[4].contains("refused") && lines[4].contains("libno_such_closure.so"),
         "{}",
-        lines[3]
+        lines[4]
     );
     // The extra eddy viscosity dissipates: standard SPH has the smaller kinetic-energy error here,
     // and it is marked best in that column.
@@ -270,7 +277,18 @@ fn sweep_over_resolution_trades_cost_for_accuracy() {
         r.split(',').nth(k).unwrap().parse().unwrap()
     };
     assert!(col(rows[1], "error_velocity_l2") < col(rows[0], "error_velocity_l2"));
-    assert!(col(rows[1], "wall_s") > col(rows[0], "wall_s"));
+    // Cost by a measure that does not depend on the machine's load: twice the resolution needs
+    // twice the steps (acoustic CFL), on four times the particles.
+    assert!(col(rows[1], "steps") > 1.8 * col(rows[0], "steps"), "{text}");
+    // A second sweep into the same folder is refused without --force (nothing overwritten).
+    let again = tsph_cmd(
+        &["sweep", "cases/tgv2d.toml", "--set", "resolution=16", "--out", out.to_str().unwrap()],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(1), "{err}");
+    assert!(err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), text);
     assert!(std::fs::read(out.join("pareto.png"))
         .unwrap()
         .starts_with(b"\x89PNG"));
@@ -359,4 +377,26 @@ fn compare_resume_reuses_complete_runs() {
         table.lines().nth(1).unwrap().contains(",complete,"),
         "{table}"
     );
+    // Other --set values: the earlier run is not reused. And when every variant fails, the
+    // command says so with a non-zero exit.
+    let o = tsph_cmd(
+        &[
+            "compare", "cases/tgv2d.toml", "--closure", "none", "--closure", "no_such_closure",
+            "--set", "resolution=22", "--set", "t_end=0.05", "--set", "output.snapshots=false",
+            "--plugin-dir", bins.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume",
+        ],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("reusing"), "{err}");
+    assert!(err.contains("another case or other settings"), "{err}");
+    let o = tsph_cmd(
+        &[
+            "compare", "cases/tgv2d.toml", "--closure", "no_such_closure",
+            "--out", dir.join("none-ok").to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
 }

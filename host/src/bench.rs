@@ -43,11 +43,22 @@ fn case_text(dim: u32, res: u64, closure: Option<&str>) -> String {
         "dimension = {dim}\nresolution = {res}\nt_end = 1.0\n{flow}[output]\nsnapshots = false\n"
     );
     if let Some(c) = closure {
-        s.push_str(&format!(
-            "[closure]\nname = \"{c}\"\n[closure.params]\nmixing_length_dx = 1.0\n"
-        ));
+        // The plugin's own defaults: bench works for any closure, not only mixing-length ones.
+        s.push_str(&format!("[closure]\nname = \"{c}\"\n"));
     }
     s
+}
+
+/// Loads the bench case and applies the closure's declared requirements (as `compare` does),
+/// so that e.g. `msph` runs with the summation density it needs.
+fn load_with_requirements(text: &str, plugin: Option<&Plugin>) -> Result<case::LoadedCase, String> {
+    let lc = case::load_str(text, Path::new("bench.toml"), &[])?;
+    let Some(p) = plugin else {
+        return Ok(lc);
+    };
+    let inst = p.create(&toml::Table::new(), &crate::sim::scene_of(&lc.case))?;
+    let sets = crate::compare::requirements_as_sets(&lc.case, &inst.spec.requires);
+    case::load_str(text, Path::new("bench.toml"), &sets)
 }
 
 fn measure<D: Dim>(
@@ -57,7 +68,7 @@ fn measure<D: Dim>(
     threads: usize,
     plugin: Option<&Plugin>,
 ) -> Result<BenchRow, String> {
-    let lc = case::load_str(text, Path::new("bench.toml"), &[])?;
+    let lc = load_with_requirements(text, plugin)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -103,9 +114,32 @@ fn measure<D: Dim>(
     })
 }
 
-/// Runs the benchmark set; `scale` multiplies the step counts.
+/// The machine the figures were measured on: CPU model, logical CPUs, OS, tsph build.
+pub fn machine() -> serde_json::Value {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    serde_json::json!({
+        "cpu": cpu,
+        "logical_cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        "os": std::env::consts::OS,
+        "tsph_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": env!("TSPH_GIT_COMMIT"),
+        "rustc": env!("TSPH_RUSTC_VERSION"),
+    })
+}
+
+/// Runs the benchmark set; `scale` multiplies the step counts, and each configuration is timed
+/// `repeat` times and reported by its median (one timing on a shared machine is noise).
 pub fn run(
     scale: f64,
+    repeat: usize,
     plugin: Option<&Plugin>,
     mut report: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, String> {
@@ -121,11 +155,16 @@ pub fn run(
         let steps = ((steps as f64 * scale).round() as u64).max(1);
         let text = case_text(dim, res, name);
         for threads in [1, 2] {
-            let r = if dim == 2 {
-                measure::<D2>(label, &text, steps, threads, plugin)?
-            } else {
-                measure::<D3>(label, &text, steps, threads, plugin)?
-            };
+            let mut runs = Vec::new();
+            for _ in 0..repeat.max(1) {
+                runs.push(if dim == 2 {
+                    measure::<D2>(label, &text, steps, threads, plugin)?
+                } else {
+                    measure::<D3>(label, &text, steps, threads, plugin)?
+                });
+            }
+            runs.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+            let r = runs.swap_remove(runs.len() / 2);
             report(&r);
             rows.push(r);
         }

@@ -101,6 +101,24 @@ pub fn library_file(name: &str) -> String {
     )
 }
 
+/// The file a case's `library` value names on this platform: a bare stem (`glm`) or any
+/// platform's file name (`libglm.so`, `libglm.dylib`, `glm.dll`) maps to this platform's
+/// (`libglm.so` on Linux), so one case file works everywhere. Paths with a folder are kept.
+pub fn platform_library(lib: &str) -> String {
+    if lib.contains('/') || lib.contains('\\') {
+        return lib.to_string();
+    }
+    let stem = [".so", ".dylib", ".dll"]
+        .iter()
+        .find_map(|ext| lib.strip_suffix(ext))
+        .map(|s| s.strip_prefix("lib").unwrap_or(s));
+    match stem {
+        Some(s) => library_file(s),
+        None if !lib.contains('.') => library_file(lib),
+        None => lib.to_string(),
+    }
+}
+
 /// A loaded plugin library (or an in-process module).
 #[derive(Clone)]
 pub struct Plugin {
@@ -359,5 +377,20 @@ impl Instance {
             .run_chunk(&ci, &mut co)
             .into_result()
             .map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One case file works on every platform: any platform's library name maps to this one's.
+    #[test]
+    fn library_names_are_platform_neutral() {
+        let here = library_file("glm");
+        for given in ["glm", "libglm.so", "libglm.dylib", "glm.dll"] {
+            assert_eq!(platform_library(given), here, "{given}");
+        }
+        assert_eq!(platform_library("./x/libglm.so"), "./x/libglm.so");
     }
 }

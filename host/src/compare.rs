@@ -8,6 +8,36 @@ use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// How `compare` and `sweep` treat an output folder that already holds runs, and when a
+/// complete run counts as accurate.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    /// Overwrite earlier runs in the output folder.
+    pub force: bool,
+    /// Reuse variants whose folder holds a complete run of the same effective case.
+    pub resume: bool,
+    /// A complete run whose |error| exceeds this (in any of `ACCURACY_KEYS`) is marked `wrong`.
+    pub tolerance: f64,
+}
+
+impl Default for Batch {
+    fn default() -> Self {
+        Batch {
+            force: false,
+            resume: false,
+            tolerance: 0.1,
+        }
+    }
+}
+
+/// Errors the accuracy verdict reads: relative errors of the state (not `decay_rate`, whose
+/// exact value tends to 0 as Re → ∞, so its relative error grows without the flow being wrong).
+pub const ACCURACY_KEYS: [&str; 3] = [
+    "errors.kinetic_energy",
+    "errors.velocity_l2",
+    "errors.dissipation_l2",
+];
+
 /// One finished (or failed) variant.
 #[derive(Clone, Debug)]
 pub struct Row {
@@ -35,6 +65,50 @@ impl Row {
         let v = key.split('.').try_fold(s, |v, k| v.get(k))?;
         v.as_f64()
     }
+
+    /// Stability and accuracy in one word: `accurate`, `wrong (<key> = …)`, or the status of a
+    /// run that did not complete. Stable but wrong is its own class.
+    pub fn verdict(&self, tolerance: f64) -> String {
+        if self.status != "complete" {
+            return self.status.clone();
+        }
+        let worst = ACCURACY_KEYS
+            .iter()
+            .filter_map(|k| self.num(k).map(|v| (k, v)))
+            .filter(|(_, v)| !(v.abs() <= tolerance))
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+        match worst {
+            Some((k, v)) => format!("wrong ({} = {v:+.3})", k.trim_start_matches("errors.")),
+            None if ACCURACY_KEYS.iter().any(|k| self.num(k).is_some()) => "accurate".into(),
+            None => "no reference".into(),
+        }
+    }
+}
+
+/// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180: inner quotes
+/// doubled).
+pub fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Refuses an output folder that holds earlier runs unless `--force` or `--resume` says what to
+/// do with them.
+fn prepare_batch_out(out: &Path, stem: &str, batch: &Batch) -> Result<(), String> {
+    let used = out.join(format!("{stem}.csv")).exists()
+        || std::fs::read_dir(out)
+            .map(|d| d.flatten().any(|e| e.path().join("summary.json").exists()))
+            .unwrap_or(false);
+    if used && !batch.force && !batch.resume {
+        return Err(format!(
+            "{} holds earlier runs; pass --force to overwrite them, --resume to reuse the complete ones, or choose another --out",
+            out.display()
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))
 }
 
 /// The settings a closure's declared requirements call for, as `--set` strings.
@@ -42,41 +116,40 @@ fn requirement_sets(case_path: &Path, opts: &RunOptions) -> Vec<String> {
     let Ok((lc, Some(plugin))) = crate::prepare(case_path, opts) else {
         return Vec::new();
     };
+    let params = lc.case.closure.as_ref().map(|c| c.params.clone());
     let scene = sim::scene_of(&lc.case);
-    let Ok(inst) = plugin.create(
-        &lc.case
-            .closure
-            .as_ref()
-            .map(|c| c.params.clone())
-            .unwrap_or_default(),
-        &scene,
-    ) else {
-        return Vec::new();
-    };
-    let r = &inst.spec.requires;
+    match plugin.create(&params.unwrap_or_default(), &scene) {
+        Ok(inst) => requirements_as_sets(&lc.case, &inst.spec.requires),
+        Err(_) => Vec::new(),
+    }
+}
+
+/// The `--set` strings that make `case` meet a closure's declared requirements (empty when it
+/// already does). Shared by `compare`, `sweep` and `bench`.
+pub fn requirements_as_sets(case: &case::Case, r: &tsph_sdk::Requires) -> Vec<String> {
     let mut sets = Vec::new();
-    if r.summation_density && lc.case.sph.density != tsph_sdk::DensityMode::Summation {
+    if r.summation_density && case.sph.density != tsph_sdk::DensityMode::Summation {
         sets.push("sph.density=\"summation\"".to_string());
     }
-    if r.linear_eos && lc.case.eos.gamma != 1.0 {
+    if r.linear_eos && case.eos.gamma != 1.0 {
         sets.push("eos.gamma=1.0".to_string());
     }
-    if r.no_background_pressure && lc.case.eos.background_pressure != 0.0 {
+    if r.no_background_pressure && case.eos.background_pressure != 0.0 {
         sets.push("eos.background_pressure=0.0".to_string());
     }
     sets
 }
 
-/// Runs one variant into `out`.
-pub fn run_variant(
+/// The run options of one variant, with the settings its closure's requirements call for
+/// (`adapt`) applied; returns them with the list of those settings.
+fn variant_opts(
     case_path: &Path,
-    label: &str,
     closure: Option<&str>,
     sets: &[String],
     plugin_dirs: &[PathBuf],
     out: &Path,
     adapt: bool,
-) -> Row {
+) -> (RunOptions, Vec<String>) {
     let mut opts = RunOptions {
         out: out.to_path_buf(),
         sets: sets.to_vec(),
@@ -98,6 +171,27 @@ pub fn run_variant(
         Vec::new()
     };
     opts.sets.extend(adjusted.iter().cloned());
+    (opts, adjusted)
+}
+
+/// The effective case a variant would run, as `summary.json` stores it (for `--resume`).
+fn effective_case(case_path: &Path, opts: &RunOptions) -> Option<Value> {
+    let (lc, _) = crate::prepare(case_path, opts).ok()?;
+    let t = toml::from_str::<toml::Table>(&lc.effective_toml).ok()?;
+    serde_json::to_value(t).ok()
+}
+
+/// Runs one variant into `out`.
+pub fn run_variant(
+    case_path: &Path,
+    label: &str,
+    closure: Option<&str>,
+    sets: &[String],
+    plugin_dirs: &[PathBuf],
+    out: &Path,
+    adapt: bool,
+) -> Row {
+    let (opts, adjusted) = variant_opts(case_path, closure, sets, plugin_dirs, out, adapt);
     eprintln!(
         "tsph: running {label}{}",
         if adjusted.is_empty() {
@@ -170,6 +264,13 @@ fn columns(rows: &[Row]) -> Vec<(String, String, bool)> {
     for k in keys {
         cols.push((format!("error_{k}"), format!("errors.{k}"), true));
     }
+    if rows.iter().any(|r| r.num("conservation.momentum_drift").is_some()) {
+        cols.push((
+            "momentum_drift".to_string(),
+            "conservation.momentum_drift".to_string(),
+            true,
+        ));
+    }
     if rows.iter().any(|r| r.num("spectrum.slope").is_some()) {
         cols.push((
             "spectrum_slope".to_string(),
@@ -189,8 +290,10 @@ pub fn write_tables(
     title: &str,
     rows: &[Row],
     target_slope: f64,
+    batch: &Batch,
 ) -> Result<(), String> {
     let cols = columns(rows);
+    let tolerance = batch.tolerance;
     let score = |c: &(String, String, bool), r: &Row| -> Option<f64> {
         let v = r.num(&c.1)?;
         if !v.is_finite() || r.status != "complete" {
@@ -213,8 +316,8 @@ pub fn write_tables(
                 .map(|x| x.0)
         })
         .collect();
-    let mut csv = String::from("label,closure,status");
-    let mut md = format!("# {title}\n\n| variant | closure | status |");
+    let mut csv = String::from("label,closure,status,verdict");
+    let mut md = format!("# {title}\n\n| variant | closure | status | verdict |");
     for c in &cols {
         csv.push(',');
         csv.push_str(&c.0);
@@ -222,13 +325,21 @@ pub fn write_tables(
     }
     csv.push_str(",adjusted,best_in,reason\n");
     md.push_str(" notes |\n|");
-    for _ in 0..cols.len() + 4 {
+    for _ in 0..cols.len() + 5 {
         md.push_str("---|");
     }
     md.push('\n');
     for (i, r) in rows.iter().enumerate() {
-        let _ = write!(csv, "\"{}\",{},{}", r.label, r.closure, r.status);
-        let _ = write!(md, "| {} | {} | {} |", r.label, r.closure, r.status);
+        let verdict = r.verdict(tolerance);
+        let _ = write!(
+            csv,
+            "{},{},{},{}",
+            csv_field(&r.label),
+            csv_field(&r.closure),
+            csv_field(&r.status),
+            csv_field(&verdict)
+        );
+        let _ = write!(md, "| {} | {} | {} | {verdict} |", r.label, r.closure, r.status);
         let mut best_in = Vec::new();
         for (k, c) in cols.iter().enumerate() {
             let v = r.num(&c.1);
@@ -247,17 +358,13 @@ pub fn write_tables(
                 let _ = write!(md, " {text} |");
             }
         }
-        let reason = r
-            .reason
-            .clone()
-            .unwrap_or_default()
-            .replace(['\n', '"'], " ");
+        let reason = r.reason.clone().unwrap_or_default().replace('\n', " ");
         let _ = writeln!(
             csv,
-            ",\"{}\",\"{}\",\"{}\"",
-            r.adjusted.join(" "),
-            best_in.join(" "),
-            reason
+            ",{},{},{}",
+            csv_field(&r.adjusted.join(" ")),
+            csv_field(&best_in.join(" ")),
+            csv_field(&reason)
         );
         let mut notes = Vec::new();
         if !r.adjusted.is_empty() {
@@ -271,7 +378,7 @@ pub fn write_tables(
     md.push_str("\nBold: best of the column among complete runs (lowest |error|, lowest cost, highest throughput; spectrum slope closest to the ");
     let _ = writeln!(
         md,
-        "inertial-range value {target_slope}). Errors: see README, \"Outputs\"."
+        "inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2| and |dissipation_l2| (those the case has) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
     );
     output::write_atomic(&dir.join(format!("{stem}.csv")), csv.as_bytes())?;
     output::write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())
@@ -459,11 +566,27 @@ pub fn plots(
     made
 }
 
-/// A complete earlier run of variant `label` in `dir` (for `compare --resume`).
-fn finished(label: &str, dir: &Path) -> Option<Row> {
+/// A complete earlier run of a variant in `dir` whose effective case (every key, overrides and
+/// closure parameters included) equals the one this variant would run (for `--resume`).
+fn finished(
+    label: &str,
+    case_path: &Path,
+    closure: Option<&str>,
+    sets: &[String],
+    plugin_dirs: &[PathBuf],
+    dir: &Path,
+) -> Option<Row> {
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
     if s["status"] != "complete" {
+        return None;
+    }
+    let (opts, _) = variant_opts(case_path, closure, sets, plugin_dirs, dir, true);
+    if effective_case(case_path, &opts)? != s["effective_case"] {
+        eprintln!(
+            "tsph: {label}: the run in {} was made with another case or other settings; running it again",
+            dir.display()
+        );
         return None;
     }
     Some(Row {
@@ -478,22 +601,24 @@ fn finished(label: &str, dir: &Path) -> Option<Row> {
     })
 }
 
-/// `tsph compare` (`resume`: reuse variants whose folder already holds a complete run).
+/// `tsph compare`. Errors when nothing could be compared: an output folder with earlier runs
+/// and neither `force` nor `resume`, or every variant failed.
 pub fn compare(
     case_path: &Path,
     closures: &[String],
     sets: &[String],
     plugin_dirs: &[PathBuf],
     out: &Path,
-    resume: bool,
+    batch: &Batch,
 ) -> Result<Vec<Row>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let lc = case::load(case_path, sets)?;
+    prepare_batch_out(out, "compare", batch)?;
     let mut rows = Vec::new();
     for c in closures {
         let dir = out.join(c);
-        if resume {
-            if let Some(row) = finished(c, &dir) {
+        if batch.resume {
+            let cl = Some(c.as_str());
+            if let Some(row) = finished(c, case_path, cl, sets, plugin_dirs, &dir) {
                 eprintln!("tsph: {c}: reusing the complete run in {}", dir.display());
                 rows.push(row);
                 continue;
@@ -520,6 +645,7 @@ pub fn compare(
         &title,
         &rows,
         if dim == 2 { -3.0 } else { -5.0 / 3.0 },
+        batch,
     )?;
     let reference = lc.case.reference.as_ref().map(|r| {
         (
@@ -529,7 +655,19 @@ pub fn compare(
         )
     });
     plots(out, &rows, dim, reference);
+    all_failed(&rows, out)?;
     Ok(rows)
+}
+
+/// An error (exit code ≠ 0) when no variant completed; the tables are written first.
+fn all_failed(rows: &[Row], out: &Path) -> Result<(), String> {
+    if !rows.is_empty() && rows.iter().all(|r| r.status != "complete") {
+        return Err(format!(
+            "no variant completed (tables with the reasons in {})",
+            out.display()
+        ));
+    }
+    Ok(())
 }
 
 /// Splits `key=a,b,c` into one `key=v` per value (commas inside brackets or quotes stay).
@@ -565,9 +703,10 @@ pub fn sweep(
     sets: &[String],
     plugin_dirs: &[PathBuf],
     out: &Path,
+    batch: &Batch,
 ) -> Result<Vec<Row>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let lc = case::load(case_path, &[])?;
+    prepare_batch_out(out, "sweep", batch)?;
     let mut all_sets: Vec<String> = lc
         .case
         .sweep
@@ -602,6 +741,15 @@ pub fn sweep(
             let label = label.trim().to_string();
             let dir = out.join(format!("run{k:03}"));
             k += 1;
+            if batch.resume {
+                let reuse = finished(&label, case_path, cl.as_deref(), combo, plugin_dirs, &dir);
+                if let Some(mut row) = reuse {
+                    eprintln!("tsph: {label}: reusing the complete run in {}", dir.display());
+                    row.sets = combo.clone();
+                    rows.push(row);
+                    continue;
+                }
+            }
             rows.push(run_variant(
                 case_path,
                 &label,
@@ -620,9 +768,11 @@ pub fn sweep(
         &format!("tsph sweep: {}", lc.case.name),
         &rows,
         if dim == 2 { -3.0 } else { -5.0 / 3.0 },
+        batch,
     )?;
     // Error against cost: the first of these errors that complete runs have (the velocity-field
-    // error converges monotonically; the energy errors stop at the O(Ma²) floor).
+    // error is a property of the whole field; the energy errors are single numbers that can
+    // cross zero as settings change).
     let key = [
         "errors.velocity_l2",
         "errors.dissipation_l2",
@@ -673,6 +823,7 @@ pub fn sweep(
             true,
         );
     }
+    all_failed(&rows, out)?;
     Ok(rows)
 }
 

@@ -94,7 +94,7 @@ pub fn resolve_plugin(
             }
             p
         }
-        (None, Some(lib)) => search.find(lib)?,
+        (None, Some(lib)) => search.find(&closures::platform_library(lib))?,
         (None, None) => return Err("table `closure` needs `name` or `library`".into()),
     };
     let p = Plugin::load(&path)?;
@@ -135,8 +135,26 @@ pub fn prepare(
         });
         lc.effective_toml = toml::to_string(&lc.case).unwrap_or_default();
     }
+    check_reference(&lc)?;
     let plugin = resolve_plugin(&lc, &opts.plugin_dirs, opts.linked)?;
     Ok((lc, plugin))
+}
+
+/// A case that names a reference curve must be able to read it before anything runs: a run
+/// without its reference would report no reference errors, which reads as "no comparison made".
+fn check_reference(lc: &LoadedCase) -> Result<(), String> {
+    let Some(r) = &lc.case.reference else {
+        return Ok(());
+    };
+    let path = lc.dir.join(&r.dissipation);
+    reference::Curve::read(&path, r.time_column, r.dissipation_column)
+        .map(|_| ())
+        .map_err(|e| {
+            format!(
+                "{}: key `reference.dissipation`: {e} (the repository ships its reference files in `reference/`; see reference/README.md)",
+                lc.path.display()
+            )
+        })
 }
 
 /// Validates a case completely (case keys, plugin, parameters, requirements) without running.
@@ -185,6 +203,7 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
 /// `opts.sets` apply on top of the checkpointed case (typically `t_end`). A closure library whose
 /// SHA-256 differs from the checkpointed one is a warning; a different SDK version is refused.
 pub fn restart(from: &Path, opts: &RunOptions) -> Result<Value, RunError> {
+    restart_sets_allowed(&opts.sets).map_err(RunError::Input)?;
     let (header, arrays) = checkpoint::read(from).map_err(RunError::Input)?;
     let st: LoopState = serde_json::from_value(header.state.clone())
         .map_err(|e| RunError::Input(format!("checkpoint state unreadable: {e}")))?;
@@ -196,6 +215,7 @@ pub fn restart(from: &Path, opts: &RunOptions) -> Result<Value, RunError> {
         case::load_str(&header.case_toml, &case_file, &opts.sets).map_err(RunError::Input)?;
     lc.dir = PathBuf::from(&st.case_dir);
     lc.path = case_file;
+    check_reference(&lc).map_err(RunError::Input)?;
     let mut plugin_dirs = opts.plugin_dirs.clone();
     // Prefer the library the checkpoint was written with.
     if let Some(lib) = header.closure["library"].as_str() {
@@ -235,6 +255,29 @@ pub fn restart(from: &Path, opts: &RunOptions) -> Result<Value, RunError> {
         2 => run_dim::<D2>(&lc, plugin, opts, Some((header, arrays))),
         _ => run_dim::<D3>(&lc, plugin, opts, Some((header, arrays))),
     })
+}
+
+/// Keys `--restart` accepts with `--set`: those that change neither the state nor the step
+/// sequence before the old `t_end`, so the continuation stays bit for bit.
+pub const RESTART_SETS: [&str; 5] = [
+    "t_end",
+    "checkpoint.every_steps",
+    "checkpoint.every_minutes",
+    "output.snapshots",
+    "output.snapshot_every",
+];
+
+fn restart_sets_allowed(sets: &[String]) -> Result<(), String> {
+    for s in sets {
+        let key = s.split_once('=').map(|(k, _)| k.trim()).unwrap_or(s);
+        if !RESTART_SETS.contains(&key) {
+            return Err(format!(
+                "--restart continues a run bit for bit, and `--set {key}` would change it; keys allowed with --restart: {} (start a new run to change anything else)",
+                RESTART_SETS.join(", ")
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
@@ -678,7 +721,10 @@ fn run_dim<D: Dim>(
                         errors.insert("dissipation_peak_time".into(), json!(pt));
                     }
                 }
-                Err(e) => eprintln!("tsph: warning: {e}"),
+                // Checked before the run; a file removed during the run is reported, not hidden.
+                Err(e) => {
+                    errors.insert("reference_unreadable".into(), json!(e));
+                }
             }
         }
     }
@@ -720,6 +766,7 @@ fn run_dim<D: Dim>(
         "neighbour_rebuilds": sim.rebuilds,
         "phase_seconds": sim.times,
         "errors": errors,
+        "conservation": conservation(&rows, sim.mass.iter().sum(), case.flow.velocity),
         "spectrum": st.spectra.last(),
         "spectra": st.spectra,
         "reference": case.reference.as_ref().map(|r| lc.dir.join(&r.dissipation).display().to_string()),
@@ -733,6 +780,26 @@ fn run_dim<D: Dim>(
         Ok(()) => Ok(summary),
         Err(e) => Err(RunError::Run(e.message)),
     }
+}
+
+/// Conservation figures of the energy rows: the largest drift of total momentum from its initial
+/// value, relative to M U (M the total mass, U the flow's velocity scale). Round-off for a
+/// scheme whose pair terms are antisymmetric; a closure that acts on particles alone (GLM) shows
+/// its drift here.
+fn conservation(rows: &[Diag], total_mass: f64, u: f64) -> Value {
+    let Some(first) = rows.first() else {
+        return json!({});
+    };
+    let drift = rows
+        .iter()
+        .map(|r| {
+            (0..3)
+                .map(|d| (r.momentum[d] - first.momentum[d]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    json!({ "momentum_drift": drift / (total_mass * u) })
 }
 
 /// Array names are few and static in practice; checkpoint::encode wants `&str`.

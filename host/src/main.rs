@@ -71,9 +71,16 @@ enum Cmd {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Reuse closures whose folder under --out already holds a complete run.
+        /// Reuse closures whose folder under --out already holds a complete run of the same
+        /// effective case (other runs are made again).
         #[arg(long)]
         resume: bool,
+        /// Overwrite earlier runs under --out.
+        #[arg(long)]
+        force: bool,
+        /// A complete run with |error| above this is `wrong` in the verdict column.
+        #[arg(long, default_value_t = 0.1)]
+        tolerance: f64,
     },
     /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
     Sweep {
@@ -91,6 +98,15 @@ enum Cmd {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
+        /// Reuse variants whose folder already holds a complete run of the same effective case.
+        #[arg(long)]
+        resume: bool,
+        /// Overwrite earlier runs under --out.
+        #[arg(long)]
+        force: bool,
+        /// A complete run with |error| above this is `wrong` in the verdict column.
+        #[arg(long, default_value_t = 0.1)]
+        tolerance: f64,
     },
     /// List the closure plugins found on the search path.
     Plugins {
@@ -103,9 +119,15 @@ enum Cmd {
         /// Multiply the step counts (1 = about a minute on 2 cores).
         #[arg(long, default_value_t = 1.0)]
         scale: f64,
-        /// Also load this closure (by name) for every configuration.
+        /// Also load this closure (by name, default parameters, its requirements applied).
         #[arg(long)]
         closure: Option<String>,
+        /// Time each configuration this many times and report the median.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Also write the rows and the machine description to this JSON file.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
         /// Extra plugin folder.
         #[arg(long = "plugin-dir")]
         plugin_dirs: Vec<PathBuf>,
@@ -133,19 +155,17 @@ fn main() -> ExitCode {
             force,
             quiet,
         } => {
-            let stem = case
-                .as_ref()
-                .or(restart.as_ref())
-                .and_then(|c| c.file_stem())
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "run".into());
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(if restart.is_some() {
-                    format!("{stem}-restart")
-                } else {
-                    stem
-                })
-            });
+            // Default folder: out/<case name> (the case's `name`, which defaults to the file
+            // stem), as docs/case-format.md says; a restart goes to out/<folder>-restart.
+            let name = match (&restart, &case) {
+                (Some(dir), _) => dir
+                    .file_name()
+                    .map(|s| format!("{}-restart", s.to_string_lossy())),
+                (None, Some(c)) => tsph::case::load(c, &sets).ok().map(|lc| lc.case.name),
+                (None, None) => None,
+            };
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("out").join(name.unwrap_or_else(|| "run".into())));
             let opts = RunOptions {
                 out: out.clone(),
                 sets,
@@ -194,8 +214,21 @@ fn main() -> ExitCode {
             plugin_dirs,
             out,
             resume,
+            force,
+            tolerance,
         } => report(
-            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out, resume),
+            tsph::compare::compare(
+                &case,
+                &closures,
+                &sets,
+                &plugin_dirs,
+                &out,
+                &tsph::compare::Batch {
+                    force,
+                    resume,
+                    tolerance,
+                },
+            ),
             &out,
             "compare.md",
         ),
@@ -205,8 +238,22 @@ fn main() -> ExitCode {
             sets,
             plugin_dirs,
             out,
+            resume,
+            force,
+            tolerance,
         } => report(
-            tsph::compare::sweep(&case, &closures, &sets, &plugin_dirs, &out),
+            tsph::compare::sweep(
+                &case,
+                &closures,
+                &sets,
+                &plugin_dirs,
+                &out,
+                &tsph::compare::Batch {
+                    force,
+                    resume,
+                    tolerance,
+                },
+            ),
             &out,
             "sweep.md",
         ),
@@ -253,8 +300,12 @@ fn main() -> ExitCode {
         Cmd::Bench {
             scale,
             closure,
+            repeat,
+            json,
             plugin_dirs,
         } => {
+            let machine = tsph::bench::machine();
+            println!("machine: {machine}; median of {repeat} timings each");
             let plugin = match &closure {
                 Some(name) => {
                     let search = SearchPath::new(None, &plugin_dirs);
@@ -281,7 +332,7 @@ fn main() -> ExitCode {
                 "passes",
                 "nbr%"
             );
-            let r = tsph::bench::run(scale, plugin.as_ref(), |r| {
+            let r = tsph::bench::run(scale, repeat, plugin.as_ref(), |r| {
                 println!(
                     "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
                     r.case,
@@ -297,7 +348,16 @@ fn main() -> ExitCode {
                 );
             });
             match r {
-                Ok(_) => ExitCode::SUCCESS,
+                Ok(rows) => {
+                    if let Some(path) = json {
+                        let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "rows": rows});
+                        let text = serde_json::to_string_pretty(&v).unwrap_or_default();
+                        if let Err(e) = tsph::output::write_atomic(&path, text.as_bytes()) {
+                            return fail(&e, 1);
+                        }
+                    }
+                    ExitCode::SUCCESS
+                }
                 Err(e) => fail(&e, 1),
             }
         }

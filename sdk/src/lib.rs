@@ -665,6 +665,20 @@ pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
     })
 }
 
+/// The mixing length of a closure with the two conventional keys: `mixing_length` (metres) when it
+/// is > 0, else `mixing_length_dx · Δx`. One rule for every closure, so that the same case lines
+/// mean the same length whichever closure reads them. Negative or non-finite values are errors
+/// naming the key.
+pub fn mixing_length(metres: f64, in_dx: f64, dx: f64) -> Result<f64, String> {
+    if !(metres.is_finite() && metres >= 0.0) {
+        return Err(format!("mixing_length must be finite and >= 0, got {metres}"));
+    }
+    if !(in_dx.is_finite() && in_dx >= 0.0) {
+        return Err(format!("mixing_length_dx must be finite and >= 0, got {in_dx}"));
+    }
+    Ok(if metres > 0.0 { metres } else { in_dx * dx })
+}
+
 /// Parses a closure's parameter table: unknown keys are errors naming the key.
 pub fn parse_params<C: Closure>(params_toml: &str) -> Result<C::Params, String> {
     let given: toml::Table =

@@ -110,7 +110,8 @@ pub enum Gradient {
 pub struct Needs {
     /// Velocity gradient `∂u_α/∂x_β` (also gives strain rate and vorticity).
     pub velocity_gradient: Gradient,
-    /// Kernel-smoothed velocity `⟨u⟩_i = Σ V_j u_j W_ij`.
+    /// Kernel-smoothed velocity, Shepard-normalised: `⟨u⟩_i = Σ_j V_j u_j W_ij / Σ_j V_j W_ij`
+    /// (j includes i), so that a uniform field is its own mean.
     pub smoothed_velocity: bool,
     /// Gradient of `⟨u⟩` (same operator as `velocity_gradient`, plain if that is `None`).
     pub smoothed_velocity_gradient: bool,

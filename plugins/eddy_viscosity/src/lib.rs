@@ -84,20 +84,7 @@ impl Closure for EddyViscosity {
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
-        let lm = if p.mixing_length != 0.0 {
-            p.mixing_length
-        } else {
-            p.mixing_length_dx * scene.dx
-        };
-        if !(lm >= 0.0 && lm.is_finite()) {
-            return Err(format!("mixing_length must be finite and >= 0, got {lm}"));
-        }
-        if !(p.mixing_length_dx >= 0.0) {
-            return Err(format!(
-                "mixing_length_dx must be >= 0, got {}",
-                p.mixing_length_dx
-            ));
-        }
+        let lm = tsph_sdk::mixing_length(p.mixing_length, p.mixing_length_dx, scene.dx)?;
         let gradient = match p.gradient.as_str() {
             "plain" => Gradient::Plain,
             "corrected" => Gradient::Corrected,

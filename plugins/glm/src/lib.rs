@@ -5,7 +5,7 @@
 //! ```text
 //! du_i/dt = (host pressure and laminar viscosity)
 //!           − ½ C1 (ε_i/k_i) u'_i + C2 (∇⟨u⟩)_i · u'_i + sqrt(C0 ε_i / δt) ξ_i     (PHYSICS.md §2.2, seed eq. 2.10)
-//! ⟨u⟩_i = Σ_j V_j u_j W_ij  (eq. 2.11),   u'_i = u_i − ⟨u⟩_i
+//! ⟨u⟩_i = Σ_j V_j u_j W_ij / Σ_j V_j W_ij  (eq. 2.11, Shepard-normalised by the host),   u'_i = u_i − ⟨u⟩_i
 //! ν_t = L_m² |S|,   |S| = sqrt(2 S:S) of the mean field S = ½(∇⟨u⟩ + ∇⟨u⟩ᵀ)
 //! ε = ν_t |S|²,   k = ν_t |S| / sqrt(C_μ)      (local equilibrium P = ε; C_μ = 0.09)
 //! ε/k = sqrt(C_μ) |S|                           (used directly: finite as |S| → 0)
@@ -16,14 +16,19 @@
 //! The seed text's `ε = 2ν_t + ‖S‖²`, `k = εν_t/C_μ` and `C_μ = 0.009` are typos (PHYSICS.md §2.2).
 //! The noise is skipped in the evaluation before the first step (δt = 0 there).
 //!
+//! **Momentum.** The drift and the noise act on each particle alone (no pair antisymmetry), so the
+//! GLM does not conserve linear momentum by construction: Σ m_i a_i ≠ 0 at every step, and the
+//! total momentum performs a random walk (the noise) plus a drift from Σ u'_i ≠ 0. Compare tables
+//! show `momentum_drift` so this is visible beside the other closures.
+//!
 //! Reference: D. Violeau, S. Piccon, J.-P. Chabard (2002), "Two attempts of turbulence modelling in
 //! SPH", Advances in Fluid Modeling and Turbulence Measurements, 339–346; D. Violeau & R. Issa
 //! (2007), IJNMF 53:277–304; S.B. Pope (1994), Annu. Rev. Fluid Mech. 26:23 (LIPM consistency).
 //!
 //! | key               | default | unit | meaning                                            |
 //! |-------------------|---------|------|----------------------------------------------------|
-//! | `mixing_length`   | 0.0     | m    | L_m (used when `mixing_length_dx` is 0)             |
-//! | `mixing_length_dx`| 1.0     | -    | L_m in units of Δx (overrides if > 0)               |
+//! | `mixing_length`   | 0.0     | m    | L_m in metres; used when > 0                        |
+//! | `mixing_length_dx`| 1.0     | -    | L_m in units of Δx (when `mixing_length` is 0)      |
 //! | `c1`              | 1.8     | -    | return-to-isotropy constant                         |
 //! | `c2`              | 0.6     | -    | rapid-distortion constant                           |
 //! | `c0`              | 0 (auto)| -    | Kolmogorov constant; 0 means (2/d)(C1 − 1 + C2)     |
@@ -47,9 +52,9 @@ use tsph_sdk::prelude::*;
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Params {
-    /// L_m (m).
+    /// L_m (m); used when > 0.
     pub mixing_length: f64,
-    /// L_m / Δx (overrides if > 0).
+    /// L_m / Δx, used when `mixing_length` is 0.
     pub mixing_length_dx: f64,
     /// C1.
     pub c1: f64,
@@ -118,12 +123,12 @@ impl Closure for Glm {
             ParamDoc::new(
                 "mixing_length",
                 "m",
-                "mixing length L_m (used when mixing_length_dx = 0)",
+                "mixing length L_m in metres (used when > 0)",
             ),
             ParamDoc::new(
                 "mixing_length_dx",
                 "-",
-                "L_m in units of the particle spacing (overrides if > 0)",
+                "L_m in units of the particle spacing (used when mixing_length = 0)",
             ),
             ParamDoc::new("c1", "-", "return-to-isotropy constant C1"),
             ParamDoc::new("c2", "-", "rapid-distortion constant C2"),
@@ -143,13 +148,8 @@ impl Closure for Glm {
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
-        let lm = if p.mixing_length_dx > 0.0 {
-            p.mixing_length_dx * scene.dx
-        } else {
-            p.mixing_length
-        };
+        let lm = tsph_sdk::mixing_length(p.mixing_length, p.mixing_length_dx, scene.dx)?;
         for (k, v) in [
-            ("mixing_length", lm),
             ("c1", p.c1),
             ("c2", p.c2),
             ("c0", p.c0),
@@ -333,19 +333,32 @@ mod tests {
         );
     }
 
-    /// The drift relaxes fluctuations: with noise off, a' · u' < 0 for a pure fluctuation along
-    /// the shear's neutral direction.
+    /// The drift is exactly −½C1(ε/k)u' + C2 (∇⟨u⟩)·u' for a fluctuation with a component along
+    /// the shear's active direction (u'_y under ∂⟨u⟩/∂y = 1, so ∇⟨u⟩·u' ≠ 0): |S| = 1,
+    /// ε/k = √C_μ = 0.3, a = −0.27 u' + 0.6 (u'_y, 0). Catches: the C2 term dropped, its sign
+    /// flipped or the gradient transposed (each moves a by ≥ 0.06 against a tolerance of 1e-15);
+    /// the relaxation alone still holds, a'·u' < 0 along the neutral direction.
     #[test]
-    fn drift_relaxes_fluctuations() {
+    fn drift_is_return_to_isotropy_plus_rapid_distortion() {
         let obj = tsph_sdk::create::<Glm>("noise = false", &scene()).unwrap();
-        let mut inp = Inputs::<D2>::new(1);
+        let mut inp = Inputs::<D2>::new(2);
+        // g[a][b] = ∂⟨u⟩_a/∂x_b: ∂⟨u⟩_x/∂y = 1.
         let g = DMat2::from_cols(DVec2::new(0.0, 0.0), DVec2::new(1.0, 0.0));
-        inp.grad_smoothed_v = vec![g];
-        inp.grad_v = vec![g];
-        inp.smoothed_v = vec![DVec2::ZERO];
-        inp.vel = vec![DVec2::new(0.1, 0.0)];
+        inp.grad_smoothed_v = vec![g; 2];
+        inp.grad_v = vec![g; 2];
+        inp.smoothed_v = vec![DVec2::new(0.2, -0.1); 2];
+        let u_prime = [DVec2::new(0.03, 0.1), DVec2::new(0.1, 0.0)];
+        inp.vel = u_prime.iter().map(|u| *u + inp.smoothed_v[0]).collect();
         let post = run_phase(&obj, &inp, phase::POST).unwrap();
-        assert!(post.acc[0].dot(inp.vel[0]) < 0.0);
+        for (k, up) in u_prime.iter().enumerate() {
+            let expect = *up * (-0.5 * 1.8 * 0.3) + DVec2::new(0.6 * up.y, 0.0);
+            assert!(
+                (post.acc[k] - expect).length() < 1e-15,
+                "u' = {up}: a = {}, expected {expect}",
+                post.acc[k]
+            );
+        }
+        assert!(post.acc[1].dot(u_prime[1]) < 0.0);
     }
 
     #[test]

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Regenerates every file under docs/results/ from the shipped cases, and the README's results
+# block from them. Nothing in docs/results/ is written by hand except README.md.
+#
+#   docs/results/make.sh            # everything (about 35 min on the project's 2-core machine)
+#   docs/results/make.sh quick      # without the 3D Re 1600 comparison (about 12 min)
+#
+# Each step prints its wall time; the machine description is in bench/bench.json.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+R=docs/results
+cargo build --release --workspace
+T=./target/release/tsph
+step() { local name=$1; shift; local t0=$SECONDS; echo "== $name: $*" >&2; "$@"; echo "== $name: $((SECONDS - t0)) s" >&2; }
+fresh() { rm -rf "$R/$1"; mkdir -p "$R/$1"; }
+ALL="--closure none --closure eddy_viscosity --closure glm --closure msph"
+NOSNAP="--set output.snapshots=false"
+
+fresh tgv2d
+step tgv2d $T compare cases/tgv2d.toml $ALL $NOSNAP --out $R/tgv2d --force
+fresh tgv2d-8x8
+step tgv2d-8x8 $T compare cases/tgv2d-8x8.toml $ALL $NOSNAP --out $R/tgv2d-8x8 --force
+fresh resolution
+step resolution $T sweep cases/tgv2d.toml --set resolution=25,50,100 $NOSNAP --out $R/resolution --force
+fresh shifting
+step shifting $T sweep cases/tgv2d.toml --set sph.shifting=0,0.25,0.5,1.0 --set resolution=50,100 $NOSNAP --out $R/shifting --force
+fresh extremes
+step extremes $T sweep cases/extremes.toml --out $R/extremes --force
+fresh tgv3d-re100
+step tgv3d-re100 $T sweep cases/tgv3d-re100.toml --set resolution=16,24 --out $R/tgv3d-re100 --force
+if [ "${1:-}" != quick ]; then
+  fresh tgv3d
+  step tgv3d $T compare cases/tgv3d.toml $ALL $NOSNAP --out $R/tgv3d --force
+fi
+fresh bench
+step bench $T bench --repeat 3 --json $R/bench/bench.json | tee $R/bench/bench.txt
+# Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
+# energy/spectrum files, drop the bulky state.
+find $R -name 'checkpoint.tsph' -delete -o -name '*.vtu' -delete -o -name '*.pvd' -delete
+step readme python3 $R/readme_block.py

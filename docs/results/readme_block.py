@@ -1,0 +1,168 @@
+#!/usr/bin/env python3
+"""Writes docs/results/readme_block.md from the tables under docs/results/ and copies it into
+README.md between the markers `<!-- results:begin -->` and `<!-- results:end -->`.
+
+Every figure in the README's results section comes from here; `--check` only verifies that the
+README holds the current block (tests/results.rs runs it).
+"""
+import csv
+import json
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+
+
+def rows(path):
+    p = os.path.join(HERE, path)
+    if not os.path.exists(p):
+        return None
+    with open(p, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def num(r, key):
+    try:
+        return float(r.get(key, ""))
+    except ValueError:
+        return None
+
+
+def pct(x, signed=True):
+    if x is None:
+        return "–"
+    return f"{100 * x:+.2f} %" if signed else f"{100 * x:.2f} %"
+
+
+def sci(x):
+    if x is None:
+        return "–"
+    m, e = f"{x:.2e}".split("e")
+    return f"{m}×10^{int(e)}"
+
+
+def energy_ratio(run_dir):
+    """E(t_end)/E(0) from a run's energy.csv."""
+    p = os.path.join(HERE, run_dir, "energy.csv")
+    if not os.path.exists(p):
+        return None
+    with open(p, newline="") as f:
+        es = [float(r["kinetic_energy"]) for r in csv.DictReader(f)]
+    return es[-1] / es[0] if es else None
+
+
+def table(header, body):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(r) + " |" for r in body]
+    return "\n".join(out)
+
+
+def tgv2d():
+    rs = rows("tgv2d/compare.csv")
+    if not rs:
+        return ""
+    body = [[r["closure"], r["verdict"], sci(num(r, "particle_steps_per_s")),
+             pct(num(r, "error_decay_rate")), pct(num(r, "error_kinetic_energy")),
+             pct(num(r, "error_velocity_l2"), False), f'{num(r, "momentum_drift") or 0:.1e}']
+            for r in rs]
+    return ("2D Taylor–Green, Re = 100, 50², t = 2 (`tgv2d/compare.csv`; closure parameters are "
+            "the plugins' defaults):\n\n" + table(
+                ["closure", "verdict (10 %)", "particle-steps/s", "decay-rate error",
+                 "E(2)/E_exact − 1", "velocity L2", "momentum drift"], body))
+
+
+def sweep(path, title, keys):
+    rs = rows(path)
+    if not rs:
+        return ""
+    body = [[r["label"].replace(" output.snapshots=false", ""), r["verdict"]]
+            + [pct(num(r, k)) for k in keys] for r in rs]
+    return title + "\n\n" + table(["variant", "verdict (10 %)"] + [k.replace("error_", "") for k in keys], body)
+
+
+def eight():
+    rs = rows("tgv2d-8x8/compare.csv")
+    if not rs:
+        return ""
+    body = []
+    for r in rs:
+        ratio = energy_ratio(os.path.join("tgv2d-8x8", r["label"]))
+        slope = num(r, "spectrum_slope")
+        body.append([r["closure"], r["status"], f"{ratio:.3f}" if ratio else "–",
+                     f"{slope:+.2f}" if slope is not None else "–",
+                     f'{num(r, "momentum_drift") or 0:.1e}'])
+    return ("2D 8×8 vortices, Re = ∞, 64², t = 10, energy-growth stop off as the case ships "
+            "(`tgv2d-8x8/compare.csv`; the exact solution keeps E(t) = E(0)):\n\n" + table(
+                ["closure", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)", "momentum drift"], body))
+
+
+def tgv3d():
+    rs = rows("tgv3d/compare.csv")
+    if not rs:
+        return ""
+    body = [[r["closure"], r["verdict"], sci(num(r, "particle_steps_per_s")),
+             f'{num(r, "error_dissipation_l2"):.2f}' if num(r, "error_dissipation_l2") is not None else "–",
+             pct(num(r, "error_dissipation_peak")),
+             f'{num(r, "error_dissipation_peak_time"):+.2f}' if num(r, "error_dissipation_peak_time") is not None else "–",
+             f'{num(r, "spectrum_slope"):+.2f}' if num(r, "spectrum_slope") is not None else "–"]
+            for r in rs]
+    return ("3D Taylor–Green, Re = 1600, 32³, t = 10, against the 512³ DNS (`tgv3d/compare.csv`):\n\n"
+            + table(["closure", "verdict (10 %)", "particle-steps/s", "ε(t) L2 error", "ε peak error",
+                     "peak time error", "E(k) slope"], body))
+
+
+def bench():
+    p = os.path.join(HERE, "bench/bench.json")
+    if not os.path.exists(p):
+        return ""
+    b = json.load(open(p))
+    m = b["machine"]
+    body = [[r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
+             sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}']
+            for r in b["rows"]]
+    return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']}`, median of "
+            f"{b['repeat']} timings; {m['cpu']}, {m['logical_cpus']} logical CPUs, tsph "
+            f"{m['git_commit']}; plain WCSPH, one pair pass per step):\n\n" + table(
+                ["case", "threads", "particles", "particle-steps/s", "pair interactions/s",
+                 "neighbours/particle (incl. skin)"], body))
+
+
+def block():
+    parts = [
+        "<!-- written by docs/results/readme_block.py from docs/results/; do not edit by hand -->",
+        tgv2d(),
+        sweep("resolution/sweep.csv", "Resolution (`resolution/sweep.csv`, default scheme):",
+              ["error_decay_rate", "error_kinetic_energy", "error_velocity_l2"]),
+        sweep("shifting/sweep.csv", "Shifting strength ζ (`shifting/sweep.csv`; ζ = 1 is Sun et al. 2017, "
+              "ζ = 0.5 the default and identical to the c0-scaled form used before 2026-12-16):",
+              ["error_decay_rate", "error_kinetic_energy", "error_velocity_l2"]),
+        eight(),
+        sweep("tgv3d-re100/sweep.csv", "3D Taylor–Green, Re = 100, t = 6, against Brachet et al. 1983 "
+              "(`tgv3d-re100/sweep.csv`):", ["error_dissipation_l2", "error_dissipation_peak"]),
+        tgv3d(),
+        bench(),
+    ]
+    return "\n\n".join(p for p in parts if p) + "\n"
+
+
+def main():
+    text = block()
+    readme_path = os.path.join(ROOT, "README.md")
+    readme = open(readme_path).read()
+    if BEGIN not in readme or END not in readme:
+        sys.exit("README.md lacks the results markers")
+    a, rest = readme.split(BEGIN, 1)
+    _, b = rest.split(END, 1)
+    new = a + BEGIN + "\n" + text + END + b
+    if "--check" in sys.argv:
+        if new != readme:
+            sys.exit("README.md's results block is not what docs/results/ gives: run docs/results/readme_block.py")
+        return
+    open(os.path.join(HERE, "readme_block.md"), "w").write(text)
+    open(readme_path, "w").write(new)
+
+
+if __name__ == "__main__":
+    main()
