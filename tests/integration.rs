@@ -9,6 +9,7 @@ mod closures;
 mod errors;
 mod lose_nothing;
 mod plugins;
+mod sdk;
 mod tgv;
 mod tgv3d;
 mod thirdparty;

@@ -257,6 +257,13 @@ impl Instance {
                 r.dims
             ));
         }
+        if !r.schemes.is_empty() && !r.schemes.contains(&scene.scheme) {
+            return Err(format!(
+                "closure `{name}` supports the scheme(s) {} only, and this run uses `{}`",
+                r.schemes.join(", "),
+                scene.scheme
+            ));
+        }
         Ok(())
     }
 
@@ -266,6 +273,16 @@ impl Instance {
             .fields
             .iter()
             .map(|f| f.kind.components(dim))
+            .collect()
+    }
+
+    /// The declared reductions of the current field values (`tsph_sdk::testkit::reduce`, the
+    /// SDK's own definition, so host and test kit agree).
+    pub fn reductions(&self, fields: &[Vec<f64>]) -> Vec<f64> {
+        self.spec
+            .reductions
+            .iter()
+            .map(|r| tsph_sdk::testkit::reduce(r.op, &fields[r.field]))
             .collect()
     }
 
@@ -311,6 +328,8 @@ pub struct PhaseIn<'a> {
     pub grad_rho: &'a [f64],
     /// Own fields.
     pub fields: Vec<&'a [f64]>,
+    /// Declared reductions, as of the start of the phase.
+    pub reductions: &'a [f64],
 }
 
 /// The chunk-local output slices of one call.
@@ -359,6 +378,7 @@ impl Instance {
             grad_smoothed_v: RSlice::from_slice(inp.grad_smoothed_v),
             grad_rho: RSlice::from_slice(inp.grad_rho),
             fields: RSlice::from_slice(fields_in),
+            reductions: RSlice::from_slice(inp.reductions),
         };
         debug_assert_eq!(buf.acc.len(), len * dim);
         let mut fo: Vec<RSliceMut<'_, f64>> = buf

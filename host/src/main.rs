@@ -453,18 +453,12 @@ fn print_plugin(p: &Plugin, path: &std::path::Path) {
                 },
                 fields.join(", ")
             );
-            let mut off = Vec::new();
-            if !s.host_pressure {
-                off.push("pressure");
-            }
-            if !s.host_viscosity {
-                off.push("viscosity");
-            }
-            if !s.host_shifting {
-                off.push("shifting");
-            }
+            let off = s.host_terms.replaced();
             if !off.is_empty() {
                 println!("  replaces the host's {}", off.join(", "));
+            }
+            if s.eddy_viscosity && !s.apply_eddy_viscosity {
+                println!("  reports nu_t without adding it to the viscous operator");
             }
         }
         Err(e) => println!("  (cannot create with default parameters: {e})"),

@@ -44,6 +44,10 @@ pub struct Params {
     pub w_dx: f64,
     /// Apply the pressure term.
     pub pressure_on: bool,
+    /// Apply the continuity term (with continuity density).
+    pub continuity_on: bool,
+    /// Add the closure's ν_t to the viscous operator.
+    pub nu_t_applied: bool,
     /// Apply the viscous term.
     pub viscosity_on: bool,
 }
@@ -101,6 +105,9 @@ pub struct DerivedNeeds {
     pub grad_v: bool,
     /// Bonet–Lok correction of the gradients.
     pub corrected: bool,
+    /// Apply the correction to the velocity gradients too (a closure asked for `corrected`);
+    /// δ-SPH's renormalised ∇ρ alone does not change a closure's plain ∇u.
+    pub corrected_v: bool,
     /// Kernel-smoothed velocity.
     pub smoothed_v: bool,
     /// Its gradient.
@@ -245,7 +252,7 @@ pub fn derived<D: Dim>(
                 mc[l] = minv;
             }
             if need.grad_v {
-                gc[l] = if need.corrected { g.matmul(&minv) } else { g };
+                gc[l] = if need.corrected_v { g.matmul(&minv) } else { g };
             }
             if need.grad_rho {
                 // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
@@ -270,7 +277,7 @@ pub fn derived<D: Dim>(
             .enumerate()
             .for_each(|(i, g)| {
                 let raw = gradient::<D>(nb, i, sv, &vol);
-                *g = if need.corrected {
+                *g = if need.corrected_v {
                     raw.matmul(&m_inv[i])
                 } else {
                     raw
@@ -316,8 +323,9 @@ pub fn forces<D: Dim>(
     shift: &mut [D::V],
 ) {
     let eta2 = 0.01 * pr.h * pr.h;
-    let continuity = pr.density == DensityMode::Continuity;
-    let delta = if continuity {
+    let continuity = pr.density == DensityMode::Continuity && pr.continuity_on;
+    let diffusion = pr.density == DensityMode::Continuity;
+    let delta = if diffusion {
         pr.delta * pr.h * pr.c0
     } else {
         0.0
@@ -358,16 +366,16 @@ pub fn forces<D: Dim>(
                     let r2 = r * r;
                     if continuity {
                         dr += mj * dv.dot_(gw);
-                        if delta != 0.0 {
-                            // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
-                            let gj = if has_grad_rho {
-                                inp.grad_rho[j]
-                            } else {
-                                D::V::ZERO
-                            };
-                            let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
-                            dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
-                        }
+                    }
+                    if delta != 0.0 {
+                        // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
+                        let gj = if has_grad_rho {
+                            inp.grad_rho[j]
+                        } else {
+                            D::V::ZERO
+                        };
+                        let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
+                        dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
                     }
                     let mut coef = 0.0;
                     if pr.pressure_on {

@@ -135,6 +135,9 @@ pub struct Sim<D: Dim> {
     pub pair_interactions: u64,
     /// Number of pair passes per evaluation (for reporting).
     pub pair_passes: u64,
+    /// The closure's init phase has run (it runs once, before the first evaluation of a run
+    /// that starts at step 0; a restart never runs it).
+    pub initialised: bool,
 }
 
 /// The analytic 2D Taylor–Green velocity at time t (PHYSICS §4.1), wavenumber `k` per box.
@@ -188,8 +191,18 @@ pub fn scene_of(case: &Case) -> Scene {
         background_pressure: case.eos.background_pressure,
         density: case.sph.density,
         seed: case.seed,
+        kernel: serde_json::to_value(case.sph.kernel)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default(),
+        w_dx: Kernel::new(case.sph.kernel, dim, h).eval(dx).0,
+        velocity: case.flow.velocity,
+        scheme: SCHEME.into(),
     }
 }
+
+/// Name of the time-integration scheme, as closures see it in `Scene::scheme`.
+pub const SCHEME: &str = "wcsph_kdk";
 
 /// Box edge for the case.
 pub fn box_edge(case: &Case) -> f64 {
@@ -233,6 +246,8 @@ impl<D: Dim> Sim<D> {
             u_ref: case.flow.velocity,
             w_dx: kernel.eval(dx).0,
             pressure_on: true,
+            continuity_on: true,
+            nu_t_applied: false,
             viscosity_on: nu > 0.0,
         };
         let n = n1.pow(dim as u32);
@@ -334,6 +349,7 @@ impl<D: Dim> Sim<D> {
             times: PhaseTimes::default(),
             pair_interactions: 0,
             pair_passes: 0,
+            initialised: false,
         })
     }
 
@@ -350,11 +366,18 @@ impl<D: Dim> Sim<D> {
         if spec.eddy_viscosity {
             self.nu_t = vec![0.0; n];
         }
-        self.pr.pressure_on = spec.host_pressure;
-        if !spec.host_shifting {
+        let terms = spec.host_terms;
+        self.pr.pressure_on = terms.pressure;
+        self.pr.continuity_on = terms.continuity;
+        if !terms.shifting {
             self.pr.shifting = 0.0;
         }
-        self.pr.viscosity_on = spec.host_viscosity && (self.pr.nu > 0.0 || spec.eddy_viscosity);
+        if !terms.density_diffusion {
+            self.pr.delta = 0.0;
+        }
+        let applied_nu_t = spec.eddy_viscosity && spec.apply_eddy_viscosity;
+        self.pr.nu_t_applied = applied_nu_t;
+        self.pr.viscosity_on = terms.viscosity && (self.pr.nu > 0.0 || applied_nu_t);
         let nc = inst.ncomp(D::D);
         self.fields = spec
             .fields
@@ -368,6 +391,7 @@ impl<D: Dim> Sim<D> {
         let corrected = nd.velocity_gradient == Gradient::Corrected;
         self.needs.grad_v |= nd.velocity_gradient != Gradient::None;
         self.needs.corrected |= corrected;
+        self.needs.corrected_v |= corrected;
         self.needs.smoothed_v |= nd.smoothed_velocity || nd.smoothed_velocity_gradient;
         self.needs.grad_smoothed_v |= nd.smoothed_velocity_gradient;
         self.needs.grad_rho |= nd.density_gradient;
@@ -486,7 +510,21 @@ impl<D: Dim> Sim<D> {
             dt,
             seed: self.case.seed,
             n: n as u64,
+            stage: 0,
         };
+        if self.step == 0
+            && !self.initialised
+            && self
+                .closure
+                .as_ref()
+                .is_some_and(|c| c.has_phase(phase::INIT))
+        {
+            self.closure_phase(StepInfo {
+                phase: phase::INIT,
+                ..info
+            })?;
+        }
+        self.initialised = true;
         if self
             .closure
             .as_ref()
@@ -506,7 +544,7 @@ impl<D: Dim> Sim<D> {
                 rho: &self.rho,
                 p: &self.p,
                 mass: &self.mass,
-                nu_t: &self.nu_t,
+                nu_t: if self.pr.nu_t_applied { &self.nu_t } else { &[] },
                 grad_rho: &self.derived.grad_rho,
             };
             physics::forces::<D>(
@@ -525,11 +563,15 @@ impl<D: Dim> Sim<D> {
             .is_some_and(|c| c.has_phase(phase::PAIR))
         {
             let t = Instant::now();
-            self.closure_phase(StepInfo {
-                phase: phase::PAIR,
-                ..info
-            })?;
-            passes += 1;
+            let stages = self.closure.as_ref().map_or(1, |c| c.spec.pair_stages);
+            for stage in 0..stages {
+                self.closure_phase(StepInfo {
+                    phase: phase::PAIR,
+                    stage,
+                    ..info
+                })?;
+                passes += 1;
+            }
             self.times.closure_pair += t.elapsed().as_secs_f64();
         }
         let t3 = Instant::now();
@@ -579,18 +621,23 @@ impl<D: Dim> Sim<D> {
 
     fn closure_phase_with(&mut self, inst: &Instance, info: StepInfo) -> Result<f64, String> {
         let n = self.n();
+        // Recomputed from the current fields before every phase: a function of the state, so
+        // restarts stay exact.
+        let reductions = inst.reductions(&self.fields);
         let dim = D::D;
         let nc = inst.ncomp(dim);
-        let host_acc: Vec<D::V> = if info.phase >= phase::POST {
+        let host_acc: Vec<D::V> = if info.phase == phase::POST || info.phase == phase::DT {
             self.acc.clone()
         } else {
             Vec::new()
         };
         // Outputs of computed fields start from their current value and replace it after the
         // phase; integrated fields accumulate into their rates.
+        // In the step and init phases every field's value is offered and replaced.
+        let values = info.phase == phase::STEP || info.phase == phase::INIT;
         let mut computed_out: Vec<Option<Vec<f64>>> = (0..nc.len())
             .map(|k| {
-                if inst.integrated(k) {
+                if inst.integrated(k) && !values {
                     None
                 } else {
                     Some(self.fields[k].clone())
@@ -618,6 +665,7 @@ impl<D: Dim> Sim<D> {
                 grad_smoothed_v: bytemuck::cast_slice(&self.derived.grad_smoothed_v),
                 grad_rho: bytemuck::cast_slice(&self.derived.grad_rho),
                 fields: self.fields.iter().map(|f| f.as_slice()).collect(),
+                reductions: &reductions,
             };
             let fields_in: Vec<RSlice<'_, f64>> =
                 inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
@@ -777,6 +825,44 @@ impl<D: Dim> Sim<D> {
             .zip(self.rho.par_iter())
             .for_each(|(p, &r)| *p = pr.pressure(r));
         self.times.integration += t1.elapsed().as_secs_f64();
+        self.closure_step(dt)
+    }
+
+    /// The post-integration hook (`phase::STEP`): the closure's velocity increments are added
+    /// once and its fields' values replaced. The host's acceleration, density rate and shift
+    /// of the last evaluation are kept aside (the next step's first kick needs them).
+    fn closure_step(&mut self, dt: f64) -> Result<(), String> {
+        if !self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::STEP))
+        {
+            return Ok(());
+        }
+        let t = Instant::now();
+        let n = self.n();
+        let acc = std::mem::replace(&mut self.acc, vec![D::V::ZERO; n]);
+        let drho = std::mem::replace(&mut self.drho, vec![0.0; n]);
+        let shift = std::mem::replace(&mut self.shift, vec![D::V::ZERO; n]);
+        let r = self.closure_phase(StepInfo {
+            phase: phase::STEP,
+            dim: D::D as u32,
+            step: self.step,
+            t: self.t,
+            dt,
+            seed: self.case.seed,
+            n: n as u64,
+            stage: 0,
+        });
+        let dv = std::mem::replace(&mut self.acc, acc);
+        self.drho = drho;
+        self.shift = shift;
+        r?;
+        self.vel
+            .par_iter_mut()
+            .zip(dv.par_iter())
+            .for_each(|(v, d)| *v += *d);
+        self.times.closure_post += t.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -1008,6 +1094,8 @@ pub fn phase_name(p: u32) -> &'static str {
         phase::PAIR => "pair",
         phase::POST => "post",
         phase::DT => "dt",
+        phase::STEP => "step",
+        phase::INIT => "init",
         _ => "?",
     }
 }

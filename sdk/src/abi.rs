@@ -35,6 +35,8 @@ pub struct StepInfo {
     pub seed: u64,
     /// Number of particles.
     pub n: u64,
+    /// Pair stage (0-based) in the `pair` phase; 0 otherwise.
+    pub stage: u32,
 }
 
 /// Read-only inputs of one chunk call: whole arrays (neighbours can be anywhere) and the chunk's
@@ -81,6 +83,9 @@ pub struct ChunkIn<'a> {
     pub grad_rho: RSlice<'a, f64>,
     /// The closure's own fields, in declaration order, `n·components` each.
     pub fields: RSlice<'a, RSlice<'a, f64>>,
+    /// The closure's declared global reductions, in declaration order, computed by the host
+    /// from the current field values just before this phase.
+    pub reductions: RSlice<'a, f64>,
 }
 
 /// Outputs of one chunk call, for the chunk's particles only (gather form: disjoint per call).

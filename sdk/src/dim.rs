@@ -117,6 +117,8 @@ pub trait Matrix:
     fn inv(&self) -> Self;
     /// Matrix product `self · o`.
     fn matmul(&self, o: &Self) -> Self;
+    /// The matrix with entries `M_ab = f(a, b)`.
+    fn from_fn<F: Fn(usize, usize) -> f64>(f: F) -> Self;
     /// Symmetric part `½(M + Mᵀ)`.
     fn sym(&self) -> Self {
         (*self + self.tr()) * 0.5
@@ -228,6 +230,16 @@ macro_rules! impl_matrix {
             #[inline(always)]
             fn matmul(&self, o: &Self) -> Self {
                 *self * *o
+            }
+            #[inline(always)]
+            fn from_fn<F: Fn(usize, usize) -> f64>(f: F) -> Self {
+                let mut m = <$m>::ZERO;
+                for b in 0..$n {
+                    for a in 0..$n {
+                        m.col_mut(b)[a] = f(a, b);
+                    }
+                }
+                m
             }
         }
     };

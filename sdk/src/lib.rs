@@ -33,6 +33,7 @@
 #![allow(non_local_definitions)]
 
 pub mod abi;
+pub mod eddy;
 pub mod dim;
 pub mod meta;
 mod rng;
@@ -41,6 +42,7 @@ pub use abi_stable;
 pub use dim::{Dim, Matrix, Vector, D2, D3};
 pub use glam;
 pub use meta::{
+    HostTerms, ReduceOp, Reduction,
     phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, Info, Needs, ParamDoc, Requires,
     Scene, Spec,
 };
@@ -61,8 +63,9 @@ use std::marker::PhantomData;
 /// Everything a closure file usually needs.
 pub mod prelude {
     pub use crate::{
-        export_closure, Closure, Dim, FieldDecl, FieldKind, Gradient, Matrix, Needs, Out, Pair,
-        ParamDoc, Particle, Requires, Scene, Spec, Vector,
+        eddy::EddyViscosityModel, export_closure, export_eddy_viscosity, Closure, Dim, FieldDecl,
+        FieldKind, Gradient, HostTerms, Matrix, Needs, Out, Pair, ParamDoc, Particle, Requires,
+        Scene, Spec, Vector,
     };
     pub use serde::{Deserialize, Serialize};
 }
@@ -76,7 +79,10 @@ pub const MAX_FIELD_COMPONENTS: usize = 32;
 /// A turbulence closure. Implement this, then call [`export_closure!`].
 ///
 /// Only `new` and `spec` are required; each phase has an empty default, and a phase runs only if
-/// its `HAS_*` constant is true (so the host does not cross the boundary for nothing).
+/// its `HAS_*` constant is true (so the host does not cross the boundary for nothing). The SDK
+/// checks at creation that the `HAS_*` constants and the overridden methods agree: a phase
+/// implemented but not declared (or declared but not implemented) is an error, never a silent
+/// no-op.
 pub trait Closure: Sized + Send + Sync + 'static {
     /// Parameters, read from the case's `[closure.params]` table. Unknown keys are rejected by the
     /// SDK; absent keys take `Default` values.
@@ -95,6 +101,10 @@ pub trait Closure: Sized + Send + Sync + 'static {
     const HAS_POST: bool = false;
     /// `dt_max` is implemented.
     const HAS_DT: bool = false;
+    /// `step` (the post-integration hook) is implemented.
+    const HAS_STEP: bool = false;
+    /// `init` (initial values of own fields) is implemented.
+    const HAS_INIT: bool = false;
 
     /// Units and meaning of each parameter (defaults are taken from `Params::default()`).
     fn param_docs() -> Vec<ParamDoc> {
@@ -106,7 +116,9 @@ pub trait Closure: Sized + Send + Sync + 'static {
     fn spec(&self) -> Spec;
     /// Per particle, before the host's pair loop.
     #[allow(unused_variables)]
-    fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
+    fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
+        default_phase_ran();
+    }
     /// Per neighbour pair (`j` ≠ `i`), writing to `i` only.
     #[allow(unused_variables)]
     fn pair<D: Dim>(
@@ -116,15 +128,48 @@ pub trait Closure: Sized + Send + Sync + 'static {
         pair: &Pair<D>,
         out: &mut Out<D>,
     ) {
+        default_phase_ran();
     }
     /// Per particle, after all forces.
     #[allow(unused_variables)]
-    fn post<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
+    fn post<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
+        default_phase_ran();
+    }
     /// The largest stable time step for particle `i` (s).
     #[allow(unused_variables)]
     fn dt_max<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
+        default_phase_ran();
         f64::INFINITY
     }
+    /// Per particle, once after each step (see [`phase::STEP`]): `out.acc` is a velocity
+    /// increment Δv (m/s), own fields start from their values and what is written replaces them.
+    /// For stochastic forcing (exact variance for any step sequence) and for clipping integrated
+    /// fields.
+    #[allow(unused_variables)]
+    fn step<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
+        default_phase_ran();
+    }
+    /// Per particle, once before the first evaluation (see [`phase::INIT`]): write initial
+    /// values of own fields.
+    #[allow(unused_variables)]
+    fn init<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
+        default_phase_ran();
+    }
+    /// Per particle, after its neighbour loop in each pair stage (part of the `pair` phase, no
+    /// constant needed): normalise or cap what the pairs accumulated, e.g. `|δu| ≤ U_max/2`.
+    #[allow(unused_variables)]
+    #[inline(always)]
+    fn pair_done<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {}
+}
+
+thread_local! {
+    static DEFAULT_RAN: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Called by the default (empty) phase methods, so that [`create`] can tell which phases a
+/// closure overrides.
+fn default_phase_ran() {
+    DEFAULT_RAN.with(|d| d.set(true));
 }
 
 /// Read access to the arrays of one chunk call, typed for dimension `D`.
@@ -146,6 +191,7 @@ pub struct View<'a, D: Dim> {
     grad_smoothed_v: &'a [D::M],
     grad_rho: &'a [D::V],
     fields: Vec<(&'a [f64], usize)>,
+    reductions: &'a [f64],
 }
 
 fn cast<'a, T: bytemuck::Pod>(s: &'a [f64], what: &str) -> Result<&'a [T], String> {
@@ -179,6 +225,7 @@ impl<'a, D: Dim> View<'a, D> {
                 .zip(ncomp)
                 .map(|(s, &c)| (s.as_slice(), c))
                 .collect(),
+            reductions: inp.reductions.as_slice(),
         };
         let ok = v.id.len() == n
             && v.pos.len() == n
@@ -297,7 +344,7 @@ impl<'a, D: Dim> Particle<'a, D> {
             )
         }
     }
-    /// Kernel-smoothed velocity `⟨u⟩ = Σ V_j u_j W_ij` (m/s).
+    /// Kernel-smoothed velocity, Shepard-normalised: `⟨u⟩ = Σ V_j u_j W_ij / Σ V_j W_ij` (m/s).
     #[inline(always)]
     pub fn smoothed_v(&self) -> D::V {
         match self.v.smoothed_v.get(self.i) {
@@ -339,6 +386,12 @@ impl<'a, D: Dim> Particle<'a, D> {
         let (s, c) = self.v.fields[k];
         D::V::from_slice_(&s[self.i * c..])
     }
+    /// Own symmetric-tensor field `k`, as a matrix (e.g. a neighbour's stress τ_j in `pair`).
+    #[inline(always)]
+    pub fn field_sym(&self, k: usize) -> D::M {
+        let (s, c) = self.v.fields[k];
+        sym_from(&s[self.i * c..(self.i + 1) * c], D::D)
+    }
     /// Number of listed neighbours (self excluded), including Verlet-skin pairs with W = 0.
     #[inline(always)]
     pub fn neighbours(&self) -> usize {
@@ -358,6 +411,23 @@ impl<'a, D: Dim> Particle<'a, D> {
     #[inline(always)]
     pub fn dt(&self) -> f64 {
         self.v.info.dt
+    }
+    /// The pair stage being run (0 outside the `pair` phase).
+    #[inline(always)]
+    pub fn stage(&self) -> u32 {
+        self.v.info.stage
+    }
+    /// Declared reduction `k` (`Spec::reductions`), over all particles, as of the start of this
+    /// phase.
+    #[inline(always)]
+    pub fn reduction(&self, k: usize) -> f64 {
+        match self.v.reductions.get(k) {
+            Some(x) => *x,
+            None => panic!(
+                "reduction {k} was not declared (the Spec declares {})",
+                self.v.reductions.len()
+            ),
+        }
     }
     /// A standard-normal number from the counter-based stream keyed by (seed, step, id, `stream`).
     /// The same key always gives the same number, whatever the thread count or chunking.
@@ -390,10 +460,22 @@ impl<D: Dim> Pair<D> {
     }
 }
 
+/// Where each own field lives in [`Out`]'s value buffer, and its kind.
+#[doc(hidden)]
+#[derive(Clone, Debug, Default)]
+pub struct Layout {
+    offsets: Vec<usize>,
+    kinds: Vec<FieldKind>,
+}
+
 /// What a closure writes for particle `i` in one phase. Everything is accumulated except
 /// computed fields, which start from their current value.
-pub struct Out<D: Dim> {
-    /// Acceleration added to the host's (m/s²).
+///
+/// Field accessors check the index and the kind: a closure that writes field 7 of 3, or a
+/// vector into a scalar field, fails with an error naming the field (the host stops the run and
+/// reports it), never writes out of bounds.
+pub struct Out<'a, D: Dim> {
+    /// Acceleration added to the host's (m/s²); in the `step` phase a velocity increment (m/s).
     pub acc: D::V,
     /// Density rate added to the host's (kg/m³/s).
     pub drho: f64,
@@ -402,66 +484,108 @@ pub struct Out<D: Dim> {
     /// Eddy viscosity (m²/s), if declared; read by the host's viscous operator.
     pub nu_t: f64,
     vals: [f64; MAX_FIELD_COMPONENTS],
-    offsets: *const usize,
+    layout: &'a Layout,
     _d: PhantomData<D>,
 }
 
-impl<D: Dim> Out<D> {
+impl<D: Dim> Out<'_, D> {
+    /// Offset of own field `k`, which must exist and be of kind `want`.
     #[inline(always)]
-    fn off(&self, k: usize) -> usize {
-        // SAFETY: `offsets` points at the adapter's offset table, which outlives every Out and has
-        // one entry per declared field plus one; `k` is checked against it by the slice below.
-        unsafe { *self.offsets.add(k) }
+    fn slot(&self, k: usize, want: FieldKind) -> usize {
+        match self.layout.kinds.get(k) {
+            Some(&kind) if kind == want => self.layout.offsets[k],
+            Some(&kind) => panic!("own field {k} is a {kind:?} field, written or read as a {want:?}"),
+            None => panic!(
+                "own field {k} does not exist (the closure's Spec declares {} fields)",
+                self.layout.kinds.len()
+            ),
+        }
     }
-    /// Sets component 0 of own field `k` (value of a computed field, rate of an integrated one).
+    /// Sets scalar own field `k` (value of a computed field, rate of an integrated one).
     #[inline(always)]
     pub fn set(&mut self, k: usize, x: f64) {
-        let o = self.off(k);
+        let o = self.slot(k, FieldKind::Scalar);
         self.vals[o] = x;
     }
-    /// Adds to component 0 of own field `k`.
+    /// Adds to scalar own field `k`.
     #[inline(always)]
     pub fn add(&mut self, k: usize, x: f64) {
-        let o = self.off(k);
+        let o = self.slot(k, FieldKind::Scalar);
         self.vals[o] += x;
     }
-    /// Reads what has been written to component 0 of own field `k` so far.
+    /// Reads what has been written to scalar own field `k` so far.
     #[inline(always)]
     pub fn get(&self, k: usize) -> f64 {
-        self.vals[self.off(k)]
+        self.vals[self.slot(k, FieldKind::Scalar)]
     }
-    /// Sets own vector field `k`.
+    /// Sets vector own field `k`.
     #[inline(always)]
     pub fn set_vec(&mut self, k: usize, v: D::V) {
-        let o = self.off(k);
+        let o = self.slot(k, FieldKind::Vector);
         for c in 0..D::D {
             self.vals[o + c] = v.get(c);
         }
     }
-    /// Adds to own vector field `k`.
+    /// Adds to vector own field `k`.
     #[inline(always)]
     pub fn add_vec(&mut self, k: usize, v: D::V) {
-        let o = self.off(k);
+        let o = self.slot(k, FieldKind::Vector);
         for c in 0..D::D {
             self.vals[o + c] += v.get(c);
         }
     }
-    /// Sets own symmetric-tensor field `k` from the symmetric part of `m` (order xx, yy, (zz), xy, (xz, yz)).
+    /// Reads what has been written to vector own field `k` so far.
+    #[inline(always)]
+    pub fn get_vec(&self, k: usize) -> D::V {
+        let o = self.slot(k, FieldKind::Vector);
+        D::V::from_slice_(&self.vals[o..o + D::D])
+    }
+    /// Sets symmetric-tensor own field `k` from the symmetric part of `m` (stored xx, yy, (zz),
+    /// xy, (xz, yz)).
     #[inline(always)]
     pub fn set_sym(&mut self, k: usize, m: D::M) {
-        let o = self.off(k);
+        let o = self.slot(k, FieldKind::SymTensor);
         let s = m.sym();
-        for c in 0..D::D {
-            self.vals[o + c] = s.at(c, c);
-        }
-        if D::D == 2 {
-            self.vals[o + 2] = s.at(0, 1);
-        } else {
-            self.vals[o + 3] = s.at(0, 1);
-            self.vals[o + 4] = s.at(0, 2);
-            self.vals[o + 5] = s.at(1, 2);
+        for (c, (a, b)) in sym_order(D::D).iter().enumerate() {
+            self.vals[o + c] = s.at(*a, *b);
         }
     }
+    /// Adds the symmetric part of `m` to symmetric-tensor own field `k`.
+    #[inline(always)]
+    pub fn add_sym(&mut self, k: usize, m: D::M) {
+        let o = self.slot(k, FieldKind::SymTensor);
+        let s = m.sym();
+        for (c, (a, b)) in sym_order(D::D).iter().enumerate() {
+            self.vals[o + c] += s.at(*a, *b);
+        }
+    }
+    /// Reads what has been written to symmetric-tensor own field `k` so far, as a matrix.
+    #[inline(always)]
+    pub fn get_sym(&self, k: usize) -> D::M {
+        let o = self.slot(k, FieldKind::SymTensor);
+        sym_from(&self.vals[o..], D::D)
+    }
+}
+
+/// Storage order of a symmetric tensor's components: xx, yy, (zz), xy, (xz, yz).
+#[inline(always)]
+fn sym_order(d: usize) -> &'static [(usize, usize)] {
+    if d == 2 {
+        &[(0, 0), (1, 1), (0, 1)]
+    } else {
+        &[(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+    }
+}
+
+/// The full symmetric matrix from its stored components.
+#[inline(always)]
+fn sym_from<M: Matrix>(s: &[f64], d: usize) -> M {
+    let order = sym_order(d);
+    M::from_fn(|a, b| {
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        let c = order.iter().position(|p| *p == (a, b)).unwrap_or(0);
+        s[c]
+    })
 }
 
 /// The adapter that turns a [`Closure`] into the ABI object. Public for the export macro only.
@@ -469,11 +593,12 @@ impl<D: Dim> Out<D> {
 pub struct Adapter<C: Closure> {
     closure: C,
     spec: Spec,
+    scene: Scene,
     params_toml: String,
     ncomp2: Vec<usize>,
     ncomp3: Vec<usize>,
-    offsets2: Vec<usize>,
-    offsets3: Vec<usize>,
+    layout2: Layout,
+    layout3: Layout,
 }
 
 fn offsets_of(ncomp: &[usize]) -> Vec<usize> {
@@ -525,11 +650,12 @@ fn guarded<T, F: FnOnce() -> Result<T, String>>(f: F) -> RResult<T, RString> {
 
 impl<C: Closure> Adapter<C> {
     fn run<D: Dim>(&self, inp: &ChunkIn<'_>, out: &mut ChunkOut<'_>) -> Result<f64, String> {
-        let (ncomp, offsets) = if D::D == 2 {
-            (&self.ncomp2, &self.offsets2)
+        let (ncomp, layout) = if D::D == 2 {
+            (&self.ncomp2, &self.layout2)
         } else {
-            (&self.ncomp3, &self.offsets3)
+            (&self.ncomp3, &self.layout3)
         };
+        let offsets = &layout.offsets;
         let view = View::<D>::new(inp, ncomp)?;
         let (start, end) = (inp.start as usize, inp.end as usize);
         let len = end - start;
@@ -574,7 +700,7 @@ impl<C: Closure> Adapter<C> {
                 shift: D::V::ZERO,
                 nu_t: if has_nu_t { nu_t[l] } else { 0.0 },
                 vals: [0.0; MAX_FIELD_COMPONENTS],
-                offsets: offsets.as_ptr(),
+                layout,
                 _d: PhantomData,
             };
             for (k, f) in fields.iter().enumerate() {
@@ -600,8 +726,11 @@ impl<C: Closure> Adapter<C> {
                         self.closure
                             .pair(&pi, &Particle { v: &view, i: j }, &pair, &mut o);
                     }
+                    self.closure.pair_done(&pi, &mut o);
                 }
                 phase::POST => self.closure.post(&pi, &mut o),
+                phase::STEP => self.closure.step(&pi, &mut o),
+                phase::INIT => self.closure.init(&pi, &mut o),
                 p => return Err(format!("unknown phase {p}")),
             }
             acc[l] += o.acc;
@@ -716,7 +845,17 @@ pub fn create<C: Closure>(params_toml: &str, scene_json: &str) -> Result<Closure
     spec.phases = (C::HAS_PRE as u32)
         | (C::HAS_PAIR as u32) << 1
         | (C::HAS_POST as u32) << 2
-        | (C::HAS_DT as u32) << 3;
+        | (C::HAS_DT as u32) << 3
+        | (C::HAS_STEP as u32) << 4
+        | (C::HAS_INIT as u32) << 5;
+    if spec.pair_stages == 0 {
+        return Err("`pair_stages` must be >= 1".into());
+    }
+    for r in &spec.reductions {
+        if spec.fields.get(r.field).map(|f| f.kind) != Some(FieldKind::Scalar) {
+            return Err(format!("reduction of field {} needs a declared scalar field", r.field));
+        }
+    }
     let ncomp2: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(2)).collect();
     let ncomp3: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(3)).collect();
     if ncomp3.iter().sum::<usize>() > MAX_FIELD_COMPONENTS {
@@ -724,16 +863,56 @@ pub fn create<C: Closure>(params_toml: &str, scene_json: &str) -> Result<Closure
             "declares more than {MAX_FIELD_COMPONENTS} field components"
         ));
     }
+    let kinds: Vec<FieldKind> = spec.fields.iter().map(|f| f.kind).collect();
     let adapter = Adapter {
         closure,
         spec,
+        scene: scene.clone(),
         params_toml,
-        offsets2: offsets_of(&ncomp2),
-        offsets3: offsets_of(&ncomp3),
+        layout2: Layout {
+            offsets: offsets_of(&ncomp2),
+            kinds: kinds.clone(),
+        },
+        layout3: Layout {
+            offsets: offsets_of(&ncomp3),
+            kinds,
+        },
         ncomp2,
         ncomp3,
     };
+    adapter.check_phases()?;
     Ok(ClosureFfi_TO::from_value(adapter, TD_Opaque))
+}
+
+impl<C: Closure> Adapter<C> {
+    /// Runs every phase once on a two-particle probe and compares which ones ran the default
+    /// (empty) method with the `HAS_*` constants. A phase that is overridden but not declared
+    /// would never be called by the host; one declared but not overridden costs a boundary
+    /// crossing for nothing and usually means a typo in a method name.
+    fn check_phases(&self) -> Result<(), String> {
+        let names = ["pre", "pair", "post", "dt_max", "step", "init"];
+        let consts = ["HAS_PRE", "HAS_PAIR", "HAS_POST", "HAS_DT", "HAS_STEP", "HAS_INIT"];
+        for (p, (name, konst)) in names.iter().zip(consts).enumerate() {
+            let declared = self.spec.phases & (1 << p) != 0;
+            DEFAULT_RAN.with(|d| d.set(false));
+            // A probe that fails or panics ran the closure's own code: it is overridden.
+            let ran_own = match testkit::probe(self, self.scene.dim, p as u32) {
+                Ok(()) => !DEFAULT_RAN.with(|d| d.get()),
+                Err(_) => true,
+            };
+            if ran_own && !declared {
+                return Err(format!(
+                    "`{name}` is implemented but `{konst}` is false, so the host would never call it: set `const {konst}: bool = true;`"
+                ));
+            }
+            if declared && !ran_own {
+                return Err(format!(
+                    "`{konst}` is true but `{name}` is not implemented (check the method's name and signature)"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Version string of the closure crate that invoked `export_closure!`, kept by the macro.
@@ -775,11 +954,7 @@ pub fn module_for<C: Closure + VersionOf>() -> ClosureLib_Ref {
 /// that returns the same module for in-process use (tests linking the plugin as an rlib).
 #[macro_export]
 macro_rules! export_closure {
-    ($t:ty) => {
-        impl $crate::VersionOf for $t {
-            const VERSION: &'static str = env!("CARGO_PKG_VERSION");
-        }
-
+    (@module $t:ty) => {
         /// This plugin's root module, for in-process use.
         pub fn root_module() -> $crate::abi::ClosureLib_Ref {
             $crate::module_for::<$t>()
@@ -800,6 +975,12 @@ macro_rules! export_closure {
                 )
             }
         };
+    };
+    ($t:ty) => {
+        impl $crate::VersionOf for $t {
+            const VERSION: &'static str = env!("CARGO_PKG_VERSION");
+        }
+        $crate::export_closure!(@module $t);
     };
 }
 

@@ -89,6 +89,19 @@ pub struct Scene {
     pub density: DensityMode,
     /// Random seed of the run.
     pub seed: u64,
+    /// Kernel family (`cubic`, `quintic`, `wendland_c2`, `wendland_c4`).
+    #[serde(default)]
+    pub kernel: String,
+    /// `W(Δx)` (1/m^d), the reference value of shifting and tensile-control terms.
+    #[serde(default)]
+    pub w_dx: f64,
+    /// Velocity scale of the flow U (m/s), e.g. for a shifting cap `U/2`.
+    #[serde(default)]
+    pub velocity: f64,
+    /// The time-integration scheme that runs (`wcsph_kdk` today); a closure can refuse a scheme
+    /// it does not support with [`Requires::schemes`].
+    #[serde(default)]
+    pub scheme: String,
 }
 
 /// Which velocity-gradient operator the host uses.
@@ -221,10 +234,12 @@ pub struct Requires {
     /// No EOS background pressure (`eos.background_pressure = 0`), e.g. because the closure
     /// applies its own background pressure to the transport velocity only.
     pub no_background_pressure: bool,
+    /// Schemes the closure supports, by [`Scene::scheme`] name (empty: any).
+    pub schemes: Vec<String>,
 }
 
-/// Everything the host needs to know to schedule a closure. `Spec::default()` keeps the host's
-/// pressure and viscous terms and declares nothing else.
+/// Everything the host needs to know to schedule a closure. `Spec::default()` keeps every host
+/// term and declares nothing else.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default)]
 pub struct Spec {
@@ -234,18 +249,26 @@ pub struct Spec {
     pub fields: Vec<FieldDecl>,
     /// Scene requirements.
     pub requires: Requires,
-    /// The closure writes an eddy viscosity `nu_t` in its `pre` phase; the host adds it to ν in its
-    /// shared viscous operator and in the viscous time-step limit.
+    /// The closure writes an eddy viscosity `nu_t` in its `pre` phase; the host uses it in the
+    /// viscous time-step limit and the model-dissipation diagnostic, and adds it to ν in its
+    /// viscous operator when `apply_eddy_viscosity` is true.
     pub eddy_viscosity: bool,
-    /// The host applies its pressure-gradient term (set false when the closure supplies its own).
-    pub host_pressure: bool,
-    /// The host applies its viscous term (set false when the closure supplies its own).
-    pub host_viscosity: bool,
-    /// The host applies its particle shifting `sph.shifting` (set false when the closure moves
-    /// particles with its own transport velocity).
-    pub host_shifting: bool,
-    /// Phases implemented: bit 0 pre, 1 pair, 2 post, 3 dt bound.
+    /// Add `nu_t` to the host's viscous operator (false: ν_t is reported, not applied, e.g. by a
+    /// closure that applies its own stress).
+    pub apply_eddy_viscosity: bool,
+    /// The host terms the closure keeps; a closure that supplies its own form of a term switches
+    /// the host's off here (by the term's name, never by a special case in the host).
+    pub host_terms: HostTerms,
+    /// Phases implemented: bit 0 pre, 1 pair, 2 post, 3 dt bound, 4 step, 5 init (set by the
+    /// SDK from the `HAS_*` constants, checked against the methods overridden).
     pub phases: u32,
+    /// Number of pair passes per evaluation (stages 0, 1, …; `Particle::stage`). Computed fields
+    /// written in stage s are visible for every particle (neighbours included) in stage s + 1:
+    /// a later stage can read a neighbour's value from an earlier one (δu_j, τ_j, v̂_j).
+    pub pair_stages: u32,
+    /// Global reductions over all particles of scalar own fields, readable in every phase
+    /// (`Particle::reduction(k)`), e.g. U_max for a shifting cap.
+    pub reductions: Vec<Reduction>,
 }
 
 impl Default for Spec {
@@ -255,11 +278,81 @@ impl Default for Spec {
             fields: Vec::new(),
             requires: Requires::default(),
             eddy_viscosity: false,
-            host_pressure: true,
-            host_viscosity: true,
-            host_shifting: true,
+            apply_eddy_viscosity: true,
+            host_terms: HostTerms::default(),
             phases: 0,
+            pair_stages: 1,
+            reductions: Vec::new(),
         }
+    }
+}
+
+/// A global reduction of one scalar own field, computed by the host (deterministically: max and
+/// min are order-free, sums run in particle order) before each closure phase.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct Reduction {
+    /// Index of the scalar own field reduced.
+    pub field: usize,
+    /// The operation.
+    pub op: ReduceOp,
+}
+
+/// Reduction operations.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ReduceOp {
+    /// Largest value.
+    Max,
+    /// Smallest value.
+    Min,
+    /// Sum over particles.
+    Sum,
+}
+
+/// The weakly compressible scheme's terms, each of which a closure may replace. All `true`
+/// (kept) by default; the case file decides whether a kept term is active (e.g. `sph.delta_sph`).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(default)]
+pub struct HostTerms {
+    /// Continuity `dρ/dt = Σ m_j u_ij·∇W` (with `sph.density = "continuity"`); off: the closure
+    /// writes the whole `drho`.
+    pub continuity: bool,
+    /// δ-SPH density diffusion (`sph.delta_sph`).
+    pub density_diffusion: bool,
+    /// Pressure gradient.
+    pub pressure: bool,
+    /// Laminar (and eddy) viscous operator.
+    pub viscosity: bool,
+    /// Particle shifting (`sph.shifting`).
+    pub shifting: bool,
+}
+
+impl Default for HostTerms {
+    fn default() -> Self {
+        HostTerms {
+            continuity: true,
+            density_diffusion: true,
+            pressure: true,
+            viscosity: true,
+            shifting: true,
+        }
+    }
+}
+
+impl HostTerms {
+    /// Names of the terms switched off (for `tsph plugins` and summaries).
+    pub fn replaced(&self) -> Vec<&'static str> {
+        [
+            ("continuity", self.continuity),
+            ("density_diffusion", self.density_diffusion),
+            ("pressure", self.pressure),
+            ("viscosity", self.viscosity),
+            ("shifting", self.shifting),
+        ]
+        .into_iter()
+        .filter(|t| !t.1)
+        .map(|t| t.0)
+        .collect()
     }
 }
 
@@ -273,4 +366,13 @@ pub mod phase {
     pub const POST: u32 = 2;
     /// Per particle: the closure's time-step bound.
     pub const DT: u32 = 3;
+    /// Per particle, once after each step's final kick (the post-integration hook): `out.acc` is
+    /// read as a velocity increment Δv (m/s) added to u once, own fields start from their values
+    /// and the values written replace them (clips, floors, semi-implicit sinks). `dt` is the step
+    /// just taken; derived fields are those of the step's last evaluation.
+    pub const STEP: u32 = 4;
+    /// Per particle, once before the first evaluation of a run (not on restart): own fields
+    /// start from their declared `initial` and the values written replace them (k₀, ε₀ from
+    /// the initial field). Derived fields are computed for it.
+    pub const INIT: u32 = 5;
 }

@@ -9,7 +9,7 @@
 //! ```
 
 use crate::abi::{ChunkIn, ChunkOut, ClosureBox, StepInfo};
-use crate::{Dim, Spec, Vector};
+use crate::{Dim, FieldMode, Matrix, Spec, Vector};
 use abi_stable::std_types::{RSlice, RSliceMut};
 
 /// Per-particle inputs of a phase call (all arrays `n` long; empty derived arrays mean "not
@@ -46,6 +46,8 @@ pub struct Inputs<D: Dim> {
     pub grad_rho: Vec<D::V>,
     /// Own fields, flat, `n·components` each.
     pub fields: Vec<Vec<f64>>,
+    /// Declared reductions (empty: computed from `fields` as the host does).
+    pub reductions: Vec<f64>,
 }
 
 impl<D: Dim> Inputs<D> {
@@ -60,6 +62,7 @@ impl<D: Dim> Inputs<D> {
                 dt: 1e-3,
                 seed: 1,
                 n: n as u64,
+                stage: 0,
             },
             id: (0..n as u64).collect(),
             pos: vec![D::V::ZERO; n],
@@ -75,7 +78,17 @@ impl<D: Dim> Inputs<D> {
             grad_smoothed_v: Vec::new(),
             grad_rho: Vec::new(),
             fields: Vec::new(),
+            reductions: Vec::new(),
         }
+    }
+}
+
+/// The host's reduction of one scalar field (max and min order-free, sums in index order).
+pub fn reduce(op: crate::ReduceOp, values: &[f64]) -> f64 {
+    match op {
+        crate::ReduceOp::Max => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        crate::ReduceOp::Min => values.iter().copied().fold(f64::INFINITY, f64::min),
+        crate::ReduceOp::Sum => values.iter().sum(),
     }
 }
 
@@ -101,14 +114,28 @@ pub fn spec(obj: &ClosureBox) -> Spec {
     serde_json::from_str(obj.spec_json().as_str()).unwrap_or_default()
 }
 
-/// Runs `phase` on all particles in one chunk; own-field outputs start from `inp.fields` (or 0).
+/// Runs `phase` on all particles in one chunk, as the host does: computed fields start from
+/// `inp.fields` (or 0), integrated fields' rates start from 0 (in the `step` phase, from the
+/// values), and the acceleration, density rate and shift from 0.
 pub fn run_phase<D: Dim>(
     obj: &ClosureBox,
     inp: &Inputs<D>,
     phase: u32,
 ) -> Result<Outputs<D>, String> {
-    let n = inp.id.len();
     let sp = spec(obj);
+    chunk_call(inp, &sp, phase, |ci, co| {
+        obj.run_chunk(ci, co).into_result().map_err(|e| e.to_string())
+    })
+}
+
+/// Builds the chunk arrays of `inp` as the host lays them out and hands them to `call`.
+fn chunk_call<D: Dim>(
+    inp: &Inputs<D>,
+    sp: &Spec,
+    phase: u32,
+    call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
+) -> Result<Outputs<D>, String> {
+    let n = inp.id.len();
     let mut start = vec![0u32];
     let mut nbr_j = Vec::new();
     let mut geom = Vec::new();
@@ -145,6 +172,14 @@ pub fn run_phase<D: Dim>(
         })
         .collect();
     let fin: Vec<RSlice<'_, f64>> = fields_in.iter().map(|f| RSlice::from_slice(f)).collect();
+    let reductions: Vec<f64> = if inp.reductions.is_empty() {
+        sp.reductions
+            .iter()
+            .map(|r| reduce(r.op, &fields_in[r.field]))
+            .collect()
+    } else {
+        inp.reductions.clone()
+    };
     let ci = ChunkIn {
         info: StepInfo {
             phase,
@@ -170,6 +205,7 @@ pub fn run_phase<D: Dim>(
         grad_smoothed_v: RSlice::from_slice(&gsv),
         grad_rho: RSlice::from_slice(&gr),
         fields: RSlice::from_slice(&fin),
+        reductions: RSlice::from_slice(&reductions),
     };
     let mut acc = vec![0.0; n * D::D];
     let mut drho = vec![0.0; n];
@@ -179,7 +215,21 @@ pub fn run_phase<D: Dim>(
     } else {
         Vec::new()
     };
-    let mut fout = fields_in.clone();
+    // The host zeroes the rates of integrated fields before each evaluation.
+    let mut fout: Vec<Vec<f64>> = fields_in
+        .iter()
+        .zip(&sp.fields)
+        .map(|(f, d)| {
+            if d.mode == FieldMode::Integrated
+                && phase != crate::phase::STEP
+                && phase != crate::phase::INIT
+            {
+                vec![0.0; f.len()]
+            } else {
+                f.clone()
+            }
+        })
+        .collect();
     let dt;
     {
         let mut fo: Vec<RSliceMut<'_, f64>> = fout
@@ -193,10 +243,7 @@ pub fn run_phase<D: Dim>(
             nu_t: RSliceMut::from_mut_slice(&mut nu_t),
             fields: RSliceMut::from_mut_slice(&mut fo),
         };
-        dt = obj
-            .run_chunk(&ci, &mut co)
-            .into_result()
-            .map_err(|e| e.to_string())?;
+        dt = call(&ci, &mut co)?;
     }
     let vecs = |v: Vec<f64>| -> Vec<D::V> { v.chunks(D::D).map(D::V::from_slice_).collect() };
     Ok(Outputs {
@@ -207,4 +254,49 @@ pub fn run_phase<D: Dim>(
         fields: fout,
         dt,
     })
+}
+
+/// Two particles one Δx apart, each the other's neighbour, with every derived array filled:
+/// enough for any phase of any closure to run its own code.
+fn probe_inputs<D: Dim>(scene: &crate::Scene, sp: &Spec) -> Inputs<D> {
+    let dx = if scene.dx > 0.0 { scene.dx } else { 0.1 };
+    let mut s = Inputs::<D>::new(2);
+    let mut x = D::V::ZERO;
+    x.set(0, dx);
+    s.pos = vec![D::V::ZERO, x];
+    s.vel = vec![D::V::ZERO, x * 0.1];
+    s.nbr = vec![vec![(1, -x, 0.1, -1.0)], vec![(0, x, 0.1, -1.0)]];
+    s.acc = vec![D::V::ZERO; 2];
+    s.grad_v = vec![D::M::EYE * 0.1; 2];
+    s.grad_smoothed_v = s.grad_v.clone();
+    s.smoothed_v = s.vel.clone();
+    s.grad_rho = vec![D::V::ZERO; 2];
+    if sp.eddy_viscosity {
+        s.nu_t = vec![0.0; 2];
+    }
+    s
+}
+
+/// Runs `phase` of an adapter once on [`probe_inputs`] (see `Adapter::check_phases`).
+pub(crate) fn probe<C: crate::Closure>(
+    adapter: &crate::Adapter<C>,
+    dim: u32,
+    phase: u32,
+) -> Result<(), String> {
+    let sp = &adapter.spec;
+    let scene: crate::Scene = adapter.scene.clone();
+    let r = if dim == 3 {
+        let inp = probe_inputs::<crate::D3>(&scene, sp);
+        chunk_call(&inp, sp, phase, |ci, co| {
+            crate::guarded(|| adapter.run::<crate::D3>(ci, co)).into_result().map_err(|e| e.to_string())
+        })
+        .map(|_| ())
+    } else {
+        let inp = probe_inputs::<crate::D2>(&scene, sp);
+        chunk_call(&inp, sp, phase, |ci, co| {
+            crate::guarded(|| adapter.run::<crate::D2>(ci, co)).into_result().map_err(|e| e.to_string())
+        })
+        .map(|_| ())
+    };
+    r
 }

@@ -3,7 +3,8 @@
 //! ```text
 //! ν_t,i = L_m² |S_i|,        |S| = sqrt(2 S:S),   S = ½(∇u + ∇uᵀ)      (seed eqs. 2.5–2.7; PHYSICS.md §2.1)
 //! ```
-//! The closure only computes ν_t; the host's shared viscous operator (Morris or Monaghan–Cleary form)
+//! Written against the SDK's convenience tier (`EddyViscosityModel`): the closure only computes
+//! ν_t; the host's shared viscous operator (Morris or Monaghan–Cleary form)
 //! applies ν + ν_t, and the viscous time-step limit uses ν + max ν_t.
 //!
 //! Reference: D. Violeau, S. Piccon, J.-P. Chabard (2002), "Two attempts of turbulence modelling in
@@ -55,13 +56,12 @@ pub struct EddyViscosity {
     gradient: Gradient,
 }
 
-impl Closure for EddyViscosity {
+impl EddyViscosityModel for EddyViscosity {
     type Params = Params;
     const NAME: &'static str = "eddy_viscosity";
     const DESCRIPTION: &'static str = "Mixing-length eddy viscosity, nu_t = L_m^2 |S|";
     const REFERENCE: &'static str =
         "Violeau, Piccon & Chabard (2002); Violeau & Issa (2007) IJNMF 53:277, nu_t = L_m^2 S";
-    const HAS_PRE: bool = true;
 
     fn param_docs() -> Vec<ParamDoc> {
         vec![
@@ -100,24 +100,17 @@ impl Closure for EddyViscosity {
         })
     }
 
-    fn spec(&self) -> Spec {
-        Spec {
-            needs: Needs {
-                velocity_gradient: self.gradient,
-                ..Needs::default()
-            },
-            eddy_viscosity: true,
-            ..Spec::default()
-        }
+    fn gradient(&self) -> Gradient {
+        self.gradient
     }
 
     #[inline(always)]
-    fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
-        out.nu_t = self.lm2 * i.strain_norm();
+    fn nu_t<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
+        self.lm2 * i.strain_norm()
     }
 }
 
-tsph_sdk::export_closure!(EddyViscosity);
+tsph_sdk::export_eddy_viscosity!(EddyViscosity);
 
 #[cfg(test)]
 mod tests {
@@ -125,9 +118,9 @@ mod tests {
 
     #[test]
     fn parameters_unknown_key_is_rejected_by_name() {
-        let e = tsph_sdk::parse_params::<EddyViscosity>("mixing_lenght = 0.1").unwrap_err();
+        let e = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>("mixing_lenght = 0.1").unwrap_err();
         assert!(e.contains("mixing_lenght"), "{e}");
-        let p = tsph_sdk::parse_params::<EddyViscosity>("mixing_length = 0.1").unwrap();
+        let p = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>("mixing_length = 0.1").unwrap();
         assert_eq!(p.mixing_length, 0.1);
     }
 
@@ -141,6 +134,6 @@ mod tests {
             mixing_length: -1.0,
             ..Params::default()
         };
-        assert!(EddyViscosity::new(p, &s).is_err());
+        assert!(<EddyViscosity as EddyViscosityModel>::new(p, &s).is_err());
     }
 }

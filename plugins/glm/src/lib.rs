@@ -3,8 +3,8 @@
 //! instantaneous velocity `u = ⟨u⟩ + u'`.
 //!
 //! ```text
-//! du_i/dt = (host pressure and laminar viscosity)
-//!           − ½ C1 (ε_i/k_i) u'_i + C2 (∇⟨u⟩)_i · u'_i + sqrt(C0 ε_i / δt) ξ_i     (PHYSICS.md §2.2, seed eq. 2.10)
+//! du_i = [(host pressure and laminar viscosity)
+//!         − ½ C1 (ε_i/k_i) u'_i + C2 (∇⟨u⟩)_i · u'_i] dt + sqrt(C0 ε_i dt) ξ_i      (PHYSICS.md §2.2, seed eq. 2.10)
 //! ⟨u⟩_i = Σ_j V_j u_j W_ij / Σ_j V_j W_ij  (eq. 2.11, Shepard-normalised by the host),   u'_i = u_i − ⟨u⟩_i
 //! ν_t = L_m² |S|,   |S| = sqrt(2 S:S) of the mean field S = ½(∇⟨u⟩ + ∇⟨u⟩ᵀ)
 //! ε = ν_t |S|²,   k = ν_t |S| / sqrt(C_μ)      (local equilibrium P = ε; C_μ = 0.09)
@@ -14,7 +14,10 @@
 //! ξ is standard normal per particle, component and step, drawn from the SDK's counter-based
 //! stream (seed, step, particle id, component), so runs are identical for any thread count.
 //! The seed text's `ε = 2ν_t + ‖S‖²`, `k = εν_t/C_μ` and `C_μ = 0.009` are typos (PHYSICS.md §2.2).
-//! The noise is skipped in the evaluation before the first step (δt = 0 there).
+//! The drift is an acceleration (`post`); the noise is the Wiener increment applied once after each
+//! step of length dt (`step`, the post-integration hook), so its variance is exactly C0 ε dt even
+//! when steps are shortened to land on output times (as an acceleration, kick–drift–kick would
+//! spread one draw over two steps of different lengths). ε is that of the step's last evaluation.
 //!
 //! **Momentum.** The drift and the noise act on each particle alone (no pair antisymmetry), so the
 //! GLM does not conserve linear momentum by construction: Σ m_i a_i ≠ 0 at every step, and the
@@ -117,6 +120,7 @@ impl Closure for Glm {
         "Violeau, Piccon & Chabard (2002) eq. 2.10-2.11; Pope (1994) LIPM; PHYSICS.md 2.2";
     const HAS_PRE: bool = true;
     const HAS_POST: bool = true;
+    const HAS_STEP: bool = true;
 
     fn param_docs() -> Vec<ParamDoc> {
         vec![
@@ -234,18 +238,28 @@ impl Closure for Glm {
         let u_fluct = i.vel() - i.smoothed_v();
         // ε/k = sqrt(C_μ)|S| in local equilibrium.
         let eps_over_k = self.sqrt_cmu * s_norm;
-        let mut a = u_fluct * (-0.5 * self.c1 * eps_over_k) + g.apply(u_fluct) * self.c2;
+        out.acc += u_fluct * (-0.5 * self.c1 * eps_over_k) + g.apply(u_fluct) * self.c2;
+    }
+
+    /// The Wiener increment, once per step of length dt: Δu = sqrt(C0 ε dt) ξ. Applied after the
+    /// step (not as an acceleration, which kick–drift–kick spreads over two steps of possibly
+    /// different length), so its variance is C0 ε dt for any step sequence, output landings
+    /// included.
+    #[inline(always)]
+    fn step<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
         let dt = i.dt();
-        if self.noise && dt > 0.0 {
-            let eps = self.lm2 * s_norm * s_norm * s_norm;
-            let amp = (self.c0 * eps / dt).sqrt();
-            let mut xi = D::V::ZERO;
-            for c in 0..D::D {
-                xi.set(c, i.normal(c as u64));
-            }
-            a += xi * amp;
+        if !self.noise || dt <= 0.0 {
+            return;
         }
-        out.acc += a;
+        let s = i.grad_smoothed_v().sym();
+        let s_norm = (2.0 * s.ddot(&s)).sqrt();
+        let eps = self.lm2 * s_norm * s_norm * s_norm;
+        let amp = (self.c0 * eps * dt).sqrt();
+        let mut xi = D::V::ZERO;
+        for c in 0..D::D {
+            xi.set(c, i.normal(c as u64));
+        }
+        out.acc += xi * amp;
     }
 }
 
@@ -289,10 +303,11 @@ mod tests {
         assert!(post.acc.iter().all(|a| *a == DVec2::ZERO));
     }
 
-    /// With u' = 0 only the noise acts: its mean is 0 and its variance C0 ε/δt per component,
-    /// within 5 standard errors over 40 000 particles.
+    /// The noise (step phase) has mean 0 and variance C0 ε dt per component, within 5 standard
+    /// errors over 40 000 particles, for the dt of the step just taken. Catches: the variance
+    /// scaled by 1/dt (an acceleration) or by a stale dt, correlated components.
     #[test]
-    fn noise_has_zero_mean_and_variance_c0_eps_over_dt() {
+    fn noise_has_zero_mean_and_variance_c0_eps_dt() {
         let obj = tsph_sdk::create::<Glm>("mixing_length_dx = 0\nmixing_length = 0.05", &scene())
             .unwrap();
         let n = 40_000;
@@ -304,11 +319,11 @@ mod tests {
         inp.smoothed_v = vec![DVec2::new(0.5, 0.0); n];
         inp.vel = inp.smoothed_v.clone();
         inp.info.dt = 2e-3;
-        let post = run_phase(&obj, &inp, phase::POST).unwrap();
+        let post = run_phase(&obj, &inp, phase::STEP).unwrap();
         let s_norm: f64 = 2.0;
         let eps = 0.05f64.powi(2) * s_norm.powi(3);
         let c0 = 2.0 / 2.0 * (1.8 - 1.0 + 0.6);
-        let var_exact = c0 * eps / inp.info.dt;
+        let var_exact = c0 * eps * inp.info.dt;
         for c in 0..2 {
             let xs: Vec<f64> = post.acc.iter().map(|a| a[c]).collect();
             let mean = xs.iter().sum::<f64>() / n as f64;

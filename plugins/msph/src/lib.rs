@@ -117,9 +117,12 @@ impl Closure for Msph {
                 no_background_pressure: true,
                 ..Requires::default()
             },
-            host_pressure: false,
-            host_viscosity: false,
-            host_shifting: false,
+            host_terms: HostTerms {
+                pressure: false,
+                viscosity: false,
+                shifting: false,
+                ..HostTerms::default()
+            },
             ..Spec::default()
         }
     }
