@@ -2,8 +2,10 @@
 # Regenerates every file under docs/results/ from the shipped cases, and the README's results
 # block from them. Nothing in docs/results/ is written by hand except README.md.
 #
-#   docs/results/make.sh            # everything (about 35 min on the project's 2-core machine)
-#   docs/results/make.sh quick      # without the 3D Re 1600 comparison (about 12 min)
+#   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
+#   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
+#   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
+#                                          # extremes, tgv3d-re100, tgv3d, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -11,8 +13,9 @@ cd "$(dirname "$0")/../.."
 R=docs/results
 cargo build --release --workspace
 T=./target/release/tsph
-step() { local name=$1; shift; local t0=$SECONDS; echo "== $name: $*" >&2; "$@"; echo "== $name: $((SECONDS - t0)) s" >&2; }
-fresh() { rm -rf "$R/$1"; mkdir -p "$R/$1"; }
+want() { [ -z "${ONLY:-}" ] || [ "$ONLY" = "$1" ]; }
+step() { local name=$1; shift; want "$name" || return 0; local t0=$SECONDS; echo "== $name: $*" >&2; "$@"; echo "== $name: $((SECONDS - t0)) s" >&2; }
+fresh() { want "$1" || return 0; rm -rf "$R/$1"; mkdir -p "$R/$1"; }
 ALL="--closure none --closure eddy_viscosity --closure glm --closure msph"
 NOSNAP="--set output.snapshots=false"
 
@@ -28,13 +31,14 @@ fresh extremes
 step extremes $T sweep cases/extremes.toml --out $R/extremes --force
 fresh tgv3d-re100
 step tgv3d-re100 $T sweep cases/tgv3d-re100.toml --set resolution=16,24 --out $R/tgv3d-re100 --force
-if [ "${1:-}" != quick ]; then
+if [ -z "${SKIP_3D:-}" ]; then
   fresh tgv3d
   step tgv3d $T compare cases/tgv3d.toml $ALL $NOSNAP --out $R/tgv3d --force
 fi
 fresh bench
-step bench $T bench --repeat 3 --json $R/bench/bench.json | tee $R/bench/bench.txt
+bench() { $T bench --repeat 3 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
+step bench bench
 # Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
 # energy/spectrum files, drop the bulky state.
 find $R -name 'checkpoint.tsph' -delete -o -name '*.vtu' -delete -o -name '*.pvd' -delete
-step readme python3 $R/readme_block.py
+ONLY= step readme python3 $R/readme_block.py
