@@ -450,29 +450,120 @@ pub fn parse_value(raw: &str) -> toml::Value {
     }
 }
 
-fn check(ok: bool, key: &str, what: &str, got: f64) -> Result<(), String> {
-    if ok {
-        Ok(())
-    } else {
-        Err(format!("key `{key}` must be {what} (got {got})"))
+/// The allowed range of a numeric key.
+#[derive(Clone, Copy)]
+enum Range {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+    /// Finite and ≥ the bound.
+    AtLeast(f64),
+    /// Finite, in [a, b].
+    Closed(f64, f64),
+    /// Finite, in [a, b).
+    HalfOpen(f64, f64),
+    /// In (0, b].
+    UpTo(f64),
+    /// > 0, `inf` allowed.
+    PositiveOrInf,
+}
+
+impl Range {
+    fn holds(self, v: f64) -> bool {
+        match self {
+            Range::Positive => v.is_finite() && v > 0.0,
+            Range::NonNegative => v.is_finite() && v >= 0.0,
+            Range::AtLeast(a) => v.is_finite() && v >= a,
+            Range::Closed(a, b) => v.is_finite() && (a..=b).contains(&v),
+            Range::HalfOpen(a, b) => v.is_finite() && (a..b).contains(&v),
+            Range::UpTo(b) => v.is_finite() && v > 0.0 && v <= b,
+            Range::PositiveOrInf => v > 0.0,
+        }
+    }
+    fn text(self) -> String {
+        match self {
+            Range::Positive => "finite and > 0".into(),
+            Range::NonNegative => "finite and >= 0".into(),
+            Range::AtLeast(a) => format!("finite and >= {a}"),
+            Range::Closed(a, b) => format!("in [{a}, {b}]"),
+            Range::HalfOpen(a, b) => format!("in [{a}, {b})"),
+            Range::UpTo(b) => format!("in (0, {b}]"),
+            Range::PositiveOrInf => "> 0 (inf for inviscid)".into(),
+        }
     }
 }
 
+/// Every real-valued key with its range (docs/case-format.md documents the same; a test walks
+/// that table with extreme values).
+fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
+    use Range::*;
+    let mut keys = vec![
+        ("t_end", c.t_end, NonNegative),
+        ("flow.velocity", c.flow.velocity, Positive),
+        ("flow.length", c.flow.length, Positive),
+        ("flow.reynolds", c.flow.reynolds, PositiveOrInf),
+        ("flow.modes", c.flow.modes as f64, AtLeast(1.0)),
+        ("flow.perturbation", c.flow.perturbation, HalfOpen(0.0, 0.5)),
+        ("fluid.rho0", c.fluid.rho0, Positive),
+        ("sph.h_over_dx", c.sph.h_over_dx, Positive),
+        ("sph.c0", c.sph.c0, Positive),
+        ("sph.delta_sph", c.sph.delta_sph, NonNegative),
+        ("sph.artificial_viscosity", c.sph.artificial_viscosity, NonNegative),
+        ("sph.shifting", c.sph.shifting, NonNegative),
+        // A negative or NaN skin would make the list radius smaller than the support and drop
+        // pairs silently; above 1 the list only grows.
+        ("sph.verlet_skin", c.sph.verlet_skin, Closed(0.0, 1.0)),
+        ("eos.gamma", c.eos.gamma, AtLeast(1.0)),
+        ("eos.background_pressure", c.eos.background_pressure, NonNegative),
+        ("time.cfl", c.time.cfl, UpTo(2.0)),
+        ("time.viscous", c.time.viscous, Positive),
+        ("time.force", c.time.force, Positive),
+        ("time.energy_growth_limit", c.time.energy_growth_limit, NonNegative),
+        ("time.dt_max", c.time.dt_max, NonNegative),
+        ("output.every", c.output.every, Positive),
+        ("output.snapshot_every", c.output.snapshot_every, NonNegative),
+        ("checkpoint.every_minutes", c.checkpoint.every_minutes, NonNegative),
+    ];
+    keys.extend(c.spectrum.times.iter().map(|&t| ("spectrum.times", t, NonNegative)));
+    keys
+}
+
 fn validate(c: &Case) -> Result<(), String> {
+    validate_shape(c)?;
+    for (key, v, range) in numeric_keys(c) {
+        if !range.holds(v) {
+            return Err(format!("key `{key}` must be {} (got {v})", range.text()));
+        }
+    }
+    validate_box(c)?;
+    validate_spectrum(c)?;
+    if let Some(cl) = &c.closure {
+        match (&cl.name, &cl.library) {
+            (None, None) => return Err("table `closure` needs `name` or `library`".into()),
+            (Some(_), Some(_)) => {
+                return Err("table `closure`: give `name` or `library`, not both".into())
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Dimension, flow and particle count.
+fn validate_shape(c: &Case) -> Result<(), String> {
     if c.dimension != 2 && c.dimension != 3 {
         return Err(format!(
             "key `dimension` must be 2 or 3 (got {})",
             c.dimension
         ));
     }
-    match (c.flow.kind, c.dimension) {
-        (FlowKind::TaylorGreen2d, 3) | (FlowKind::TaylorGreen3d, 2) => {
-            return Err(format!(
-                "key `flow.kind` = {:?} does not match `dimension` = {}",
-                c.flow.kind, c.dimension
-            ))
-        }
-        _ => {}
+    let flow_dim = crate::flow::of(c).dimension();
+    if flow_dim != c.dimension {
+        return Err(format!(
+            "key `flow.kind` = {:?} is a {flow_dim}D flow and does not match `dimension` = {}",
+            c.flow.kind, c.dimension
+        ));
     }
     let res = c.resolution;
     if res < 2 {
@@ -486,137 +577,12 @@ fn validate(c: &Case) -> Result<(), String> {
             bytes / (1u64 << 30) as f64
         ));
     }
-    check(
-        c.t_end.is_finite() && c.t_end >= 0.0,
-        "t_end",
-        "finite and >= 0",
-        c.t_end,
-    )?;
-    check(
-        c.flow.velocity.is_finite() && c.flow.velocity > 0.0,
-        "flow.velocity",
-        "finite and > 0",
-        c.flow.velocity,
-    )?;
-    check(
-        c.flow.length.is_finite() && c.flow.length > 0.0,
-        "flow.length",
-        "finite and > 0",
-        c.flow.length,
-    )?;
-    check(
-        c.flow.reynolds > 0.0,
-        "flow.reynolds",
-        "> 0 (inf for inviscid)",
-        c.flow.reynolds,
-    )?;
-    check(c.flow.modes >= 1, "flow.modes", ">= 1", c.flow.modes as f64)?;
-    check(
-        c.flow.perturbation.is_finite() && (0.0..0.5).contains(&c.flow.perturbation),
-        "flow.perturbation",
-        "in [0, 0.5)",
-        c.flow.perturbation,
-    )?;
-    check(
-        c.fluid.rho0.is_finite() && c.fluid.rho0 > 0.0,
-        "fluid.rho0",
-        "finite and > 0",
-        c.fluid.rho0,
-    )?;
-    check(
-        c.sph.h_over_dx.is_finite() && c.sph.h_over_dx > 0.0,
-        "sph.h_over_dx",
-        "finite and > 0",
-        c.sph.h_over_dx,
-    )?;
-    check(
-        c.sph.c0.is_finite() && c.sph.c0 > 0.0,
-        "sph.c0",
-        "finite and > 0",
-        c.sph.c0,
-    )?;
-    check(
-        c.sph.delta_sph.is_finite() && c.sph.delta_sph >= 0.0,
-        "sph.delta_sph",
-        "finite and >= 0",
-        c.sph.delta_sph,
-    )?;
-    check(
-        c.sph.artificial_viscosity.is_finite() && c.sph.artificial_viscosity >= 0.0,
-        "sph.artificial_viscosity",
-        "finite and >= 0",
-        c.sph.artificial_viscosity,
-    )?;
-    check(
-        c.sph.shifting.is_finite() && c.sph.shifting >= 0.0,
-        "sph.shifting",
-        "finite and >= 0",
-        c.sph.shifting,
-    )?;
-    check(
-        c.eos.gamma.is_finite() && c.eos.gamma >= 1.0,
-        "eos.gamma",
-        "finite and >= 1",
-        c.eos.gamma,
-    )?;
-    check(
-        c.eos.background_pressure.is_finite() && c.eos.background_pressure >= 0.0,
-        "eos.background_pressure",
-        "finite and >= 0",
-        c.eos.background_pressure,
-    )?;
-    check(
-        c.time.cfl.is_finite() && c.time.cfl > 0.0 && c.time.cfl <= 2.0,
-        "time.cfl",
-        "in (0, 2]",
-        c.time.cfl,
-    )?;
-    check(
-        c.time.viscous.is_finite() && c.time.viscous > 0.0,
-        "time.viscous",
-        "finite and > 0",
-        c.time.viscous,
-    )?;
-    check(
-        c.time.force.is_finite() && c.time.force > 0.0,
-        "time.force",
-        "finite and > 0",
-        c.time.force,
-    )?;
-    check(
-        c.time.energy_growth_limit.is_finite() && c.time.energy_growth_limit >= 0.0,
-        "time.energy_growth_limit",
-        "finite and >= 0",
-        c.time.energy_growth_limit,
-    )?;
-    check(
-        c.time.dt_max.is_finite() && c.time.dt_max >= 0.0,
-        "time.dt_max",
-        "finite and >= 0",
-        c.time.dt_max,
-    )?;
-    check(
-        c.output.every.is_finite() && c.output.every > 0.0,
-        "output.every",
-        "finite and > 0",
-        c.output.every,
-    )?;
-    check(
-        c.output.snapshot_every.is_finite() && c.output.snapshot_every >= 0.0,
-        "output.snapshot_every",
-        "finite and >= 0",
-        c.output.snapshot_every,
-    )?;
-    // A negative or NaN skin would make the list radius smaller than the support and drop pairs
-    // silently; above 1 the list only grows.
-    check(
-        c.sph.verlet_skin.is_finite() && (0.0..=1.0).contains(&c.sph.verlet_skin),
-        "sph.verlet_skin",
-        "in [0, 1]",
-        c.sph.verlet_skin,
-    )?;
-    // The box must hold at least three kernel supports per edge (cell stencil, minimum image).
-    let edge = res as f64;
+    Ok(())
+}
+
+/// The box must hold at least three kernel supports per edge (cell stencil, minimum image).
+fn validate_box(c: &Case) -> Result<(), String> {
+    let edge = c.resolution as f64;
     let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max() * (1.0 + c.sph.verlet_skin));
     if cells < 3.0 {
         return Err(format!(
@@ -624,34 +590,23 @@ fn validate(c: &Case) -> Result<(), String> {
             c.sph.h_over_dx * c.sph.kernel.q_max()
         ));
     }
-    check(
-        c.checkpoint.every_minutes.is_finite() && c.checkpoint.every_minutes >= 0.0,
-        "checkpoint.every_minutes",
-        "finite and >= 0",
-        c.checkpoint.every_minutes,
-    )?;
-    for &t in &c.spectrum.times {
-        check(
-            t.is_finite() && t >= 0.0,
-            "spectrum.times",
-            "finite and >= 0",
-            t,
-        )?;
+    Ok(())
+}
+
+/// Spectrum grid and fit range.
+fn validate_spectrum(c: &Case) -> Result<(), String> {
+    let sp = &c.spectrum;
+    if sp.grid > 1024 || (sp.grid as f64).powi(c.dimension as i32) > 1e9 {
+        return Err(format!("key `spectrum.grid` = {} is too large", sp.grid));
     }
-    if c.spectrum.grid > 1024 || (c.spectrum.grid as f64).powi(c.dimension as i32) > 1e9 {
+    if sp.grid == 1 {
+        return Err("key `spectrum.grid` must be 0 (the resolution) or >= 2 (got 1)".into());
+    }
+    if sp.k_min > 0 && sp.k_max > 0 && sp.k_max <= sp.k_min {
         return Err(format!(
-            "key `spectrum.grid` = {} is too large",
-            c.spectrum.grid
+            "key `spectrum.k_max` = {} must be above `spectrum.k_min` = {}",
+            sp.k_max, sp.k_min
         ));
-    }
-    if let Some(cl) = &c.closure {
-        match (&cl.name, &cl.library) {
-            (None, None) => return Err("table `closure` needs `name` or `library`".into()),
-            (Some(_), Some(_)) => {
-                return Err("table `closure`: give `name` or `library`, not both".into())
-            }
-            _ => {}
-        }
     }
     Ok(())
 }

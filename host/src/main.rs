@@ -154,59 +154,7 @@ fn main() -> ExitCode {
             plugin_dirs,
             force,
             quiet,
-        } => {
-            // Default folder: out/<case name> (the case's `name`, which defaults to the file
-            // stem), as docs/case-format.md says; a restart goes to out/<folder>-restart.
-            let name = match (&restart, &case) {
-                (Some(dir), _) => dir
-                    .file_name()
-                    .map(|s| format!("{}-restart", s.to_string_lossy())),
-                (None, Some(c)) => tsph::case::load(c, &sets).ok().map(|lc| lc.case.name),
-                (None, None) => None,
-            };
-            let out =
-                out.unwrap_or_else(|| PathBuf::from("out").join(name.unwrap_or_else(|| "run".into())));
-            let opts = RunOptions {
-                out: out.clone(),
-                sets,
-                plugin_dirs,
-                force,
-                progress: !quiet,
-                linked: None,
-                closure_override: None,
-            };
-            let result = match (&restart, &case) {
-                (Some(dir), _) => tsph::restart(dir, &opts),
-                (None, Some(case)) => tsph::run(case, &opts),
-                (None, None) => return fail("give a case file or --restart DIR", 1),
-            };
-            match result {
-                Ok(s) => {
-                    let e = &s["errors"];
-                    eprintln!(
-                        "{}: {} particles, {} steps, {:.2} s, {:.3e} particle-steps/s{} -> {}",
-                        s["case"].as_str().unwrap_or(""),
-                        s["particles"],
-                        s["steps"],
-                        s["wall_seconds"].as_f64().unwrap_or(0.0),
-                        s["particle_steps_per_second"].as_f64().unwrap_or(0.0),
-                        if e.as_object().is_some_and(|o| !o.is_empty()) {
-                            format!(", errors {e}")
-                        } else {
-                            String::new()
-                        },
-                        out.display()
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(RunError::Input(e)) => fail(&e, 1),
-                Err(RunError::Run(e)) if e.starts_with("interrupted") => fail(&e, 130),
-                Err(RunError::Run(e)) => fail(
-                    &format!("{e} (outputs so far kept in {})", out.display()),
-                    2,
-                ),
-            }
-        }
+        } => cmd_run(case, restart, out, sets, plugin_dirs, force, quiet),
         Cmd::Compare {
             case,
             closures,
@@ -275,92 +223,167 @@ fn main() -> ExitCode {
                 Err(e) => fail(&e, 1),
             }
         }
-        Cmd::Plugins { plugin_dirs } => {
-            let search = SearchPath::new(None, &plugin_dirs);
-            let found = search.list();
-            if found.is_empty() {
-                println!(
-                    "no plugins found; searched: {}",
-                    search
-                        .dirs
-                        .iter()
-                        .map(|d| d.display().to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-            }
-            for (path, r) in found {
-                match r {
-                    Ok(p) => print_plugin(&p, &path),
-                    Err(e) => println!("{}: {e}\n", path.display()),
-                }
-            }
-            ExitCode::SUCCESS
-        }
+        Cmd::Plugins { plugin_dirs } => cmd_plugins(plugin_dirs),
         Cmd::Bench {
             scale,
             closure,
             repeat,
             json,
             plugin_dirs,
-        } => {
-            let machine = tsph::bench::machine();
-            println!("machine: {machine}; median of {repeat} timings each");
-            let plugin = match &closure {
-                Some(name) => {
-                    let search = SearchPath::new(None, &plugin_dirs);
-                    match search
-                        .find(&tsph::closures::library_file(name))
-                        .and_then(|p| Plugin::load(&p))
-                    {
-                        Ok(p) => Some(p),
-                        Err(e) => return fail(&e, 1),
-                    }
-                }
-                None => None,
-            };
-            println!(
-                "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}",
-                "case",
-                "thr",
-                "particles",
-                "steps",
-                "wall s",
-                "particle-st/s",
-                "pair-int/s",
-                "nbrs",
-                "passes",
-                "nbr%"
+        } => cmd_bench(scale, closure, repeat, json, plugin_dirs),
+    }
+}
+
+/// `tsph run` (a case, or `--restart DIR`).
+fn cmd_run(
+    case: Option<PathBuf>,
+    restart: Option<PathBuf>,
+    out: Option<PathBuf>,
+    sets: Vec<String>,
+    plugin_dirs: Vec<PathBuf>,
+    force: bool,
+    quiet: bool,
+) -> ExitCode {
+    // Default folder: out/<case name> (the case's `name`, which defaults to the file
+    // stem), as docs/case-format.md says; a restart goes to out/<folder>-restart.
+    let name = match (&restart, &case) {
+        (Some(dir), _) => dir
+            .file_name()
+            .map(|s| format!("{}-restart", s.to_string_lossy())),
+        (None, Some(c)) => tsph::case::load(c, &sets).ok().map(|lc| lc.case.name),
+        (None, None) => None,
+    };
+    let out =
+        out.unwrap_or_else(|| PathBuf::from("out").join(name.unwrap_or_else(|| "run".into())));
+    let opts = RunOptions {
+        out: out.clone(),
+        sets,
+        plugin_dirs,
+        force,
+        progress: !quiet,
+        linked: None,
+        closure_override: None,
+    };
+    let result = match (&restart, &case) {
+        (Some(dir), _) => tsph::restart(dir, &opts),
+        (None, Some(case)) => tsph::run(case, &opts),
+        (None, None) => return fail("give a case file or --restart DIR", 1),
+    };
+    match result {
+        Ok(s) => {
+            let e = &s["errors"];
+            eprintln!(
+                "{}: {} particles, {} steps, {:.2} s, {:.3e} particle-steps/s{} -> {}",
+                s["case"].as_str().unwrap_or(""),
+                s["particles"],
+                s["steps"],
+                s["wall_seconds"].as_f64().unwrap_or(0.0),
+                s["particle_steps_per_second"].as_f64().unwrap_or(0.0),
+                if e.as_object().is_some_and(|o| !o.is_empty()) {
+                    format!(", errors {e}")
+                } else {
+                    String::new()
+                },
+                out.display()
             );
-            let r = tsph::bench::run(scale, repeat, plugin.as_ref(), |r| {
-                println!(
-                    "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
-                    r.case,
-                    r.threads,
-                    r.particles,
-                    r.steps,
-                    r.seconds,
-                    r.particle_steps_per_second,
-                    r.pair_interactions_per_second,
-                    r.neighbours_per_particle,
-                    r.passes,
-                    100.0 * r.neighbour_share
-                );
-            });
-            match r {
-                Ok(rows) => {
-                    if let Some(path) = json {
-                        let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "rows": rows});
-                        let text = serde_json::to_string_pretty(&v).unwrap_or_default();
-                        if let Err(e) = tsph::output::write_atomic(&path, text.as_bytes()) {
-                            return fail(&e, 1);
-                        }
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => fail(&e, 1),
+            ExitCode::SUCCESS
+        }
+        Err(RunError::Input(e)) => fail(&e, 1),
+        Err(RunError::Run(e)) if e.starts_with("interrupted") => fail(&e, 130),
+        Err(RunError::Run(e)) => fail(
+            &format!("{e} (outputs so far kept in {})", out.display()),
+            2,
+        ),
+    }
+}
+
+/// `tsph plugins`.
+fn cmd_plugins(plugin_dirs: Vec<PathBuf>) -> ExitCode {
+    let search = SearchPath::new(None, &plugin_dirs);
+    let found = search.list();
+    if found.is_empty() {
+        println!(
+            "no plugins found; searched: {}",
+            search
+                .dirs
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    for (path, r) in found {
+        match r {
+            Ok(p) => print_plugin(&p, &path),
+            Err(e) => println!("{}: {e}\n", path.display()),
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// `tsph bench`.
+fn cmd_bench(
+    scale: f64,
+    closure: Option<String>,
+    repeat: usize,
+    json: Option<PathBuf>,
+    plugin_dirs: Vec<PathBuf>,
+) -> ExitCode {
+    let machine = tsph::bench::machine();
+    println!("machine: {machine}; median of {repeat} timings each");
+    let plugin = match &closure {
+        Some(name) => {
+            let search = SearchPath::new(None, &plugin_dirs);
+            match search
+                .find(&tsph::closures::library_file(name))
+                .and_then(|p| Plugin::load(&p))
+            {
+                Ok(p) => Some(p),
+                Err(e) => return fail(&e, 1),
             }
         }
+        None => None,
+    };
+    println!(
+        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}",
+        "case",
+        "thr",
+        "particles",
+        "steps",
+        "wall s",
+        "particle-st/s",
+        "pair-int/s",
+        "nbrs",
+        "passes",
+        "nbr%"
+    );
+    let r = tsph::bench::run(scale, repeat, plugin.as_ref(), |r| {
+        println!(
+            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
+            r.case,
+            r.threads,
+            r.particles,
+            r.steps,
+            r.seconds,
+            r.particle_steps_per_second,
+            r.pair_interactions_per_second,
+            r.neighbours_per_particle,
+            r.passes,
+            100.0 * r.neighbour_share
+        );
+    });
+    match r {
+        Ok(rows) => {
+            if let Some(path) = json {
+                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "rows": rows});
+                let text = serde_json::to_string_pretty(&v).unwrap_or_default();
+                if let Err(e) = tsph::output::write_atomic(&path, text.as_bytes()) {
+                    return fail(&e, 1);
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(&e, 1),
     }
 }
 

@@ -8,7 +8,8 @@
 //! vⁿ⁺¹ = v½ + ½dt aⁿ⁺¹      ρⁿ⁺¹ = ρ½ + ½dt ρ̇ⁿ⁺¹
 //! ```
 
-use crate::case::{Case, FlowKind};
+use crate::case::Case;
+use crate::flow;
 use crate::checkpoint::Array;
 use crate::closures::{ChunkBufs, Instance, PhaseIn};
 use crate::kernel::Kernel;
@@ -17,7 +18,6 @@ use crate::physics::{self, Derived, DerivedNeeds, ForceIn, Params};
 use abi_stable::std_types::RSlice;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
-use std::f64::consts::PI;
 use std::time::Instant;
 use tsph_sdk::abi::StepInfo;
 use tsph_sdk::{phase, DensityMode, Dim, Gradient, Matrix, Scene, Vector};
@@ -140,31 +140,9 @@ pub struct Sim<D: Dim> {
     pub initialised: bool,
 }
 
-/// The analytic 2D Taylor–Green velocity at time t (PHYSICS §4.1), wavenumber `k` per box.
-pub fn tgv2d_velocity(case: &Case, x: f64, y: f64, t: f64) -> (f64, f64) {
-    let u = case.flow.velocity;
-    let (kk, b) = tgv2d_wavenumber_and_rate(case);
-    let e = (b * t).exp();
-    (
-        -u * e * (kk * x).cos() * (kk * y).sin(),
-        u * e * (kk * x).sin() * (kk * y).cos(),
-    )
-}
-
-/// Wavenumber k = 2π·modes/L of the 2D Taylor–Green field and its velocity decay rate
-/// b = −2k²ν (E decays as e^{2bt}).
-pub fn tgv2d_wavenumber_and_rate(case: &Case) -> (f64, f64) {
-    let kk = 2.0 * PI * case.flow.modes as f64 / case.flow.length;
-    (kk, -2.0 * kk * kk * nu_of(case))
-}
-
 /// Kinematic viscosity from the Reynolds number (0 for `inf`).
 pub fn nu_of(case: &Case) -> f64 {
-    if case.flow.reynolds.is_infinite() {
-        0.0
-    } else {
-        case.flow.velocity * case.flow.length / case.flow.reynolds
-    }
+    flow::viscosity(case)
 }
 
 /// The scene a case sets up (what closures are told), without building particles.
@@ -204,12 +182,9 @@ pub fn scene_of(case: &Case) -> Scene {
 /// Name of the time-integration scheme, as closures see it in `Scene::scheme`.
 pub const SCHEME: &str = "wcsph_kdk";
 
-/// Box edge for the case.
+/// Box edge for the case (the flows' boxes are cubes).
 pub fn box_edge(case: &Case) -> f64 {
-    match case.flow.kind {
-        FlowKind::TaylorGreen2d => case.flow.length,
-        FlowKind::TaylorGreen3d => 2.0 * PI * case.flow.length,
-    }
+    flow::of(case).box_size(case)[0]
 }
 
 impl<D: Dim> Sim<D> {
@@ -251,12 +226,12 @@ impl<D: Dim> Sim<D> {
             viscosity_on: nu > 0.0,
         };
         let n = n1.pow(dim as u32);
+        let the_flow = flow::of(case);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case.seed);
         let mut pos = Vec::with_capacity(n);
         let mut vel = Vec::with_capacity(n);
         let mut rho = Vec::with_capacity(n);
         let vol = dx.powi(dim as i32);
-        let u0 = case.flow.velocity;
         let rho0 = case.fluid.rho0;
         for idx in 0..n {
             let mut x = D::V::ZERO;
@@ -267,29 +242,12 @@ impl<D: Dim> Sim<D> {
                 x.set(d, (k as f64 + 0.5) * dx);
             }
             // Velocity and pressure at the lattice site; the perturbation moves the particle only.
-            let (v, p) = match case.flow.kind {
-                FlowKind::TaylorGreen2d => {
-                    let (a, b) = tgv2d_velocity(case, x.get(0), x.get(1), 0.0);
-                    let (kk, _) = tgv2d_wavenumber_and_rate(case);
-                    let p = -rho0 * u0 * u0 / 4.0
-                        * ((2.0 * kk * x.get(0)).cos() + (2.0 * kk * x.get(1)).cos());
-                    let mut v = D::V::ZERO;
-                    v.set(0, a);
-                    v.set(1, b);
-                    (v, p)
-                }
-                FlowKind::TaylorGreen3d => {
-                    let l = case.flow.length;
-                    let (xx, yy, zz) = (x.get(0) / l, x.get(1) / l, x.get(2) / l);
-                    let mut v = D::V::ZERO;
-                    v.set(0, u0 * xx.sin() * yy.cos() * zz.cos());
-                    v.set(1, -u0 * xx.cos() * yy.sin() * zz.cos());
-                    let p = rho0 * u0 * u0 / 16.0
-                        * ((2.0 * xx).cos() + (2.0 * yy).cos())
-                        * ((2.0 * zz).cos() + 2.0);
-                    (v, p)
-                }
-            };
+            let mut x3 = [0.0; 3];
+            for (d, c) in x3.iter_mut().enumerate().take(dim) {
+                *c = x.get(d);
+            }
+            let (v3, p) = the_flow.initial(case, x3);
+            let v = D::V::from_slice_(&v3);
             if case.flow.perturbation > 0.0 {
                 for d in 0..dim {
                     let s: f64 = rng.random::<f64>() * 2.0 - 1.0;
@@ -356,6 +314,21 @@ impl<D: Dim> Sim<D> {
     /// Number of particles.
     pub fn n(&self) -> usize {
         self.pos.len()
+    }
+
+    /// Wrapped positions and velocities as 3-vectors (unused components 0), for analyses that
+    /// do not depend on the dimension.
+    pub fn state3(&self) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let to3 = |v: D::V| {
+            let mut a = [0.0; 3];
+            for (d, x) in a.iter_mut().enumerate().take(D::D) {
+                *x = v.get(d);
+            }
+            a
+        };
+        let pos = self.pos.iter().map(|x| to3(self.grid.wrap(*x))).collect();
+        let vel = self.vel.iter().map(|v| to3(*v)).collect();
+        (pos, vel)
     }
 
     /// Attaches a closure: checks its requirements, allocates its fields and adds its needs.
@@ -512,6 +485,35 @@ impl<D: Dim> Sim<D> {
             n: n as u64,
             stage: 0,
         };
+        self.closure_before_forces(info)?;
+        let t2 = Instant::now();
+        {
+            let fin = ForceIn::<D> {
+                vel: &self.vel,
+                rho: &self.rho,
+                p: &self.p,
+                mass: &self.mass,
+                nu_t: if self.pr.nu_t_applied { &self.nu_t } else { &[] },
+                grad_rho: &self.derived.grad_rho,
+            };
+            physics::forces::<D>(
+                &self.pr,
+                &self.nb,
+                &fin,
+                &mut self.acc,
+                &mut self.drho,
+                &mut self.shift,
+            );
+        }
+        self.times.forces += t2.elapsed().as_secs_f64();
+        passes += self.closure_after_forces(info)?;
+        self.pair_interactions += passes * self.nb.pairs() as u64;
+        self.pair_passes = passes;
+        Ok(())
+    }
+
+    /// The closure's init phase (first evaluation only) and its `pre` phase.
+    fn closure_before_forces(&mut self, info: StepInfo) -> Result<(), String> {
         if self.step == 0
             && !self.initialised
             && self
@@ -537,26 +539,12 @@ impl<D: Dim> Sim<D> {
             })?;
             self.times.closure_pre += t.elapsed().as_secs_f64();
         }
-        let t2 = Instant::now();
-        {
-            let fin = ForceIn::<D> {
-                vel: &self.vel,
-                rho: &self.rho,
-                p: &self.p,
-                mass: &self.mass,
-                nu_t: if self.pr.nu_t_applied { &self.nu_t } else { &[] },
-                grad_rho: &self.derived.grad_rho,
-            };
-            physics::forces::<D>(
-                &self.pr,
-                &self.nb,
-                &fin,
-                &mut self.acc,
-                &mut self.drho,
-                &mut self.shift,
-            );
-        }
-        self.times.forces += t2.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The closure's pair stages, `post` and time-step bound; returns the pair passes run.
+    fn closure_after_forces(&mut self, info: StepInfo) -> Result<u64, String> {
+        let mut passes = 0;
         if self
             .closure
             .as_ref()
@@ -597,9 +585,7 @@ impl<D: Dim> Sim<D> {
             })?;
         }
         self.times.closure_post += t3.elapsed().as_secs_f64();
-        self.pair_interactions += passes * self.nb.pairs() as u64;
-        self.pair_passes = passes;
-        Ok(())
+        Ok(passes)
     }
 
     /// Runs one closure phase over all chunks on the host's pool. Returns the min dt bound.
