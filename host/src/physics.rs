@@ -302,6 +302,111 @@ pub struct ForceIn<'a, D: Dim> {
     pub grad_rho: &'a [D::V],
 }
 
+/// The weakly compressible scheme's pair terms, one small function each: the fused loop of
+/// [`forces`] calls them in this order, and `tests/terms.rs` checks each against the continuum
+/// operator it discretises. `dx = x_i − x_j`, `dv = u_i − u_j`, `gw = ∇_i W_ij = F dx`.
+pub mod terms {
+    use tsph_sdk::Vector;
+
+    /// Continuity, `m_j (u_i − u_j)·∇_i W_ij` (dρ_i/dt).
+    #[inline(always)]
+    pub fn continuity<V: Vector>(mj: f64, dv: V, gw: V) -> f64 {
+        mj * dv.dot_(gw)
+    }
+
+    /// δ-SPH density diffusion with the renormalised gradient (Antuono et al. 2010; PHYSICS
+    /// §1.2): `δhc0 (m_j/ρ_j) ψ_ij·∇W`, ψ_ij·∇W = −2F [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij]
+    /// (x_j − x_i = −x_ij); `delta_hc = δ h c0`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn density_diffusion<V: Vector>(
+        delta_hc: f64,
+        mj: f64,
+        rhoi: f64,
+        rhoj: f64,
+        gi: V,
+        gj: V,
+        dx: V,
+        f: f64,
+    ) -> f64 {
+        let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
+        delta_hc * (mj / rhoj) * (-2.0 * f) * diff
+    }
+
+    /// Pressure gradient, symmetric form: the coefficient of ∇_i W_ij,
+    /// `−m_j (p_i/ρ_i² + p_j/ρ_j²)`; `pi_r2 = p_i/ρ_i²`.
+    #[inline(always)]
+    pub fn pressure(mj: f64, pi_r2: f64, pj: f64, rhoj: f64) -> f64 {
+        -(mj * (pi_r2 + pj / (rhoj * rhoj)))
+    }
+
+    /// Monaghan's artificial viscosity (β = 0, c̄ = c0): the coefficient of ∇_i W_ij,
+    /// `−m_j Π_ij`, `Π_ij = −α h c0 μ_ij / ρ̄_ij`, `μ_ij = u_ij·x_ij/(r² + η²)`, for approaching
+    /// pairs only; `alpha_h_c = α h c0`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn artificial_viscosity(
+        mj: f64,
+        alpha_h_c: f64,
+        vdotx: f64,
+        r2: f64,
+        eta2: f64,
+        rhoi: f64,
+        rhoj: f64,
+    ) -> f64 {
+        if vdotx >= 0.0 {
+            return 0.0;
+        }
+        let mu = vdotx / (r2 + eta2);
+        let pi_ij = -alpha_h_c * mu / (0.5 * (rhoi + rhoj));
+        -(mj * pi_ij)
+    }
+
+    /// Morris, Fox & Zhu (1997) viscous term: the coefficient of u_ij,
+    /// `m_j (ρ_iν_i + ρ_jν_j)/(ρ_iρ_j) · r²F/(r² + η²)`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn viscosity_morris(
+        mj: f64,
+        rhoi: f64,
+        nui: f64,
+        rhoj: f64,
+        nuj: f64,
+        r2: f64,
+        f: f64,
+        eta2: f64,
+    ) -> f64 {
+        mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f) / (r2 + eta2)
+    }
+
+    /// Monaghan–Cleary–Gingold viscous term: the coefficient of ∇_i W_ij,
+    /// `m_j K ν̄_ij u_ij·x_ij / (ρ̄_ij (r² + η²))`, K = 2(d + 2).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn viscosity_mcg(
+        mj: f64,
+        k: f64,
+        nui: f64,
+        nuj: f64,
+        vdotx: f64,
+        rhoi: f64,
+        rhoj: f64,
+        r2: f64,
+        eta2: f64,
+    ) -> f64 {
+        mj * k * 0.5 * (nui + nuj) * vdotx / (0.5 * (rhoi + rhoj) * (r2 + eta2))
+    }
+
+    /// Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4: the
+    /// weight of ∇_i W_ij, `V_j [1 + R (W_ij/W(Δx))⁴]` (the host scales the sum by −ζ 2hU).
+    #[inline(always)]
+    pub fn shifting_weight(mj: f64, rhoj: f64, w: f64, inv_wdx: f64) -> f64 {
+        let q = w * inv_wdx;
+        let q2 = q * q;
+        (mj / rhoj) * (1.0 + 0.2 * q2 * q2)
+    }
+}
+
 /// `v` scaled down to length `cap` if it is longer (the shifting cap `|δu| ≤ U_max/2`).
 #[inline(always)]
 pub fn cap_length<V: Vector>(v: V, cap: f64) -> V {
@@ -365,48 +470,38 @@ pub fn forces<D: Dim>(
                     let gw = dx * f;
                     let r2 = r * r;
                     if continuity {
-                        dr += mj * dv.dot_(gw);
+                        dr += terms::continuity(mj, dv, gw);
                     }
                     if delta != 0.0 {
-                        // ψ_ij·∇W with x_j − x_i = −x_ij (Antuono et al. 2010; PHYSICS §1.2).
                         let gj = if has_grad_rho {
                             inp.grad_rho[j]
                         } else {
                             D::V::ZERO
                         };
-                        let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
-                        dr += delta * (mj / rhoj) * (-2.0 * f) * diff;
+                        dr += terms::density_diffusion(delta, mj, rhoi, rhoj, gi, gj, dx, f);
                     }
                     let mut coef = 0.0;
                     if pr.pressure_on {
-                        coef -= mj * (pi_r2 + inp.p[j] / (rhoj * rhoj));
+                        coef += terms::pressure(mj, pi_r2, inp.p[j], rhoj);
                     }
                     let vdotx = dv.dot_(dx);
-                    if alpha_h_c != 0.0 && vdotx < 0.0 {
-                        let mu = vdotx / (r2 + eta2);
-                        let pi_ij = -alpha_h_c * mu / (0.5 * (rhoi + rhoj));
-                        coef -= mj * pi_ij;
+                    if alpha_h_c != 0.0 {
+                        coef += terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
                     }
                     if pr.viscosity_on {
                         let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
                         match pr.viscosity {
                             ViscosityForm::Morris => {
-                                let s = mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f)
-                                    / (r2 + eta2);
-                                a += dv * s;
+                                a += dv * terms::viscosity_morris(mj, rhoi, nui, rhoj, nuj, r2, f, eta2);
                             }
                             ViscosityForm::MonaghanCleary => {
-                                coef += mj * mcg * 0.5 * (nui + nuj) * vdotx
-                                    / (0.5 * (rhoi + rhoj) * (r2 + eta2));
+                                coef += terms::viscosity_mcg(mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2);
                             }
                         }
                     }
                     a += gw * coef;
                     if zeta != 0.0 {
-                        // Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4.
-                        let q = w * inv_wdx;
-                        let q2 = q * q;
-                        sh += gw * ((mj / rhoj) * (1.0 + 0.2 * q2 * q2));
+                        sh += gw * terms::shifting_weight(mj, rhoj, w, inv_wdx);
                     }
                 }
                 acc_c[l] += a;
