@@ -343,3 +343,35 @@ fn field_misuse_and_undeclared_phases_are_errors() {
         assert!(e.contains(expect), "{e}");
     }
 }
+
+/// A deliberately broken pair term, `a_i += W_ij u_j`: neither antisymmetric nor Galilean.
+struct Broken;
+version!(Broken);
+impl Closure for Broken {
+    type Params = NoParams;
+    const NAME: &'static str = "broken";
+    const DESCRIPTION: &'static str = "test: what the conformance kit must catch";
+    const REFERENCE: &'static str = "-";
+    const HAS_PAIR: bool = true;
+    fn new(_: NoParams, _: &Scene) -> Result<Self, String> {
+        Ok(Broken)
+    }
+    fn spec(&self) -> Spec {
+        Spec::default()
+    }
+    fn pair<D: Dim>(&self, _: &Particle<'_, D>, j: &Particle<'_, D>, p: &Pair<D>, o: &mut Out<D>) {
+        o.acc += j.vel() * p.w;
+    }
+}
+
+/// The conformance kit can fail: on a closure that breaks Newton's third law and Galilean
+/// invariance it reports both defects as O(1).
+#[test]
+fn conformance_kit_catches_a_broken_pair_term() {
+    use tsph_sdk::conformance as cf;
+    let obj = tsph_sdk::create::<Broken>("", &cf::scene_json::<D2>(10)).unwrap();
+    let cloud = cf::cloud::<D2>(10, 3);
+    assert!(cf::pair_momentum(&obj, &cloud).unwrap() > 0.01);
+    assert!(cf::galilean(&obj, &cloud).unwrap() > 0.01);
+    assert!(cf::chunking(&obj, &cloud).unwrap());
+}

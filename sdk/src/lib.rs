@@ -33,6 +33,7 @@
 #![allow(non_local_definitions)]
 
 pub mod abi;
+pub mod conformance;
 pub mod eddy;
 pub mod dim;
 pub mod meta;

@@ -123,7 +123,21 @@ pub fn run_phase<D: Dim>(
     phase: u32,
 ) -> Result<Outputs<D>, String> {
     let sp = spec(obj);
-    chunk_call(inp, &sp, phase, |ci, co| {
+    let n = inp.id.len();
+    chunk_call(inp, &sp, phase, (0, n), |ci, co| {
+        obj.run_chunk(ci, co).into_result().map_err(|e| e.to_string())
+    })
+}
+
+/// As [`run_phase`], for particles `[start, end)` only (one chunk of a split call).
+pub fn run_phase_range<D: Dim>(
+    obj: &ClosureBox,
+    inp: &Inputs<D>,
+    phase: u32,
+    range: (usize, usize),
+) -> Result<Outputs<D>, String> {
+    let sp = spec(obj);
+    chunk_call(inp, &sp, phase, range, |ci, co| {
         obj.run_chunk(ci, co).into_result().map_err(|e| e.to_string())
     })
 }
@@ -133,9 +147,11 @@ fn chunk_call<D: Dim>(
     inp: &Inputs<D>,
     sp: &Spec,
     phase: u32,
+    (lo, hi): (usize, usize),
     call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
 ) -> Result<Outputs<D>, String> {
     let n = inp.id.len();
+    let len = hi - lo;
     let mut start = vec![0u32];
     let mut nbr_j = Vec::new();
     let mut geom = Vec::new();
@@ -187,8 +203,8 @@ fn chunk_call<D: Dim>(
             dim: D::D as u32,
             ..inp.info
         },
-        start: 0,
-        end: n as u64,
+        start: lo as u64,
+        end: hi as u64,
         id: RSlice::from_slice(&inp.id),
         pos: RSlice::from_slice(&pos),
         vel: RSlice::from_slice(&vel),
@@ -207,11 +223,11 @@ fn chunk_call<D: Dim>(
         fields: RSlice::from_slice(&fin),
         reductions: RSlice::from_slice(&reductions),
     };
-    let mut acc = vec![0.0; n * D::D];
-    let mut drho = vec![0.0; n];
-    let mut shift = vec![0.0; n * D::D];
+    let mut acc = vec![0.0; len * D::D];
+    let mut drho = vec![0.0; len];
+    let mut shift = vec![0.0; len * D::D];
     let mut nu_t = if sp.eddy_viscosity {
-        vec![0.0; n]
+        vec![0.0; len]
     } else {
         Vec::new()
     };
@@ -219,14 +235,15 @@ fn chunk_call<D: Dim>(
     let mut fout: Vec<Vec<f64>> = fields_in
         .iter()
         .zip(&sp.fields)
-        .map(|(f, d)| {
+        .zip(&ncomp)
+        .map(|((f, d), &c)| {
             if d.mode == FieldMode::Integrated
                 && phase != crate::phase::STEP
                 && phase != crate::phase::INIT
             {
-                vec![0.0; f.len()]
+                vec![0.0; len * c]
             } else {
-                f.clone()
+                f[lo * c..hi * c].to_vec()
             }
         })
         .collect();
@@ -287,13 +304,13 @@ pub(crate) fn probe<C: crate::Closure>(
     let scene: crate::Scene = adapter.scene.clone();
     let r = if dim == 3 {
         let inp = probe_inputs::<crate::D3>(&scene, sp);
-        chunk_call(&inp, sp, phase, |ci, co| {
+        chunk_call(&inp, sp, phase, (0, 2), |ci, co| {
             crate::guarded(|| adapter.run::<crate::D3>(ci, co)).into_result().map_err(|e| e.to_string())
         })
         .map(|_| ())
     } else {
         let inp = probe_inputs::<crate::D2>(&scene, sp);
-        chunk_call(&inp, sp, phase, |ci, co| {
+        chunk_call(&inp, sp, phase, (0, 2), |ci, co| {
             crate::guarded(|| adapter.run::<crate::D2>(ci, co)).into_result().map_err(|e| e.to_string())
         })
         .map(|_| ())

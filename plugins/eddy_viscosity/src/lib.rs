@@ -136,4 +136,21 @@ mod tests {
         };
         assert!(<EddyViscosity as EddyViscosityModel>::new(p, &s).is_err());
     }
+
+    /// The SDK's conformance kit: no effect without strain, Galilean invariance, the same bits
+    /// however the host chunks the particles. Catches: ν_t from the velocity instead of its
+    /// gradient, a chunk-dependent result.
+    #[test]
+    fn conformance() {
+        use tsph_sdk::conformance as cf;
+        let obj = tsph_sdk::create::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "",
+            &cf::scene_json::<tsph_sdk::D2>(12),
+        )
+        .unwrap();
+        let cloud = cf::cloud::<tsph_sdk::D2>(12, 7);
+        assert_eq!(cf::zero_strain(&obj, &cloud).unwrap(), 0.0);
+        assert!(cf::galilean(&obj, &cloud).unwrap() < 1e-12);
+        assert!(cf::chunking(&obj, &cloud).unwrap());
+    }
 }

@@ -386,4 +386,19 @@ mod tests {
         let g = Glm::new(Params::default(), &s3).unwrap();
         assert!((g.c0() - 2.0 / 3.0 * (1.8 - 1.0 + 0.6)).abs() < 1e-15);
     }
+
+    /// The SDK's conformance kit: Galilean invariance (u' and ∇⟨u⟩ do not change with the
+    /// frame), the same bits however the host chunks, no effect without strain; and the measured
+    /// statement of the header: the GLM does not conserve momentum (|Σ m a| / Σ m|a| is O(1)).
+    #[test]
+    fn conformance_and_momentum() {
+        use tsph_sdk::conformance as cf;
+        let obj = tsph_sdk::create::<Glm>("noise = false", &cf::scene_json::<D2>(12)).unwrap();
+        let cloud = cf::cloud::<D2>(12, 7);
+        assert!(cf::galilean(&obj, &cloud).unwrap() < 1e-12);
+        assert!(cf::chunking(&obj, &cloud).unwrap());
+        assert_eq!(cf::zero_strain(&obj, &cloud).unwrap(), 0.0);
+        let p = cf::pair_momentum(&obj, &cloud).unwrap();
+        assert!(p > 1e-3, "GLM drift conserves momentum after all? {p}");
+    }
 }

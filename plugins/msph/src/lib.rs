@@ -277,4 +277,20 @@ mod tests {
             "Σ m a = {total} vs Σ m|a| = {scale}"
         );
     }
+
+    /// The SDK's conformance kit on a disordered cloud: pair forces conserve momentum to
+    /// round-off, outputs are Galilean invariant, chunking does not change a bit. Catches: a
+    /// pair term that is not antisymmetric (e.g. p_i used for both particles).
+    #[test]
+    fn conformance() {
+        use tsph_sdk::conformance as cf;
+        let obj = tsph_sdk::create::<Msph>("", &cf::scene_json::<tsph_sdk::D2>(12)).unwrap();
+        let mut cloud = cf::cloud::<tsph_sdk::D2>(12, 7);
+        // A non-uniform pressure, so the pressure pair term is exercised.
+        cloud.p = cloud.pos.iter().map(|x| 1.0 + x.x * x.y).collect();
+        let p = cf::pair_momentum(&obj, &cloud).unwrap();
+        assert!(p < 1e-12, "{p}");
+        assert!(cf::galilean(&obj, &cloud).unwrap() < 1e-12);
+        assert!(cf::chunking(&obj, &cloud).unwrap());
+    }
 }
