@@ -18,7 +18,8 @@ fn run_bin(case: &std::path::Path, out: &std::path::Path, threads: &str, extra: 
 }
 
 /// GLM's noise comes from a counter-based stream: the same seed gives bit-identical runs on 1
-/// and 2 threads; another seed gives another run.
+/// and 2 threads; another seed gives another run. Catches: a thread-local or shared RNG, a
+/// stream keyed by the particle index (which changes with the cell sort) instead of its id.
 #[test]
 fn glm_is_reproducible_across_threads_and_seed_dependent() {
     let dir = tmp("glm-repro");
@@ -97,6 +98,7 @@ fn msph_relaxes_a_perturbed_lattice() {
 }
 
 /// mSPH's pair forces are antisymmetric: the periodic TGV keeps its momentum at round-off.
+/// Catches: a one-sided volume (V_i² instead of V_i² + V_j²) in the pressure pair term.
 #[test]
 fn msph_conserves_momentum() {
     let dir = tmp("msph-momentum");

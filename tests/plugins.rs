@@ -9,6 +9,8 @@ fn energy(dir: &std::path::Path) -> String {
 }
 
 /// With L_m = 0 the closure adds ν_t = 0 exactly, so the run is bit-identical to standard SPH.
+/// Catches: the host changing anything else when a closure is attached (an extra derived pass
+/// feeding back, a different gradient operator, a dt limit).
 #[test]
 fn eddy_viscosity_with_zero_mixing_length_is_identical_to_no_closure() {
     let dir = tmp("eddy-zero");
@@ -48,7 +50,8 @@ fn eddy_viscosity_with_zero_mixing_length_is_identical_to_no_closure() {
 }
 
 /// With L_m > 0 the extra viscosity ν_t = L_m²|S| dissipates more: E(t_end) is lower, and the
-/// energy lost grows with L_m. ν_t is in the snapshots.
+/// energy lost grows with L_m. ν_t is in the snapshots. Catches: ν_t computed but not applied
+/// (the host's `apply_eddy_viscosity` path), applied with the wrong sign.
 #[test]
 fn eddy_viscosity_decays_faster_and_writes_nu_t() {
     let dir = tmp("eddy-positive");

@@ -13,6 +13,9 @@ fn errors(s: &serde_json::Value) -> (f64, f64, f64) {
 
 /// The shipped case at its default size (50², t = 2) tracks the exact decay: tolerance 3 % on the
 /// decay rate and 5 % on E(t_end) (PySPH's EDAC reaches +2.6 % / −4 % here, PEERS.md).
+/// Catches: ν off by any factor (Re 100: a 10 % ν error moves the decay rate by 10 %), the
+/// shifting or δ-SPH terms switched off (decay-rate error +15 % without shifting, see
+/// docs/results/shifting), a wrong initial pressure.
 #[test]
 fn tgv2d_default_case_matches_exact_decay() {
     let out = tmp("tgv2d-default");
@@ -31,8 +34,10 @@ fn tgv2d_default_case_matches_exact_decay() {
 }
 
 /// Doubling the resolution lowers the error (25² → 50² → 100², to t = 0.5): the velocity L2
-/// error falls at every doubling; the kinetic-energy error falls until it reaches the
-/// weak-compressibility floor O(Ma²) = (U/c0)² = 1 %, below which its sign is not controlled.
+/// error falls at every doubling; the kinetic-energy error falls or stays within 1 %. (It is
+/// not a clean O(Ma²) floor: to t = 2 the E error grows from +1.1 % at 50² to +2.1 % at 100²,
+/// docs/results/resolution; shifting adds energy at a rate that does not fall with Δx.)
+/// Catches: a kernel gradient or normalisation error (no convergence).
 #[test]
 fn tgv2d_error_falls_with_resolution() {
     let mut prev: Option<(f64, f64)> = None;
@@ -62,7 +67,8 @@ fn tgv2d_error_falls_with_resolution() {
 }
 
 /// Pressure and viscous pair forces are antisymmetric, so the total momentum of the periodic box
-/// stays at round-off: |Σ m u| < 1e-13 Σ m |u|(0) at every output.
+/// stays at round-off: |Σ m u| < 1e-13 Σ m |u|(0) at every output. Catches: p_i/ρ_i² used for
+/// both particles, a missing mirror entry in the half-stencil list.
 #[test]
 fn periodic_tgv_conserves_momentum_to_round_off() {
     let dir = tmp("momentum");
@@ -77,7 +83,8 @@ fn periodic_tgv_conserves_momentum_to_round_off() {
     }
 }
 
-/// The thread count does not change a single bit of the results.
+/// The thread count does not change a single bit of the results. Catches: a parallel
+/// reduction whose order depends on the split (a rayon `sum` of floats), a race.
 #[test]
 fn one_and_two_threads_give_identical_energy_csv() {
     let dir = tmp("threads");
