@@ -254,3 +254,26 @@ fn an_earlier_output_is_not_overwritten_without_force() {
     forced.push("--force");
     assert!(tsph_cmd(&forced, &[]).status.success());
 }
+
+/// A case whose reference file is missing is refused by `check` and `run` (exit 1, the key and
+/// the path named), not run without its comparison. Catches: a missing reference downgraded to
+/// a warning (a run that then reports no reference errors reads as "not compared").
+#[test]
+fn a_missing_reference_file_is_an_error() {
+    let dir = tmp("missing-reference");
+    let case = write_case(
+        &dir,
+        "r.toml",
+        &small_tgv2d("[reference]\ndissipation = \"no/such/file.csv\"\n"),
+    );
+    for cmd in ["check", "run"] {
+        let out = dir.join(format!("out-{cmd}"));
+        let mut args = vec![cmd, case.to_str().unwrap()];
+        if cmd == "run" {
+            args.extend(["--out", out.to_str().unwrap()]);
+        }
+        let err = fails(&args, 1);
+        assert!(err.contains("reference.dissipation") && err.contains("file.csv"), "{err}");
+        assert!(!out.join("summary.json").exists());
+    }
+}
