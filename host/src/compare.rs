@@ -346,7 +346,9 @@ pub fn write_tables(
             let text = match v {
                 Some(x) if c.0 == "steps" => format!("{x:.0}"),
                 Some(x) if c.0 == "wall_s" => format!("{x:.2}"),
-                Some(x) if c.0 == "particle_steps_per_s" => format!("{x:.3e}"),
+                Some(x) if c.0 == "particle_steps_per_s" || c.0 == "momentum_drift" => {
+                    format!("{x:.3e}")
+                }
                 Some(x) => format!("{x:+.4}"),
                 None => String::new(),
             };
@@ -414,11 +416,22 @@ pub fn plots(
     dim: usize,
     reference: Option<(PathBuf, usize, usize)>,
 ) -> Vec<String> {
-    let mut made = Vec::new();
     let ok: Vec<&Row> = rows
         .iter()
         .filter(|r| r.out.join("energy.csv").exists() && r.summary.is_some())
         .collect();
+    [
+        energy_plot(dir, &ok),
+        dissipation_plot(dir, &ok, reference),
+        spectrum_plot(dir, &ok, dim),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// `energy.png`: E(t) of each run with the exact curve.
+fn energy_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
     let mut series: Vec<Series> = ok
         .iter()
         .map(|r| Series {
@@ -448,8 +461,17 @@ pub fn plots(
     )
     .is_ok()
     {
-        made.push("energy.png".into());
+        return Some("%s".into());
     }
+    None
+}
+
+/// `dissipation.png`: ε(t) of each run with the exact or reference curve.
+fn dissipation_plot(
+    dir: &Path,
+    ok: &[&Row],
+    reference: Option<(PathBuf, usize, usize)>,
+) -> Option<String> {
     let mut series: Vec<Series> = ok
         .iter()
         .map(|r| Series {
@@ -505,11 +527,16 @@ pub fn plots(
     )
     .is_ok()
     {
-        made.push("dissipation.png".into());
+        return Some("%s".into());
     }
+    None
+}
+
+/// `spectrum.png`: the last spectrum of each run with the k⁻³ or k⁻⁵ᐟ³ guide.
+fn spectrum_plot(dir: &Path, ok: &[&Row], dim: usize) -> Option<String> {
     let mut series = Vec::new();
     let mut anchor: Option<(f64, f64)> = None;
-    for r in &ok {
+    for r in ok {
         let Some(file) = r
             .summary
             .as_ref()
@@ -560,10 +587,10 @@ pub fn plots(
         )
         .is_ok()
         {
-            made.push("spectrum.png".into());
+            return Some("%s".into());
         }
     }
-    made
+    None
 }
 
 /// A complete earlier run of a variant in `dir` whose effective case (every key, overrides and
