@@ -14,6 +14,7 @@ pub mod output;
 pub mod physics;
 pub mod plot;
 pub mod reference;
+pub mod scheme;
 pub mod sim;
 pub mod spectrum;
 

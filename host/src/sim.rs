@@ -1,12 +1,7 @@
-//! The simulation state and one time step: kick–drift–kick (velocity Verlet) with one
-//! right-hand-side evaluation per step.
-//!
-//! ```text
-//! v½ = vⁿ + ½dt aⁿ          ρ½ = ρⁿ + ½dt ρ̇ⁿ        (closure integrated fields likewise)
-//! xⁿ⁺¹ = xⁿ + dt (v½ + δvⁿ)                          (δv: closure transport-velocity shift)
-//! evaluate a, ρ̇ at xⁿ⁺¹ with the predicted v* = v½ + ½dt aⁿ, ρ* = ρ½ + ½dt ρ̇ⁿ
-//! vⁿ⁺¹ = v½ + ½dt aⁿ⁺¹      ρⁿ⁺¹ = ρ½ + ½dt ρ̇ⁿ⁺¹
-//! ```
+//! The simulation state (struct-of-arrays particle storage with persistent ids), the shared
+//! right-hand side (`evaluate`: neighbours, density, EOS, derived fields, closure phases, the
+//! fused pair loop), the time-step limits and the closure calls. How a step is taken from one
+//! right-hand side to the next is the scheme's (`crate::scheme`; today kick–drift–kick).
 
 use crate::case::Case;
 use crate::flow;
@@ -138,6 +133,8 @@ pub struct Sim<D: Dim> {
     /// The closure's init phase has run (it runs once, before the first evaluation of a run
     /// that starts at step 0; a restart never runs it).
     pub initialised: bool,
+    /// The time-integration scheme (`Sim::advance` delegates to it).
+    pub scheme: &'static dyn crate::scheme::Scheme<D>,
 }
 
 /// Kinematic viscosity from the Reynolds number (0 for `inf`).
@@ -175,12 +172,9 @@ pub fn scene_of(case: &Case) -> Scene {
             .unwrap_or_default(),
         w_dx: Kernel::new(case.sph.kernel, dim, h).eval(dx).0,
         velocity: case.flow.velocity,
-        scheme: SCHEME.into(),
+        scheme: crate::scheme::name_of(case).into(),
     }
 }
-
-/// Name of the time-integration scheme, as closures see it in `Scene::scheme`.
-pub const SCHEME: &str = "wcsph_kdk";
 
 /// Box edge for the case (the flows' boxes are cubes).
 pub fn box_edge(case: &Case) -> f64 {
@@ -308,6 +302,7 @@ impl<D: Dim> Sim<D> {
             pair_interactions: 0,
             pair_passes: 0,
             initialised: false,
+            scheme: crate::scheme::of::<D>(case),
         })
     }
 
@@ -729,95 +724,16 @@ impl<D: Dim> Sim<D> {
         dt.min(self.closure_dt)
     }
 
-    /// Takes one step of size `dt`.
+    /// Takes one step of size `dt` with the case's scheme ([`crate::scheme`]).
     pub fn advance(&mut self, dt: f64) -> Result<(), String> {
-        let t0 = Instant::now();
-        let half = 0.5 * dt;
-        let continuity = self.pr.density == DensityMode::Continuity;
-        self.vel_half
-            .par_iter_mut()
-            .zip(self.vel.par_iter_mut())
-            .zip(self.pos.par_iter_mut())
-            .zip(self.acc.par_iter().zip(self.shift.par_iter()))
-            .for_each(|(((vh, v), x), (a, s))| {
-                *vh = *v + *a * half;
-                // Not wrapped here: the list's image shifts stay valid until the next build.
-                *x = *x + (*vh + *s) * dt;
-                *v = *vh + *a * half;
-            });
-        if continuity {
-            self.rho_half
-                .par_iter_mut()
-                .zip(self.rho.par_iter_mut())
-                .zip(self.drho.par_iter())
-                .for_each(|((rh, r), d)| {
-                    *rh = *r + d * half;
-                    *r = *rh + d * half;
-                });
-        }
-        for k in 0..self.fields.len() {
-            if self.closure.as_ref().unwrap().integrated(k) {
-                let (f, fh, rt) = (
-                    &mut self.fields[k],
-                    &mut self.fields_half[k],
-                    &self.rates[k],
-                );
-                fh.par_iter_mut()
-                    .zip(f.par_iter_mut())
-                    .zip(rt.par_iter())
-                    .for_each(|((h, v), r)| {
-                        *h = *v + r * half;
-                        *v = *h + r * half;
-                    });
-            }
-        }
-        self.max_step_disp = self
-            .vel_half
-            .par_iter()
-            .zip(self.shift.par_iter())
-            .map(|(v, s)| (*v + *s).norm2())
-            .reduce(|| 0.0, f64::max)
-            .sqrt()
-            * dt;
-        self.t += dt;
-        self.step += 1;
-        self.times.integration += t0.elapsed().as_secs_f64();
-        self.evaluate(dt)?;
-        let t1 = Instant::now();
-        self.vel
-            .par_iter_mut()
-            .zip(self.vel_half.par_iter())
-            .zip(self.acc.par_iter())
-            .for_each(|((v, vh), a)| *v = *vh + *a * half);
-        if continuity {
-            self.rho
-                .par_iter_mut()
-                .zip(self.rho_half.par_iter())
-                .zip(self.drho.par_iter())
-                .for_each(|((r, rh), d)| *r = *rh + d * half);
-        }
-        for k in 0..self.fields.len() {
-            if self.closure.as_ref().unwrap().integrated(k) {
-                let (f, fh, rt) = (&mut self.fields[k], &self.fields_half[k], &self.rates[k]);
-                f.par_iter_mut()
-                    .zip(fh.par_iter())
-                    .zip(rt.par_iter())
-                    .for_each(|((v, h), r)| *v = *h + r * half);
-            }
-        }
-        let pr = &self.pr;
-        self.p
-            .par_iter_mut()
-            .zip(self.rho.par_iter())
-            .for_each(|(p, &r)| *p = pr.pressure(r));
-        self.times.integration += t1.elapsed().as_secs_f64();
-        self.closure_step(dt)
+        let scheme = self.scheme;
+        scheme.step(self, dt)
     }
 
     /// The post-integration hook (`phase::STEP`): the closure's velocity increments are added
     /// once and its fields' values replaced. The host's acceleration, density rate and shift
     /// of the last evaluation are kept aside (the next step's first kick needs them).
-    fn closure_step(&mut self, dt: f64) -> Result<(), String> {
+    pub fn closure_step(&mut self, dt: f64) -> Result<(), String> {
         if !self
             .closure
             .as_ref()

@@ -1,0 +1,111 @@
+//! The weakly compressible scheme with kick–drift–kick integration (PHYSICS.md §1.7):
+//!
+//! ```text
+//! u^{n+½} = u^n + ½dt a^n,  ρ^{n+½} = ρ^n + ½dt ρ̇^n
+//! x^{n+1} = x^n + dt (u^{n+½} + δu^n)                   (δu: shifting / transport velocity)
+//! evaluate at (x^{n+1}, u^{n+½} + ½dt a^n, ρ^{n+½} + ½dt ρ̇^n)
+//! u^{n+1} = u^{n+½} + ½dt a^{n+1},  ρ^{n+1} = ρ^{n+½} + ½dt ρ̇^{n+1}
+//! then the closure's post-integration hook (phase::STEP)
+//! ```
+//!
+//! The right-hand side (`Sim::evaluate`: neighbours, density, derived fields, closure phases,
+//! the fused pair loop of `physics::terms`) is shared with any other scheme.
+
+use super::Scheme;
+use crate::sim::Sim;
+use rayon::prelude::*;
+use std::time::Instant;
+use tsph_sdk::{DensityMode, Dim, Vector};
+
+/// Weakly compressible SPH, kick–drift–kick.
+pub struct WcsphKdk;
+
+impl<D: Dim> Scheme<D> for WcsphKdk {
+    fn name(&self) -> &'static str {
+        "wcsph_kdk"
+    }
+
+    fn step(&self, sim: &mut Sim<D>, dt: f64) -> Result<(), String> {
+        let t0 = Instant::now();
+        let half = 0.5 * dt;
+        let continuity = sim.pr.density == DensityMode::Continuity;
+        sim.vel_half
+            .par_iter_mut()
+            .zip(sim.vel.par_iter_mut())
+            .zip(sim.pos.par_iter_mut())
+            .zip(sim.acc.par_iter().zip(sim.shift.par_iter()))
+            .for_each(|(((vh, v), x), (a, s))| {
+                *vh = *v + *a * half;
+                // Not wrapped here: the list's image shifts stay valid until the next build.
+                *x = *x + (*vh + *s) * dt;
+                *v = *vh + *a * half;
+            });
+        if continuity {
+            sim.rho_half
+                .par_iter_mut()
+                .zip(sim.rho.par_iter_mut())
+                .zip(sim.drho.par_iter())
+                .for_each(|((rh, r), d)| {
+                    *rh = *r + d * half;
+                    *r = *rh + d * half;
+                });
+        }
+        for k in 0..sim.fields.len() {
+            if sim.closure.as_ref().unwrap().integrated(k) {
+                let (f, fh, rt) = (
+                    &mut sim.fields[k],
+                    &mut sim.fields_half[k],
+                    &sim.rates[k],
+                );
+                fh.par_iter_mut()
+                    .zip(f.par_iter_mut())
+                    .zip(rt.par_iter())
+                    .for_each(|((h, v), r)| {
+                        *h = *v + r * half;
+                        *v = *h + r * half;
+                    });
+            }
+        }
+        sim.max_step_disp = sim
+            .vel_half
+            .par_iter()
+            .zip(sim.shift.par_iter())
+            .map(|(v, s)| (*v + *s).norm2())
+            .reduce(|| 0.0, f64::max)
+            .sqrt()
+            * dt;
+        sim.t += dt;
+        sim.step += 1;
+        sim.times.integration += t0.elapsed().as_secs_f64();
+        sim.evaluate(dt)?;
+        let t1 = Instant::now();
+        sim.vel
+            .par_iter_mut()
+            .zip(sim.vel_half.par_iter())
+            .zip(sim.acc.par_iter())
+            .for_each(|((v, vh), a)| *v = *vh + *a * half);
+        if continuity {
+            sim.rho
+                .par_iter_mut()
+                .zip(sim.rho_half.par_iter())
+                .zip(sim.drho.par_iter())
+                .for_each(|((r, rh), d)| *r = *rh + d * half);
+        }
+        for k in 0..sim.fields.len() {
+            if sim.closure.as_ref().unwrap().integrated(k) {
+                let (f, fh, rt) = (&mut sim.fields[k], &sim.fields_half[k], &sim.rates[k]);
+                f.par_iter_mut()
+                    .zip(fh.par_iter())
+                    .zip(rt.par_iter())
+                    .for_each(|((v, h), r)| *v = *h + r * half);
+            }
+        }
+        let pr = &sim.pr;
+        sim.p
+            .par_iter_mut()
+            .zip(sim.rho.par_iter())
+            .for_each(|(p, &r)| *p = pr.pressure(r));
+        sim.times.integration += t1.elapsed().as_secs_f64();
+        sim.closure_step(dt)
+    }
+}
