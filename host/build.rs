@@ -29,4 +29,9 @@ fn main() {
     println!("cargo:rustc-env=TSPH_RUSTC_VERSION={version}");
     println!("cargo:rerun-if-changed=../.git/HEAD");
     println!("cargo:rerun-if-changed=../.git/index");
+    // A commit changes the branch's ref file, not HEAD: watch them too, so the recorded commit
+    // is the one built.
+    println!("cargo:rerun-if-changed=../.git/refs/heads");
+    println!("cargo:rerun-if-changed=../.git/packed-refs");
+    println!("cargo:rerun-if-changed=../.git/logs/HEAD");
 }
