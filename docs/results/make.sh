@@ -11,8 +11,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 R=docs/results
-cargo build --release --workspace
-T=./target/release/tsph
+# TSPH_BIN: an already built tsph (its plugins beside it), e.g. to regenerate from a worktree.
+if [ -z "${TSPH_BIN:-}" ]; then
+  cargo build --release --workspace
+fi
+T=${TSPH_BIN:-./target/release/tsph}
 want() { [ -z "${ONLY:-}" ] || [ "$ONLY" = "$1" ]; }
 step() { local name=$1; shift; want "$name" || return 0; local t0=$SECONDS; echo "== $name: $*" >&2; "$@"; echo "== $name: $((SECONDS - t0)) s" >&2; }
 fresh() { want "$1" || return 0; rm -rf "$R/$1"; mkdir -p "$R/$1"; }
