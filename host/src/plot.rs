@@ -61,26 +61,19 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// Draws an x–y plot with optional log axes, axis labels and a legend, to a PNG file.
-pub fn xy_plot(
-    path: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
+/// The padded axis ranges of the plottable points (`ok`), or None if there are none.
+fn axis_ranges(
     series: &[Series],
+    ok: &dyn Fn(&(f64, f64)) -> bool,
     logx: bool,
     logy: bool,
-) -> Result<(), String> {
-    fonts();
-    let ok = |p: &(f64, f64)| {
-        p.0.is_finite() && p.1.is_finite() && (!logx || p.0 > 0.0) && (!logy || p.1 > 0.0)
-    };
+) -> Option<(f64, f64, f64, f64)> {
     let pts: Vec<(f64, f64)> = series
         .iter()
-        .flat_map(|s| s.xy.iter().copied().filter(ok))
+        .flat_map(|s| s.xy.iter().copied().filter(|p| ok(p)))
         .collect();
     if pts.is_empty() {
-        return Err(format!("{}: nothing to plot", path.display()));
+        return None;
     }
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -105,6 +98,26 @@ pub fn xy_plot(
     };
     let (x0, x1) = pad(x0, x1, logx);
     let (y0, y1) = pad(y0, y1, logy);
+    Some((x0, x1, y0, y1))
+}
+
+/// Draws an x–y plot with optional log axes, axis labels and a legend, to a PNG file.
+pub fn xy_plot(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    logx: bool,
+    logy: bool,
+) -> Result<(), String> {
+    fonts();
+    let ok = |p: &(f64, f64)| {
+        p.0.is_finite() && p.1.is_finite() && (!logx || p.0 > 0.0) && (!logy || p.1 > 0.0)
+    };
+    let Some((x0, x1, y0, y1)) = axis_ranges(series, &ok, logx, logy) else {
+        return Err(format!("{}: nothing to plot", path.display()));
+    };
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;

@@ -20,6 +20,63 @@ pub enum Interpolation {
     Sph,
 }
 
+/// Counting sort of particles by cell: CSR offsets (`ncells + 1`) and the particle order.
+fn bin_by_cell(
+    pos: &[[f64; 3]],
+    ncells: usize,
+    cell_of: &dyn Fn(&[f64; 3]) -> usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let mut start = vec![0usize; ncells + 1];
+    let cells: Vec<usize> = pos.iter().map(cell_of).collect();
+    for &c in &cells {
+        start[c + 1] += 1;
+    }
+    for c in 0..ncells {
+        start[c + 1] += start[c];
+    }
+    let mut order = vec![0usize; pos.len()];
+    let mut next = start.clone();
+    for (i, &c) in cells.iter().enumerate() {
+        order[next[c]] = i;
+        next[c] += 1;
+    }
+    (start, order)
+}
+
+/// A grid point's value from its moments: the SPH sum, the Shepard mean, or first-order MLS
+/// (falling back to Shepard where the moment matrix is singular).
+fn point_value(
+    method: Interpolation,
+    dim: usize,
+    m: &[[f64; 4]; 4],
+    b: &[[f64; 3]; 4],
+    sph: &[f64; 3],
+    o: &mut [f64],
+) {
+    match method {
+        Interpolation::Sph => o.copy_from_slice(&sph[..dim]),
+        Interpolation::Shepard => {
+            for c in 0..dim {
+                o[c] = if m[0][0] > 0.0 {
+                    b[0][c] / m[0][0]
+                } else {
+                    0.0
+                };
+            }
+        }
+        Interpolation::Mls => {
+            let sol = solve(m, b, dim + 1);
+            for c in 0..dim {
+                o[c] = match sol {
+                    Some(s) => s[0][c],
+                    None if m[0][0] > 0.0 => b[0][c] / m[0][0],
+                    None => 0.0,
+                };
+            }
+        }
+    }
+}
+
 /// Interpolates particle vectors (`dim` components each) to an `ng^dim` grid with cell-centred
 /// points `(k + ½) L/ng`. `pos` must lie in the box (wrapped). Grid values are row-major with x
 /// fastest, `dim` components per point.
@@ -45,21 +102,7 @@ pub fn to_grid(
         }
         c
     };
-    let ncells = nc.pow(dim as u32);
-    let mut start = vec![0usize; ncells + 1];
-    let cells: Vec<usize> = pos.iter().map(cell_of).collect();
-    for &c in &cells {
-        start[c + 1] += 1;
-    }
-    for c in 0..ncells {
-        start[c + 1] += start[c];
-    }
-    let mut order = vec![0usize; pos.len()];
-    let mut next = start.clone();
-    for (i, &c) in cells.iter().enumerate() {
-        order[next[c]] = i;
-        next[c] += 1;
-    }
+    let (start, order) = bin_by_cell(pos, nc.pow(dim as u32), &cell_of);
     let reach: i64 = if nc >= 3 { 1 } else { 0 };
     let h = box_len / ng as f64;
     use rayon::prelude::*;
@@ -124,28 +167,7 @@ pub fn to_grid(
                 }
             }
         }
-        match method {
-            Interpolation::Sph => o.copy_from_slice(&sph[..dim]),
-            Interpolation::Shepard => {
-                for c in 0..dim {
-                    o[c] = if m[0][0] > 0.0 {
-                        b[0][c] / m[0][0]
-                    } else {
-                        0.0
-                    };
-                }
-            }
-            Interpolation::Mls => {
-                let sol = solve(&m, &b, dim + 1);
-                for c in 0..dim {
-                    o[c] = match sol {
-                        Some(s) => s[0][c],
-                        None if m[0][0] > 0.0 => b[0][c] / m[0][0],
-                        None => 0.0,
-                    };
-                }
-            }
-        }
+        point_value(method, dim, &m, &b, &sph, o);
     });
     out
 }
