@@ -93,33 +93,48 @@ fn every_documented_numeric_key_refuses_or_documents_extreme_values() {
         }
         let default = cells[2];
         let numeric = default.starts_with(|c: char| c.is_ascii_digit())
-            || (default == "**required**" && !["kind", "dissipation"].contains(&cells[1].trim_matches('`')));
+            || (default == "**required**"
+                && !["kind", "dissipation"].contains(&cells[1].trim_matches('`')));
         if !numeric {
             continue;
         }
         let row = line;
         for name in cells[1].split(',').map(|k| k.trim().trim_matches('`')) {
-            let key = if section.is_empty() { name.to_string() } else { format!("{section}.{name}") };
+            let key = if section.is_empty() {
+                name.to_string()
+            } else {
+                format!("{section}.{name}")
+            };
             for v in ["-1", "0", "nan", "inf"] {
                 let set = format!("{key}={v}");
                 let r = tsph::case::load_str(&text, &base, std::slice::from_ref(&set));
                 tried += 1;
                 match r {
                     Err(e) => assert!(
-                        e.contains(&key) || e.contains(name) || (!section.is_empty() && e.contains(&section)),
+                        e.contains(&key)
+                            || e.contains(name)
+                            || (!section.is_empty() && e.contains(&section)),
                         "{set}: the error does not name the key: {e}"
                     ),
                     Ok(_) => {
                         let documented = match v {
-                            "0" => ["0:", "(0", "≥ 0", ">= 0", "[0", "0-based"].iter().any(|p| row.contains(p)),
+                            "0" => ["0:", "(0", "≥ 0", ">= 0", "[0", "0-based"]
+                                .iter()
+                                .any(|p| row.contains(p)),
                             "inf" => row.contains("`inf`"),
                             _ => false,
                         };
-                        assert!(documented, "{set} is accepted but its meaning is not documented in: {row}");
+                        assert!(
+                            documented,
+                            "{set} is accepted but its meaning is not documented in: {row}"
+                        );
                     }
                 }
             }
         }
     }
-    assert!(tried > 80, "only {tried} values tried: has the table layout changed?");
+    assert!(
+        tried > 80,
+        "only {tried} values tried: has the table layout changed?"
+    );
 }

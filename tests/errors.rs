@@ -273,7 +273,10 @@ fn a_missing_reference_file_is_an_error() {
             args.extend(["--out", out.to_str().unwrap()]);
         }
         let err = fails(&args, 1);
-        assert!(err.contains("reference.dissipation") && err.contains("file.csv"), "{err}");
+        assert!(
+            err.contains("reference.dissipation") && err.contains("file.csv"),
+            "{err}"
+        );
         assert!(!out.join("summary.json").exists());
     }
 }

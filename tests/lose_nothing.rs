@@ -422,7 +422,10 @@ fn mutated_case_files_and_sets_never_panic() {
         }
     }
     // The mutations must leave enough valid cases for the set-up path to be exercised.
-    assert!(reached > 100, "only {reached} mutated cases reached particle creation");
+    assert!(
+        reached > 100,
+        "only {reached} mutated cases reached particle creation"
+    );
     let keys = [
         "resolution",
         "sph.c0",

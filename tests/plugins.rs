@@ -211,7 +211,10 @@ fn compare_writes_table_and_plots() {
         assert_eq!(csv_record(l).len(), width, "{l}");
     }
     let msph = csv_record(lines[3]);
-    let adjusted = csv_record(lines[0]).iter().position(|c| c == "adjusted").unwrap();
+    let adjusted = csv_record(lines[0])
+        .iter()
+        .position(|c| c == "adjusted")
+        .unwrap();
     assert_eq!(msph[adjusted], "sph.density=\"summation\"", "{}", lines[3]);
     for col in [
         "wall_s",
@@ -282,10 +285,20 @@ fn sweep_over_resolution_trades_cost_for_accuracy() {
     assert!(col(rows[1], "error_velocity_l2") < col(rows[0], "error_velocity_l2"));
     // Cost by a measure that does not depend on the machine's load: twice the resolution needs
     // twice the steps (acoustic CFL), on four times the particles.
-    assert!(col(rows[1], "steps") > 1.8 * col(rows[0], "steps"), "{text}");
+    assert!(
+        col(rows[1], "steps") > 1.8 * col(rows[0], "steps"),
+        "{text}"
+    );
     // A second sweep into the same folder is refused without --force (nothing overwritten).
     let again = tsph_cmd(
-        &["sweep", "cases/tgv2d.toml", "--set", "resolution=16", "--out", out.to_str().unwrap()],
+        &[
+            "sweep",
+            "cases/tgv2d.toml",
+            "--set",
+            "resolution=16",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &[],
     );
     let err = String::from_utf8_lossy(&again.stderr);
@@ -384,9 +397,23 @@ fn compare_resume_reuses_complete_runs() {
     // command says so with a non-zero exit.
     let o = tsph_cmd(
         &[
-            "compare", "cases/tgv2d.toml", "--closure", "none", "--closure", "no_such_closure",
-            "--set", "resolution=22", "--set", "t_end=0.05", "--set", "output.snapshots=false",
-            "--plugin-dir", bins.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume",
+            "compare",
+            "cases/tgv2d.toml",
+            "--closure",
+            "none",
+            "--closure",
+            "no_such_closure",
+            "--set",
+            "resolution=22",
+            "--set",
+            "t_end=0.05",
+            "--set",
+            "output.snapshots=false",
+            "--plugin-dir",
+            bins.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--resume",
         ],
         &[],
     );
@@ -396,10 +423,19 @@ fn compare_resume_reuses_complete_runs() {
     assert!(err.contains("another case or other settings"), "{err}");
     let o = tsph_cmd(
         &[
-            "compare", "cases/tgv2d.toml", "--closure", "no_such_closure",
-            "--out", dir.join("none-ok").to_str().unwrap(),
+            "compare",
+            "cases/tgv2d.toml",
+            "--closure",
+            "no_such_closure",
+            "--out",
+            dir.join("none-ok").to_str().unwrap(),
         ],
         &[],
     );
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

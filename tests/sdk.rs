@@ -84,7 +84,11 @@ fn a_later_pair_stage_reads_a_neighbours_earlier_stage_value() {
     let inside = |k: usize| nb.geom[k * 5 + 3] > 0.0;
     let n = sim.n();
     let count: Vec<f64> = (0..n)
-        .map(|i| (nb.start[i]..nb.start[i + 1]).filter(|&k| inside(k as usize)).count() as f64)
+        .map(|i| {
+            (nb.start[i]..nb.start[i + 1])
+                .filter(|&k| inside(k as usize))
+                .count() as f64
+        })
         .collect();
     assert!(count.iter().all(|&c| c > 10.0));
     assert_eq!(sim.fields[0], count);
@@ -128,7 +132,12 @@ fn a_closure_can_replace_the_hosts_continuity() {
     let mut sim = sim_with::<NoContinuity>("").unwrap();
     // Particles are re-sorted by cell: compare by id.
     let by_id = |sim: &Sim<D2>| {
-        let mut v: Vec<(u64, f64)> = sim.id.iter().copied().zip(sim.rho.iter().copied()).collect();
+        let mut v: Vec<(u64, f64)> = sim
+            .id
+            .iter()
+            .copied()
+            .zip(sim.rho.iter().copied())
+            .collect();
         v.sort_by_key(|x| x.0);
         v
     };
@@ -138,15 +147,26 @@ fn a_closure_can_replace_the_hosts_continuity() {
         let dt = sim.compute_dt();
         sim.advance(dt).unwrap();
     }
-    let changed = by_id(&sim).iter().zip(&rho0).filter(|(a, b)| a != b).count();
+    let changed = by_id(&sim)
+        .iter()
+        .zip(&rho0)
+        .filter(|(a, b)| a != b)
+        .count();
     assert_eq!(changed, 0, "{changed} densities changed");
     let lc = tsph::case::load_str(&case_text(""), std::path::Path::new("t.toml"), &[]).unwrap();
     let mut plain = Sim::<D2>::new(&lc.case).unwrap();
     plain.evaluate(0.0).unwrap();
     let dt = plain.compute_dt();
     plain.advance(dt).unwrap();
-    let changed = by_id(&plain).iter().zip(&rho0).filter(|(a, b)| a != b).count();
-    assert!(changed > 100, "the host's own continuity changed only {changed} densities");
+    let changed = by_id(&plain)
+        .iter()
+        .zip(&rho0)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        changed > 100,
+        "the host's own continuity changed only {changed} densities"
+    );
 }
 
 /// init: an integrated field starts at the particle id; step: it is clipped at 10 and every
@@ -170,7 +190,11 @@ impl Closure for Hooks {
         }
     }
     fn init<D: Dim>(&self, i: &Particle<'_, D>, o: &mut Out<D>) {
-        assert_eq!(o.get(0), -1.0, "init starts from the declared initial value");
+        assert_eq!(
+            o.get(0),
+            -1.0,
+            "init starts from the declared initial value"
+        );
         o.set(0, i.id() as f64);
     }
     fn step<D: Dim>(&self, i: &Particle<'_, D>, o: &mut Out<D>) {
@@ -201,7 +225,10 @@ fn init_and_post_integration_hooks_run_once_each_where_documented() {
     let p1: f64 = sim.vel.iter().zip(&sim.mass).map(|(v, m)| m * v.x).sum();
     let mass: f64 = sim.mass.iter().sum();
     let gained = (p1 - p0) / mass;
-    assert!((gained - steps as f64 * 1e-3).abs() < 1e-12, "Δu = {gained}");
+    assert!(
+        (gained - steps as f64 * 1e-3).abs() < 1e-12,
+        "Δu = {gained}"
+    );
 }
 
 /// Field 0 = |u| in `pre`; field 1 = max over all particles of field 0, read in `post`.
@@ -322,10 +349,14 @@ impl Closure for DeclaredOnly {
 /// when the closure is created.
 #[test]
 fn field_misuse_and_undeclared_phases_are_errors() {
-    for (params, expect) in [("", "is a Scalar field"), ("index = true", "field 3 does not exist")] {
+    for (params, expect) in [
+        ("", "is a Scalar field"),
+        ("index = true", "field 3 does not exist"),
+    ] {
         let lc = tsph::case::load_str(&case_text(""), std::path::Path::new("t.toml"), &[]).unwrap();
         let mut sim = Sim::<D2>::new(&lc.case).unwrap();
-        let p = tsph::closures::Plugin::from_module(tsph_sdk::module_for::<BadField>(), None).unwrap();
+        let p =
+            tsph::closures::Plugin::from_module(tsph_sdk::module_for::<BadField>(), None).unwrap();
         let e = p
             .create(&toml::from_str(params).unwrap(), &sim.scene)
             .map(|inst| sim.attach(inst))
@@ -334,12 +365,25 @@ fn field_misuse_and_undeclared_phases_are_errors() {
         assert!(e.contains(expect), "{params}: {e}");
     }
     for (module, expect) in [
-        (tsph_sdk::module_for::<Undeclared>(), "`post` is implemented but `HAS_POST` is false"),
-        (tsph_sdk::module_for::<DeclaredOnly>(), "`HAS_PRE` is true but `pre` is not implemented"),
+        (
+            tsph_sdk::module_for::<Undeclared>(),
+            "`post` is implemented but `HAS_POST` is false",
+        ),
+        (
+            tsph_sdk::module_for::<DeclaredOnly>(),
+            "`HAS_PRE` is true but `pre` is not implemented",
+        ),
     ] {
         let p = tsph::closures::Plugin::from_module(module, None).unwrap();
-        let scene = tsph_sdk::Scene { dim: 2, dx: 0.04, ..Default::default() };
-        let e = p.create(&toml::Table::new(), &scene).err().expect("refused");
+        let scene = tsph_sdk::Scene {
+            dim: 2,
+            dx: 0.04,
+            ..Default::default()
+        };
+        let e = p
+            .create(&toml::Table::new(), &scene)
+            .err()
+            .expect("refused");
         assert!(e.contains(expect), "{e}");
     }
 }

@@ -3,11 +3,11 @@
 //! (quintic, h = Δx), against the continuum operator it discretises. Fields are one-wavelength
 //! sinusoids so that they are periodic; errors are relative L2 over all particles.
 
+use std::f64::consts::PI;
 use tsph::physics::{forces, ForceIn, Params};
 use tsph::sim::Sim;
 use tsph_sdk::glam::DVec2;
 use tsph_sdk::D2;
-use std::f64::consts::PI;
 
 const N: u64 = 48;
 
@@ -86,7 +86,11 @@ fn continuity_is_minus_rho_div_u() {
     let (sim, mut pr) = lattice();
     pr.continuity_on = true;
     let mut f = uniform(&sim);
-    f.vel = sim.pos.iter().map(|x| DVec2::new((K * x.x).sin(), 0.0)).collect();
+    f.vel = sim
+        .pos
+        .iter()
+        .map(|x| DVec2::new((K * x.x).sin(), 0.0))
+        .collect();
     let (_, drho, _) = run(&sim, &pr, &f);
     let want = sim.pos.iter().map(|x| -K * (K * x.x).cos());
     let e = rel_l2(drho.iter().copied(), want);
@@ -102,12 +106,18 @@ fn pressure_is_minus_grad_p_over_rho() {
     let mut f = uniform(&sim);
     f.p = sim.pos.iter().map(|x| (K * x.x).sin()).collect();
     let (acc, _, _) = run(&sim, &pr, &f);
-    let e = rel_l2(acc.iter().map(|a| a.x), sim.pos.iter().map(|x| -K * (K * x.x).cos()));
+    let e = rel_l2(
+        acc.iter().map(|a| a.x),
+        sim.pos.iter().map(|x| -K * (K * x.x).cos()),
+    );
     assert!(e < 0.01, "relative L2 error {e}");
     assert!(acc.iter().all(|a| a.y.abs() < 1e-9));
     f.p = vec![3.0; sim.n()];
     let (acc, _, _) = run(&sim, &pr, &f);
-    assert!(acc.iter().all(|a| a.length() < 1e-9), "uniform pressure pushes");
+    assert!(
+        acc.iter().all(|a| a.length() < 1e-9),
+        "uniform pressure pushes"
+    );
 }
 
 /// Relative L2 error of a viscous form against ν∇²u for the shear u = (sin ky, 0).
@@ -117,7 +127,11 @@ fn viscous_error(form: tsph::case::ViscosityForm, h_over_dx: f64) -> f64 {
     pr.viscosity = form;
     pr.nu = 0.01;
     let mut f = uniform(&sim);
-    f.vel = sim.pos.iter().map(|x| DVec2::new((K * x.y).sin(), 0.0)).collect();
+    f.vel = sim
+        .pos
+        .iter()
+        .map(|x| DVec2::new((K * x.y).sin(), 0.0))
+        .collect();
     let (acc, _, _) = run(&sim, &pr, &f);
     let want = sim.pos.iter().map(|x| -0.01 * K * K * (K * x.y).sin());
     rel_l2(acc.iter().map(|a| a.x), want)
@@ -133,8 +147,14 @@ fn viscosity_is_nu_laplacian_u_in_both_forms() {
     use tsph::case::ViscosityForm::{MonaghanCleary, Morris};
     let e = viscous_error(Morris, 1.0);
     assert!(e < 0.02, "Morris: relative L2 error {e}");
-    let m: Vec<f64> = [1.0, 1.3, 1.6].iter().map(|&h| viscous_error(MonaghanCleary, h)).collect();
-    assert!(m[2] < 0.05 && m[2] < m[1] && m[1] < m[0] && m[0] < 0.25, "Monaghan–Cleary: {m:?}");
+    let m: Vec<f64> = [1.0, 1.3, 1.6]
+        .iter()
+        .map(|&h| viscous_error(MonaghanCleary, h))
+        .collect();
+    assert!(
+        m[2] < 0.05 && m[2] < m[1] && m[1] < m[0] && m[0] < 0.25,
+        "Monaghan–Cleary: {m:?}"
+    );
 }
 
 /// With the renormalised (here exact) density gradient, δ-SPH's diffusion of a smooth density
@@ -147,7 +167,11 @@ fn delta_sph_leaves_a_resolved_density_field_alone() {
     let (sim, mut pr) = lattice();
     pr.delta = 0.1 * pr.h * pr.c0;
     let mut f = uniform(&sim);
-    f.rho = sim.pos.iter().map(|x| 1.0 + 0.01 * (K * x.x).sin()).collect();
+    f.rho = sim
+        .pos
+        .iter()
+        .map(|x| 1.0 + 0.01 * (K * x.x).sin())
+        .collect();
     f.grad_rho = sim
         .pos
         .iter()
@@ -174,7 +198,11 @@ fn artificial_viscosity_dissipates_and_ignores_receding_pairs() {
     f.vel = vec![DVec2::new(0.3, -0.2); sim.n()];
     let (acc, _, _) = run(&sim, &pr, &f);
     assert!(acc.iter().all(|a| a.length() < 1e-12));
-    f.vel = sim.pos.iter().map(|x| DVec2::new(-(K * x.x).sin(), 0.0)).collect();
+    f.vel = sim
+        .pos
+        .iter()
+        .map(|x| DVec2::new(-(K * x.x).sin(), 0.0))
+        .collect();
     let (acc, _, _) = run(&sim, &pr, &f);
     let power: f64 = acc.iter().zip(&f.vel).map(|(a, v)| a.dot(*v)).sum();
     assert!(power < 0.0, "AV power {power}");
@@ -201,7 +229,10 @@ fn shifting_restores_a_displaced_particle_and_is_capped() {
     pr.shifting = 0.5;
     let f = uniform(&sim);
     let (_, _, shift) = run(&sim, &pr, &f);
-    assert!(shift.iter().all(|s| s.length() < 1e-10), "shift on a perfect lattice");
+    assert!(
+        shift.iter().all(|s| s.length() < 1e-10),
+        "shift on a perfect lattice"
+    );
     // Displace one particle and rebuild its geometry.
     let dx = 1.0 / N as f64;
     let k0 = sim.n() / 2;
@@ -211,7 +242,11 @@ fn shifting_restores_a_displaced_particle_and_is_capped() {
     let k = sim.id.iter().position(|&i| i == id0).unwrap();
     let f = uniform(&sim);
     let (_, _, shift) = run(&sim, &pr, &f);
-    assert!(shift[k].x < 0.0 && shift[k].x.abs() > 10.0 * shift[k].y.abs(), "{}", shift[k]);
+    assert!(
+        shift[k].x < 0.0 && shift[k].x.abs() > 10.0 * shift[k].y.abs(),
+        "{}",
+        shift[k]
+    );
     pr.shifting = 1e6;
     let (_, _, shift) = run(&sim, &pr, &f);
     let cap = 0.5 * pr.u_ref;

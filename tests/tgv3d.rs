@@ -30,7 +30,15 @@ fn dns_energy(curve: &tsph::reference::Curve, t: f64) -> f64 {
     e
 }
 
-fn run_at(res: u32) -> (Vec<f64>, Vec<f64>, Vec<f64>, serde_json::Value, std::path::PathBuf) {
+fn run_at(
+    res: u32,
+) -> (
+    Vec<f64>,
+    Vec<f64>,
+    Vec<f64>,
+    serde_json::Value,
+    std::path::PathBuf,
+) {
     let out = tmp(&format!("tgv3d-re100-{res}"));
     let s = run_case(
         &root().join("cases/tgv3d-re100.toml"),
@@ -40,7 +48,13 @@ fn run_at(res: u32) -> (Vec<f64>, Vec<f64>, Vec<f64>, serde_json::Value, std::pa
     )
     .unwrap();
     let e = out.join("energy.csv");
-    (column(&e, "t"), column(&e, "kinetic_energy"), column(&e, "dissipation"), s, out)
+    (
+        column(&e, "t"),
+        column(&e, "kinetic_energy"),
+        column(&e, "dissipation"),
+        s,
+        out,
+    )
 }
 
 /// E(t) within 12 % of the DNS at 24³ over t ≤ 6, its error at least 40 % smaller than at 16³
@@ -67,7 +81,11 @@ fn tgv3d_re100_converges_to_the_dns() {
     assert!(w24 < 0.12, "24³: max |E/E_DNS − 1| = {w24}");
     assert!(w24 < 0.6 * w16, "no convergence: 16³ {w16}, 24³ {w24}");
     // The DNS ε itself changes by 70 % over the run; a frozen solver has ε = 0.
-    for (ti, ei) in t.iter().zip(&eps).filter(|(ti, _)| (3.0..=5.95).contains(*ti)) {
+    for (ti, ei) in t
+        .iter()
+        .zip(&eps)
+        .filter(|(ti, _)| (3.0..=5.95).contains(*ti))
+    {
         let r = curve.at(*ti).unwrap();
         assert!((ei / r - 1.0).abs() < 0.12, "t = {ti}: ε = {ei}, DNS {r}");
     }
@@ -98,8 +116,16 @@ fn tgv3d_re1600_case_reports_reference_errors_and_spectrum() {
         None,
     )
     .unwrap();
-    for k in ["dissipation_l2", "dissipation_peak", "dissipation_peak_time"] {
-        assert!(s["errors"][k].as_f64().is_some_and(f64::is_finite), "errors.{k}: {}", s["errors"]);
+    for k in [
+        "dissipation_l2",
+        "dissipation_peak",
+        "dissipation_peak_time",
+    ] {
+        assert!(
+            s["errors"][k].as_f64().is_some_and(f64::is_finite),
+            "errors.{k}: {}",
+            s["errors"]
+        );
     }
     assert!(s["spectrum"]["slope"].as_f64().is_some_and(f64::is_finite));
     assert!(out.join(s["spectrum"]["file"].as_str().unwrap()).is_file());

@@ -509,23 +509,48 @@ fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
         ("sph.h_over_dx", c.sph.h_over_dx, Positive),
         ("sph.c0", c.sph.c0, Positive),
         ("sph.delta_sph", c.sph.delta_sph, NonNegative),
-        ("sph.artificial_viscosity", c.sph.artificial_viscosity, NonNegative),
+        (
+            "sph.artificial_viscosity",
+            c.sph.artificial_viscosity,
+            NonNegative,
+        ),
         ("sph.shifting", c.sph.shifting, NonNegative),
         // A negative or NaN skin would make the list radius smaller than the support and drop
         // pairs silently; above 1 the list only grows.
         ("sph.verlet_skin", c.sph.verlet_skin, Closed(0.0, 1.0)),
         ("eos.gamma", c.eos.gamma, AtLeast(1.0)),
-        ("eos.background_pressure", c.eos.background_pressure, NonNegative),
+        (
+            "eos.background_pressure",
+            c.eos.background_pressure,
+            NonNegative,
+        ),
         ("time.cfl", c.time.cfl, UpTo(2.0)),
         ("time.viscous", c.time.viscous, Positive),
         ("time.force", c.time.force, Positive),
-        ("time.energy_growth_limit", c.time.energy_growth_limit, NonNegative),
+        (
+            "time.energy_growth_limit",
+            c.time.energy_growth_limit,
+            NonNegative,
+        ),
         ("time.dt_max", c.time.dt_max, NonNegative),
         ("output.every", c.output.every, Positive),
-        ("output.snapshot_every", c.output.snapshot_every, NonNegative),
-        ("checkpoint.every_minutes", c.checkpoint.every_minutes, NonNegative),
+        (
+            "output.snapshot_every",
+            c.output.snapshot_every,
+            NonNegative,
+        ),
+        (
+            "checkpoint.every_minutes",
+            c.checkpoint.every_minutes,
+            NonNegative,
+        ),
     ];
-    keys.extend(c.spectrum.times.iter().map(|&t| ("spectrum.times", t, NonNegative)));
+    keys.extend(
+        c.spectrum
+            .times
+            .iter()
+            .map(|&t| ("spectrum.times", t, NonNegative)),
+    );
     keys
 }
 

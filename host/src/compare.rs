@@ -264,7 +264,10 @@ fn columns(rows: &[Row]) -> Vec<(String, String, bool)> {
     for k in keys {
         cols.push((format!("error_{k}"), format!("errors.{k}"), true));
     }
-    if rows.iter().any(|r| r.num("conservation.momentum_drift").is_some()) {
+    if rows
+        .iter()
+        .any(|r| r.num("conservation.momentum_drift").is_some())
+    {
         cols.push((
             "momentum_drift".to_string(),
             "conservation.momentum_drift".to_string(),
@@ -339,7 +342,11 @@ pub fn write_tables(
             csv_field(&r.status),
             csv_field(&verdict)
         );
-        let _ = write!(md, "| {} | {} | {} | {verdict} |", r.label, r.closure, r.status);
+        let _ = write!(
+            md,
+            "| {} | {} | {} | {verdict} |",
+            r.label, r.closure, r.status
+        );
         let mut best_in = Vec::new();
         for (k, c) in cols.iter().enumerate() {
             let v = r.num(&c.1);
@@ -771,7 +778,10 @@ pub fn sweep(
             if batch.resume {
                 let reuse = finished(&label, case_path, cl.as_deref(), combo, plugin_dirs, &dir);
                 if let Some(mut row) = reuse {
-                    eprintln!("tsph: {label}: reusing the complete run in {}", dir.display());
+                    eprintln!(
+                        "tsph: {label}: reusing the complete run in {}",
+                        dir.display()
+                    );
                     row.sets = combo.clone();
                     rows.push(row);
                     continue;

@@ -576,7 +576,10 @@ impl<'a, D: Dim> Driver<'a, D> {
 }
 
 /// Restores the state and loop counters of a checkpoint into a freshly built `sim`.
-fn restore<D: Dim>(sim: &mut Sim<D>, (h, arrays): &Restart) -> Result<(LoopState, Vec<Diag>), String> {
+fn restore<D: Dim>(
+    sim: &mut Sim<D>,
+    (h, arrays): &Restart,
+) -> Result<(LoopState, Vec<Diag>), String> {
     if h.dim as usize != D::D || h.n as usize != sim.n() {
         return Err(format!(
             "checkpoint holds {} particles in {}D; the case gives {} in {}D",

@@ -486,16 +486,22 @@ pub fn forces<D: Dim>(
                     }
                     let vdotx = dv.dot_(dx);
                     if alpha_h_c != 0.0 {
-                        coef += terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
+                        coef +=
+                            terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
                     }
                     if pr.viscosity_on {
                         let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
                         match pr.viscosity {
                             ViscosityForm::Morris => {
-                                a += dv * terms::viscosity_morris(mj, rhoi, nui, rhoj, nuj, r2, f, eta2);
+                                a += dv
+                                    * terms::viscosity_morris(
+                                        mj, rhoi, nui, rhoj, nuj, r2, f, eta2,
+                                    );
                             }
                             ViscosityForm::MonaghanCleary => {
-                                coef += terms::viscosity_mcg(mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2);
+                                coef += terms::viscosity_mcg(
+                                    mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2,
+                                );
                             }
                         }
                     }

@@ -4,9 +4,9 @@
 //! right-hand side to the next is the scheme's (`crate::scheme`; today kick–drift–kick).
 
 use crate::case::Case;
-use crate::flow;
 use crate::checkpoint::Array;
 use crate::closures::{ChunkBufs, Instance, PhaseIn};
+use crate::flow;
 use crate::kernel::Kernel;
 use crate::neighbours::{self, Grid, Neighbours, CHUNK};
 use crate::physics::{self, Derived, DerivedNeeds, ForceIn, Params};
@@ -488,7 +488,11 @@ impl<D: Dim> Sim<D> {
                 rho: &self.rho,
                 p: &self.p,
                 mass: &self.mass,
-                nu_t: if self.pr.nu_t_applied { &self.nu_t } else { &[] },
+                nu_t: if self.pr.nu_t_applied {
+                    &self.nu_t
+                } else {
+                    &[]
+                },
                 grad_rho: &self.derived.grad_rho,
             };
             physics::forces::<D>(

@@ -139,7 +139,10 @@ pub fn evaluate<D: Dim>(obj: &ClosureBox, inp: &Inputs<D>) -> Result<Outputs<D>,
     }
     let mut total: Option<Outputs<D>> = None;
     let mut phases = vec![phase::INIT, phase::PRE];
-    phases.extend(std::iter::repeat_n(phase::PAIR, sp.pair_stages.max(1) as usize));
+    phases.extend(std::iter::repeat_n(
+        phase::PAIR,
+        sp.pair_stages.max(1) as usize,
+    ));
     phases.push(phase::POST);
     for (k, p) in phases.into_iter().enumerate() {
         if sp.phases & (1 << p) == 0 {
@@ -217,11 +220,15 @@ pub fn galilean<D: Dim>(obj: &ClosureBox, cloud: &Inputs<D>) -> Result<f64, Stri
     let mut cmp = |x: &[f64], y: &[f64]| {
         let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if scale > 0.0 {
-            let d = x.iter().zip(y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+            let d = x
+                .iter()
+                .zip(y)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
             worst = worst.max(d / scale);
         }
     };
-    let flat = |v: &[D::V]| -> Vec<f64> { v.iter().flat_map(|x| (0..D::D).map(|c| x.get(c))).collect() };
+    let flat =
+        |v: &[D::V]| -> Vec<f64> { v.iter().flat_map(|x| (0..D::D).map(|c| x.get(c))).collect() };
     cmp(&flat(&a.acc), &flat(&b.acc));
     cmp(&a.drho, &b.drho);
     cmp(&flat(&a.shift), &flat(&b.shift));
@@ -263,7 +270,14 @@ pub fn chunking<D: Dim>(obj: &ClosureBox, cloud: &Inputs<D>) -> Result<bool, Str
     let sp = spec(obj);
     let n = cloud.id.len();
     let mid = n / 3;
-    for p in [phase::INIT, phase::PRE, phase::PAIR, phase::POST, phase::DT, phase::STEP] {
+    for p in [
+        phase::INIT,
+        phase::PRE,
+        phase::PAIR,
+        phase::POST,
+        phase::DT,
+        phase::STEP,
+    ] {
         if sp.phases & (1 << p) == 0 {
             continue;
         }
@@ -271,7 +285,9 @@ pub fn chunking<D: Dim>(obj: &ClosureBox, cloud: &Inputs<D>) -> Result<bool, Str
         let a = run_phase_range(obj, cloud, p, (0, mid))?;
         let b = run_phase_range(obj, cloud, p, (mid, n))?;
         let bits = |v: &[D::V]| -> Vec<u64> {
-            v.iter().flat_map(|x| (0..D::D).map(|c| x.get(c).to_bits())).collect()
+            v.iter()
+                .flat_map(|x| (0..D::D).map(|c| x.get(c).to_bits()))
+                .collect()
         };
         let join = |x: &[D::V], y: &[D::V]| [x, y].concat();
         if bits(&whole.acc) != bits(&join(&a.acc, &b.acc))

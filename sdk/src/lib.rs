@@ -34,8 +34,8 @@
 
 pub mod abi;
 pub mod conformance;
-pub mod eddy;
 pub mod dim;
+pub mod eddy;
 pub mod meta;
 mod rng;
 
@@ -43,9 +43,8 @@ pub use abi_stable;
 pub use dim::{Dim, Matrix, Vector, D2, D3};
 pub use glam;
 pub use meta::{
-    HostTerms, ReduceOp, Reduction,
-    phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, Info, Needs, ParamDoc, Requires,
-    Scene, Spec,
+    phase, DensityMode, FieldDecl, FieldKind, FieldMode, Gradient, HostTerms, Info, Needs,
+    ParamDoc, ReduceOp, Reduction, Requires, Scene, Spec,
 };
 pub use serde;
 pub use toml;
@@ -495,7 +494,9 @@ impl<D: Dim> Out<'_, D> {
     fn slot(&self, k: usize, want: FieldKind) -> usize {
         match self.layout.kinds.get(k) {
             Some(&kind) if kind == want => self.layout.offsets[k],
-            Some(&kind) => panic!("own field {k} is a {kind:?} field, written or read as a {want:?}"),
+            Some(&kind) => {
+                panic!("own field {k} is a {kind:?} field, written or read as a {want:?}")
+            }
             None => panic!(
                 "own field {k} does not exist (the closure's Spec declares {} fields)",
                 self.layout.kinds.len()
@@ -801,10 +802,14 @@ pub fn info_of<C: Closure>(version: &str) -> Result<Info, String> {
 /// naming the key.
 pub fn mixing_length(metres: f64, in_dx: f64, dx: f64) -> Result<f64, String> {
     if !(metres.is_finite() && metres >= 0.0) {
-        return Err(format!("mixing_length must be finite and >= 0, got {metres}"));
+        return Err(format!(
+            "mixing_length must be finite and >= 0, got {metres}"
+        ));
     }
     if !(in_dx.is_finite() && in_dx >= 0.0) {
-        return Err(format!("mixing_length_dx must be finite and >= 0, got {in_dx}"));
+        return Err(format!(
+            "mixing_length_dx must be finite and >= 0, got {in_dx}"
+        ));
     }
     Ok(if metres > 0.0 { metres } else { in_dx * dx })
 }
@@ -854,7 +859,10 @@ pub fn create<C: Closure>(params_toml: &str, scene_json: &str) -> Result<Closure
     }
     for r in &spec.reductions {
         if spec.fields.get(r.field).map(|f| f.kind) != Some(FieldKind::Scalar) {
-            return Err(format!("reduction of field {} needs a declared scalar field", r.field));
+            return Err(format!(
+                "reduction of field {} needs a declared scalar field",
+                r.field
+            ));
         }
     }
     let ncomp2: Vec<usize> = spec.fields.iter().map(|f| f.kind.components(2)).collect();
@@ -892,7 +900,9 @@ impl<C: Closure> Adapter<C> {
     /// crossing for nothing and usually means a typo in a method name.
     fn check_phases(&self) -> Result<(), String> {
         let names = ["pre", "pair", "post", "dt_max", "step", "init"];
-        let consts = ["HAS_PRE", "HAS_PAIR", "HAS_POST", "HAS_DT", "HAS_STEP", "HAS_INIT"];
+        let consts = [
+            "HAS_PRE", "HAS_PAIR", "HAS_POST", "HAS_DT", "HAS_STEP", "HAS_INIT",
+        ];
         for (p, (name, konst)) in names.iter().zip(consts).enumerate() {
             let declared = self.spec.phases & (1 << p) != 0;
             DEFAULT_RAN.with(|d| d.set(false));

@@ -125,7 +125,9 @@ pub fn run_phase<D: Dim>(
     let sp = spec(obj);
     let n = inp.id.len();
     chunk_call(inp, &sp, phase, (0, n), |ci, co| {
-        obj.run_chunk(ci, co).into_result().map_err(|e| e.to_string())
+        obj.run_chunk(ci, co)
+            .into_result()
+            .map_err(|e| e.to_string())
     })
 }
 
@@ -138,7 +140,9 @@ pub fn run_phase_range<D: Dim>(
 ) -> Result<Outputs<D>, String> {
     let sp = spec(obj);
     chunk_call(inp, &sp, phase, range, |ci, co| {
-        obj.run_chunk(ci, co).into_result().map_err(|e| e.to_string())
+        obj.run_chunk(ci, co)
+            .into_result()
+            .map_err(|e| e.to_string())
     })
 }
 
@@ -305,13 +309,17 @@ pub(crate) fn probe<C: crate::Closure>(
     let r = if dim == 3 {
         let inp = probe_inputs::<crate::D3>(&scene, sp);
         chunk_call(&inp, sp, phase, (0, 2), |ci, co| {
-            crate::guarded(|| adapter.run::<crate::D3>(ci, co)).into_result().map_err(|e| e.to_string())
+            crate::guarded(|| adapter.run::<crate::D3>(ci, co))
+                .into_result()
+                .map_err(|e| e.to_string())
         })
         .map(|_| ())
     } else {
         let inp = probe_inputs::<crate::D2>(&scene, sp);
         chunk_call(&inp, sp, phase, (0, 2), |ci, co| {
-            crate::guarded(|| adapter.run::<crate::D2>(ci, co)).into_result().map_err(|e| e.to_string())
+            crate::guarded(|| adapter.run::<crate::D2>(ci, co))
+                .into_result()
+                .map_err(|e| e.to_string())
         })
         .map(|_| ())
     };

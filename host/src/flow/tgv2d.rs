@@ -3,8 +3,8 @@
 //! k = 2π·modes/L, b = −2k²ν; E = U²/4 e^{2bt}.
 
 use super::{viscosity, Flow, State};
-use crate::slope;
 use crate::case::Case;
+use crate::slope;
 use serde_json::{json, Map, Value};
 use std::f64::consts::PI;
 
@@ -41,8 +41,8 @@ impl Flow for TaylorGreen2d {
         let (a, b) = Self::velocity(case, x[0], x[1], 0.0);
         let (kk, _) = Self::wavenumber_and_rate(case);
         let u0 = case.flow.velocity;
-        let p = -case.fluid.rho0 * u0 * u0 / 4.0
-            * ((2.0 * kk * x[0]).cos() + (2.0 * kk * x[1]).cos());
+        let p =
+            -case.fluid.rho0 * u0 * u0 / 4.0 * ((2.0 * kk * x[0]).cos() + (2.0 * kk * x[1]).cos());
         ([a, b, 0.0], p)
     }
     fn exact_energy(&self, case: &Case, t: f64) -> Option<f64> {
@@ -61,7 +61,10 @@ impl Flow for TaylorGreen2d {
         let ln_e: Vec<f64> = rows.iter().map(|r| r.1.ln()).collect();
         let exact_rate = 2.0 * Self::wavenumber_and_rate(case).1;
         if exact_rate != 0.0 {
-            errors.insert("decay_rate".into(), json!(slope(&t, &ln_e) / exact_rate - 1.0));
+            errors.insert(
+                "decay_rate".into(),
+                json!(slope(&t, &ln_e) / exact_rate - 1.0),
+            );
         }
         let (t_end, e_end) = *rows.last().unwrap();
         if let Some(exact) = self.exact_energy(case, t_end).filter(|e| *e > 0.0) {

@@ -52,11 +52,7 @@ impl<D: Dim> Scheme<D> for WcsphKdk {
         }
         for k in 0..sim.fields.len() {
             if sim.closure.as_ref().unwrap().integrated(k) {
-                let (f, fh, rt) = (
-                    &mut sim.fields[k],
-                    &mut sim.fields_half[k],
-                    &sim.rates[k],
-                );
+                let (f, fh, rt) = (&mut sim.fields[k], &mut sim.fields_half[k], &sim.rates[k]);
                 fh.par_iter_mut()
                     .zip(f.par_iter_mut())
                     .zip(rt.par_iter())

@@ -118,9 +118,15 @@ mod tests {
 
     #[test]
     fn parameters_unknown_key_is_rejected_by_name() {
-        let e = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>("mixing_lenght = 0.1").unwrap_err();
+        let e = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "mixing_lenght = 0.1",
+        )
+        .unwrap_err();
         assert!(e.contains("mixing_lenght"), "{e}");
-        let p = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>("mixing_length = 0.1").unwrap();
+        let p = tsph_sdk::parse_params::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "mixing_length = 0.1",
+        )
+        .unwrap();
         assert_eq!(p.mixing_length, 0.1);
     }
 

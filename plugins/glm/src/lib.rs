@@ -153,12 +153,7 @@ impl Closure for Glm {
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
         let lm = tsph_sdk::mixing_length(p.mixing_length, p.mixing_length_dx, scene.dx)?;
-        for (k, v) in [
-            ("c1", p.c1),
-            ("c2", p.c2),
-            ("c0", p.c0),
-            ("c_mu", p.c_mu),
-        ] {
+        for (k, v) in [("c1", p.c1), ("c2", p.c2), ("c0", p.c0), ("c_mu", p.c_mu)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{k} must be finite and >= 0, got {v}"));
             }
