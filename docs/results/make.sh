@@ -39,7 +39,7 @@ if [ -z "${SKIP_3D:-}" ]; then
   step tgv3d $T compare cases/tgv3d.toml $ALL $NOSNAP --out $R/tgv3d --force
 fi
 fresh bench
-bench() { $T bench --repeat 3 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
+bench() { $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
 step bench bench
 # Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
 # energy/spectrum files, drop the bulky state.

@@ -122,7 +122,7 @@ def bench():
     body = [[r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
              sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}']
             for r in b["rows"]]
-    return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']}`, median of "
+    return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']} --scale {b['scale']:g}`, median of "
             f"{b['repeat']} timings; {m['cpu']}, {m['logical_cpus']} logical CPUs, tsph "
             f"{m['git_commit']}; plain WCSPH, one pair pass per step):\n\n" + table(
                 ["case", "threads", "particles", "particle-steps/s", "pair interactions/s",

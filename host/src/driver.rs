@@ -269,25 +269,35 @@ impl<'a, D: Dim> Driver<'a, D> {
     /// A blow-up or a bad closure time-step bound after step `step` (0: the initial state).
     fn check(&self) -> Result<(), Stop> {
         let sim = &self.sim;
-        let at = if sim.step == 0 {
-            "step 0".to_string()
-        } else {
-            format!("step {}, t = {:.6}", sim.step, sim.t)
-        };
+        let with_t = sim.step != 0;
         if let Some(bad) = sim.check_state() {
             return Err(Stop {
                 status: "unstable",
-                message: format!("unstable at {at}{}: {}", self.closure_name, bad.detail),
+                message: format!("unstable at {}: {}", self.at(with_t), bad.detail),
                 instability: Some(bad),
             });
         }
         if !(sim.closure_dt > 0.0) {
             return Err(Stop::failed(format!(
-                "failed at {at}{}: the closure's time-step bound is {} (must be > 0)",
-                self.closure_name, sim.closure_dt
+                "failed at {}: the closure's time-step bound is {} (must be > 0)",
+                self.at(with_t),
+                sim.closure_dt
             )));
         }
         Ok(())
+    }
+
+    /// Where the run is, for messages: "step N, t = … (closure `x`)" (only built on an error,
+    /// not on every step).
+    fn at(&self, with_t: bool) -> String {
+        if with_t {
+            format!(
+                "step {}, t = {:.6}{}",
+                self.sim.step, self.sim.t, self.closure_name
+            )
+        } else {
+            format!("step {}{}", self.sim.step, self.closure_name)
+        }
     }
 
     /// The evaluation before the first step, the first energy row, snapshot and spectra.
@@ -320,15 +330,16 @@ impl<'a, D: Dim> Driver<'a, D> {
     fn next_dt(&self) -> Result<f64, Stop> {
         let (sim, st, case) = (&self.sim, &self.st, &self.lc.case);
         let mut dt = sim.compute_dt();
-        let at = format!("step {}, t = {:.6}{}", sim.step, sim.t, self.closure_name);
         if !dt.is_finite() || dt <= 0.0 {
             return Err(Stop::failed(format!(
-                "unstable at {at}: non-finite velocity or acceleration (dt = {dt})"
+                "unstable at {}: non-finite velocity or acceleration (dt = {dt})",
+                self.at(true)
             )));
         }
         if dt < 1e-6 * st.dt0 {
             return Err(Stop::failed(format!(
-                "unstable at {at}: dt collapsed to {dt:.3e} (initial {:.3e})",
+                "unstable at {}: dt collapsed to {dt:.3e} (initial {:.3e})",
+                self.at(true),
                 st.dt0
             )));
         }
@@ -362,17 +373,18 @@ impl<'a, D: Dim> Driver<'a, D> {
             .first()
             .map(|r| r.kinetic_energy)
             .unwrap_or(d.kinetic_energy);
-        let at = format!("step {}, t = {:.6}{}", sim.step, sim.t, self.closure_name);
         let limit = case.time.energy_growth_limit;
         if limit > 0.0 && d.kinetic_energy > limit * e0 {
             return Err(Stop::failed(format!(
-                "unstable at {at}: kinetic energy grew to {:.3}× its initial value (limit time.energy_growth_limit = {limit})",
+                "unstable at {}: kinetic energy grew to {:.3}× its initial value (limit time.energy_growth_limit = {limit})",
+                self.at(true),
                 d.kinetic_energy / e0
             )));
         }
         if !d.kinetic_energy.is_finite() {
             return Err(Stop::failed(format!(
-                "unstable at {at}: kinetic energy is not finite"
+                "unstable at {}: kinetic energy is not finite",
+                self.at(true)
             )));
         }
         self.energy.row(&d)?;

@@ -1,6 +1,6 @@
 //! `tsph`: the command line. Parses arguments and calls the library; no physics here.
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tsph::closures::{Plugin, SearchPath};
@@ -15,6 +15,31 @@ use tsph::{RunError, RunOptions};
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
+}
+
+/// What `compare` and `sweep` do with earlier runs, and when a run counts as accurate.
+#[derive(Args)]
+struct BatchArgs {
+    /// Reuse variants whose folder under --out already holds a complete run of the same
+    /// effective case (other runs are made again).
+    #[arg(long)]
+    resume: bool,
+    /// Overwrite earlier runs under --out.
+    #[arg(long)]
+    force: bool,
+    /// A complete run with |error| above this is `wrong` in the verdict column.
+    #[arg(long, default_value_t = 0.1)]
+    tolerance: f64,
+}
+
+impl BatchArgs {
+    fn batch(&self) -> tsph::compare::Batch {
+        tsph::compare::Batch {
+            force: self.force,
+            resume: self.resume,
+            tolerance: self.tolerance,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -71,16 +96,8 @@ enum Cmd {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Reuse closures whose folder under --out already holds a complete run of the same
-        /// effective case (other runs are made again).
-        #[arg(long)]
-        resume: bool,
-        /// Overwrite earlier runs under --out.
-        #[arg(long)]
-        force: bool,
-        /// A complete run with |error| above this is `wrong` in the verdict column.
-        #[arg(long, default_value_t = 0.1)]
-        tolerance: f64,
+        #[command(flatten)]
+        batch: BatchArgs,
     },
     /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
     Sweep {
@@ -98,15 +115,8 @@ enum Cmd {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Reuse variants whose folder already holds a complete run of the same effective case.
-        #[arg(long)]
-        resume: bool,
-        /// Overwrite earlier runs under --out.
-        #[arg(long)]
-        force: bool,
-        /// A complete run with |error| above this is `wrong` in the verdict column.
-        #[arg(long, default_value_t = 0.1)]
-        tolerance: f64,
+        #[command(flatten)]
+        batch: BatchArgs,
     },
     /// List the closure plugins found on the search path.
     Plugins {
@@ -161,22 +171,9 @@ fn main() -> ExitCode {
             sets,
             plugin_dirs,
             out,
-            resume,
-            force,
-            tolerance,
+            batch,
         } => report(
-            tsph::compare::compare(
-                &case,
-                &closures,
-                &sets,
-                &plugin_dirs,
-                &out,
-                &tsph::compare::Batch {
-                    force,
-                    resume,
-                    tolerance,
-                },
-            ),
+            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out, &batch.batch()),
             &out,
             "compare.md",
         ),
@@ -186,22 +183,9 @@ fn main() -> ExitCode {
             sets,
             plugin_dirs,
             out,
-            resume,
-            force,
-            tolerance,
+            batch,
         } => report(
-            tsph::compare::sweep(
-                &case,
-                &closures,
-                &sets,
-                &plugin_dirs,
-                &out,
-                &tsph::compare::Batch {
-                    force,
-                    resume,
-                    tolerance,
-                },
-            ),
+            tsph::compare::sweep(&case, &closures, &sets, &plugin_dirs, &out, &batch.batch()),
             &out,
             "sweep.md",
         ),

@@ -135,11 +135,8 @@ pub struct Sim<D: Dim> {
     pub initialised: bool,
     /// The time-integration scheme (`Sim::advance` delegates to it).
     pub scheme: &'static dyn crate::scheme::Scheme<D>,
-}
-
-/// Kinematic viscosity from the Reynolds number (0 for `inf`).
-pub fn nu_of(case: &Case) -> f64 {
-    flow::viscosity(case)
+    /// Output buffers of the closure's step phase (acc = Δv, drho, shift), kept between steps.
+    step_scratch: (Vec<D::V>, Vec<f64>, Vec<D::V>),
 }
 
 /// The scene a case sets up (what closures are told), without building particles.
@@ -161,7 +158,7 @@ pub fn scene_of(case: &Case) -> Scene {
         box_size: size,
         rho0: case.fluid.rho0,
         c0: case.sph.c0,
-        nu: nu_of(case),
+        nu: flow::viscosity(case),
         gamma: case.eos.gamma,
         background_pressure: case.eos.background_pressure,
         density: case.sph.density,
@@ -181,6 +178,45 @@ pub fn box_edge(case: &Case) -> f64 {
     flow::of(case).box_size(case)[0]
 }
 
+/// Particles on the lattice with the flow's initial velocity and the density of its initial
+/// pressure (inverse EOS); the seeded perturbation moves the particles only.
+fn initial_particles<D: Dim>(
+    case: &Case,
+    grid: &Grid,
+    pr: &Params,
+    dx: f64,
+) -> (Vec<D::V>, Vec<D::V>, Vec<f64>) {
+    let (dim, n1) = (D::D, case.resolution as usize);
+    let n = n1.pow(dim as u32);
+    let the_flow = flow::of(case);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case.seed);
+    let (mut pos, mut vel, mut rho) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    for idx in 0..n {
+        let mut x3 = [0.0; 3];
+        let mut rest = idx;
+        for c in x3.iter_mut().take(dim) {
+            *c = ((rest % n1) as f64 + 0.5) * dx;
+            rest /= n1;
+        }
+        let (v3, p) = the_flow.initial(case, x3);
+        let mut x = D::V::from_slice_(&x3);
+        if case.flow.perturbation > 0.0 {
+            for d in 0..dim {
+                let s: f64 = rng.random::<f64>() * 2.0 - 1.0;
+                x.set(d, x.get(d) + s * case.flow.perturbation * dx);
+            }
+        }
+        pos.push(grid.wrap(x));
+        vel.push(D::V::from_slice_(&v3));
+        rho.push(pr.density(p + pr.pb));
+    }
+    (pos, vel, rho)
+}
+
 impl<D: Dim> Sim<D> {
     /// Sets up particles on a lattice with the case's initial field. The closure is attached
     /// afterwards with [`Sim::attach`].
@@ -197,7 +233,7 @@ impl<D: Dim> Sim<D> {
         }
         let skin = case.sph.verlet_skin * kernel.support;
         let grid = Grid::new(dim, size, kernel.support + skin)?;
-        let nu = nu_of(case);
+        let nu = flow::viscosity(case);
         let pr = Params {
             dim,
             h,
@@ -220,38 +256,9 @@ impl<D: Dim> Sim<D> {
             viscosity_on: nu > 0.0,
         };
         let n = n1.pow(dim as u32);
-        let the_flow = flow::of(case);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case.seed);
-        let mut pos = Vec::with_capacity(n);
-        let mut vel = Vec::with_capacity(n);
-        let mut rho = Vec::with_capacity(n);
+        let (pos, vel, rho) = initial_particles::<D>(case, &grid, &pr, dx);
         let vol = dx.powi(dim as i32);
         let rho0 = case.fluid.rho0;
-        for idx in 0..n {
-            let mut x = D::V::ZERO;
-            let mut rest = idx;
-            for d in 0..dim {
-                let k = rest % n1;
-                rest /= n1;
-                x.set(d, (k as f64 + 0.5) * dx);
-            }
-            // Velocity and pressure at the lattice site; the perturbation moves the particle only.
-            let mut x3 = [0.0; 3];
-            for (d, c) in x3.iter_mut().enumerate().take(dim) {
-                *c = x.get(d);
-            }
-            let (v3, p) = the_flow.initial(case, x3);
-            let v = D::V::from_slice_(&v3);
-            if case.flow.perturbation > 0.0 {
-                for d in 0..dim {
-                    let s: f64 = rng.random::<f64>() * 2.0 - 1.0;
-                    x.set(d, x.get(d) + s * case.flow.perturbation * dx);
-                }
-            }
-            pos.push(grid.wrap(x));
-            vel.push(v);
-            rho.push(pr.density(p + pr.pb));
-        }
         let mass: Vec<f64> = rho.iter().map(|r| r * vol).collect();
         // With summation density the mass is uniform (ρ0 Δx^d), and ρ follows from the positions.
         let mass = if case.sph.density == DensityMode::Summation {
@@ -303,6 +310,7 @@ impl<D: Dim> Sim<D> {
             pair_passes: 0,
             initialised: false,
             scheme: crate::scheme::of::<D>(case),
+            step_scratch: Default::default(),
         })
     }
 
@@ -438,7 +446,6 @@ impl<D: Dim> Sim<D> {
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
     pub fn evaluate(&mut self, dt: f64) -> Result<(), String> {
         self.neighbours();
-        let n = self.n();
         let t0 = Instant::now();
         if self.pr.density == DensityMode::Summation {
             physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut self.rho);
@@ -470,16 +477,7 @@ impl<D: Dim> Sim<D> {
         for r in &mut self.rates {
             r.par_iter_mut().for_each(|a| *a = 0.0);
         }
-        let info = StepInfo {
-            phase: 0,
-            dim: D::D as u32,
-            step: self.step,
-            t: self.t,
-            dt,
-            seed: self.case.seed,
-            n: n as u64,
-            stage: 0,
-        };
+        let info = self.step_info(0, dt);
         self.closure_before_forces(info)?;
         let t2 = Instant::now();
         {
@@ -746,30 +744,48 @@ impl<D: Dim> Sim<D> {
             return Ok(());
         }
         let t = Instant::now();
+        // The step phase writes into scratch buffers swapped in for acc, drho and shift
+        // (allocated once, zeroed each step), so the last evaluation's rates stay intact.
         let n = self.n();
-        let acc = std::mem::replace(&mut self.acc, vec![D::V::ZERO; n]);
-        let drho = std::mem::replace(&mut self.drho, vec![0.0; n]);
-        let shift = std::mem::replace(&mut self.shift, vec![D::V::ZERO; n]);
-        let r = self.closure_phase(StepInfo {
-            phase: phase::STEP,
+        let (acc_s, drho_s, shift_s) = &mut self.step_scratch;
+        if acc_s.len() != n {
+            *acc_s = vec![D::V::ZERO; n];
+            *drho_s = vec![0.0; n];
+            *shift_s = vec![D::V::ZERO; n];
+        }
+        acc_s.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        drho_s.par_iter_mut().for_each(|a| *a = 0.0);
+        shift_s.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        self.swap_step_scratch();
+        let r = self.closure_phase(self.step_info(phase::STEP, dt));
+        self.swap_step_scratch();
+        r?;
+        self.vel
+            .par_iter_mut()
+            .zip(self.step_scratch.0.par_iter())
+            .for_each(|(v, d)| *v += *d);
+        self.times.closure_post += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn swap_step_scratch(&mut self) {
+        std::mem::swap(&mut self.acc, &mut self.step_scratch.0);
+        std::mem::swap(&mut self.drho, &mut self.step_scratch.1);
+        std::mem::swap(&mut self.shift, &mut self.step_scratch.2);
+    }
+
+    /// The step values a closure phase sees.
+    fn step_info(&self, phase: u32, dt: f64) -> StepInfo {
+        StepInfo {
+            phase,
             dim: D::D as u32,
             step: self.step,
             t: self.t,
             dt,
             seed: self.case.seed,
-            n: n as u64,
+            n: self.n() as u64,
             stage: 0,
-        });
-        let dv = std::mem::replace(&mut self.acc, acc);
-        self.drho = drho;
-        self.shift = shift;
-        r?;
-        self.vel
-            .par_iter_mut()
-            .zip(dv.par_iter())
-            .for_each(|(v, d)| *v += *d);
-        self.times.closure_post += t.elapsed().as_secs_f64();
-        Ok(())
+        }
     }
 
     /// The first particles with a non-finite or out-of-range value (up to 8, in index order),

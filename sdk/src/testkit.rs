@@ -146,6 +146,26 @@ pub fn run_phase_range<D: Dim>(
     })
 }
 
+/// The neighbour lists as the host's CSR arrays: offsets, indices, and per pair `x_ij, r, W, F`.
+fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec<f64>) {
+    let mut start = vec![0u32];
+    let mut nbr_j = Vec::new();
+    let mut geom = Vec::new();
+    for l in nbr {
+        for &(j, dx, w, f) in l {
+            nbr_j.push(j as u32);
+            for c in 0..V::N {
+                geom.push(dx.get(c));
+            }
+            geom.push(dx.norm());
+            geom.push(w);
+            geom.push(f);
+        }
+        start.push(nbr_j.len() as u32);
+    }
+    (start, nbr_j, geom)
+}
+
 /// Builds the chunk arrays of `inp` as the host lays them out and hands them to `call`.
 fn chunk_call<D: Dim>(
     inp: &Inputs<D>,
@@ -156,29 +176,18 @@ fn chunk_call<D: Dim>(
 ) -> Result<Outputs<D>, String> {
     let n = inp.id.len();
     let len = hi - lo;
-    let mut start = vec![0u32];
-    let mut nbr_j = Vec::new();
-    let mut geom = Vec::new();
-    for l in &inp.nbr {
-        for &(j, dx, w, f) in l {
-            nbr_j.push(j as u32);
-            for c in 0..D::D {
-                geom.push(dx.get(c));
-            }
-            geom.push(dx.norm());
-            geom.push(w);
-            geom.push(f);
-        }
-        start.push(nbr_j.len() as u32);
-    }
-    let flat = |v: &[D::V]| -> Vec<f64> { bytemuck::cast_slice(v).to_vec() };
-    let flatm = |v: &[D::M]| -> Vec<f64> { bytemuck::cast_slice(v).to_vec() };
-    let (pos, vel, acc_in) = (flat(&inp.pos), flat(&inp.vel), flat(&inp.acc));
-    let (gv, sv, gsv, gr) = (
-        flatm(&inp.grad_v),
-        flat(&inp.smoothed_v),
-        flatm(&inp.grad_smoothed_v),
-        flat(&inp.grad_rho),
+    let (start, nbr_j, geom) = csr(&inp.nbr);
+    // The host passes flat f64 views of its vector and matrix arrays.
+    let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
+        bytemuck::cast_slice(&inp.pos),
+        bytemuck::cast_slice(&inp.vel),
+        bytemuck::cast_slice(&inp.acc),
+    );
+    let (gv, sv, gsv, gr): (&[f64], &[f64], &[f64], &[f64]) = (
+        bytemuck::cast_slice(&inp.grad_v),
+        bytemuck::cast_slice(&inp.smoothed_v),
+        bytemuck::cast_slice(&inp.grad_smoothed_v),
+        bytemuck::cast_slice(&inp.grad_rho),
     );
     let ncomp: Vec<usize> = sp.fields.iter().map(|f| f.kind.components(D::D)).collect();
     let fields_in: Vec<Vec<f64>> = ncomp
@@ -210,20 +219,20 @@ fn chunk_call<D: Dim>(
         start: lo as u64,
         end: hi as u64,
         id: RSlice::from_slice(&inp.id),
-        pos: RSlice::from_slice(&pos),
-        vel: RSlice::from_slice(&vel),
+        pos: RSlice::from_slice(pos),
+        vel: RSlice::from_slice(vel),
         rho: RSlice::from_slice(&inp.rho),
         p: RSlice::from_slice(&inp.p),
         mass: RSlice::from_slice(&inp.mass),
         nu_t: RSlice::from_slice(&inp.nu_t),
-        acc: RSlice::from_slice(&acc_in),
+        acc: RSlice::from_slice(acc_in),
         nbr_start: RSlice::from_slice(&start),
         nbr_j: RSlice::from_slice(&nbr_j),
         nbr_geom: RSlice::from_slice(&geom),
-        grad_v: RSlice::from_slice(&gv),
-        smoothed_v: RSlice::from_slice(&sv),
-        grad_smoothed_v: RSlice::from_slice(&gsv),
-        grad_rho: RSlice::from_slice(&gr),
+        grad_v: RSlice::from_slice(gv),
+        smoothed_v: RSlice::from_slice(sv),
+        grad_smoothed_v: RSlice::from_slice(gsv),
+        grad_rho: RSlice::from_slice(gr),
         fields: RSlice::from_slice(&fin),
         reductions: RSlice::from_slice(&reductions),
     };
