@@ -59,6 +59,42 @@ fn wendland_c2(r: f64, h: f64, dim: usize) -> (f64, f64) {
 /// a smooth non-uniform velocity field, ρ = 1, m = Δx^d, neighbours within 2h with W and F,
 /// and the plain SPH velocity gradient, Shepard mean and its gradient computed from them.
 pub fn cloud<D: Dim>(n_side: usize, seed: u64) -> Inputs<D> {
+    lattice::<D>(n_side, Some(seed), |x| {
+        let mut v = D::V::ZERO;
+        v.set(0, (6.0 * x.get(1)).sin() + 0.3 * x.get(0));
+        v.set(1, (5.0 * x.get(0)).cos() - 0.2 * x.get(1));
+        v
+    })
+}
+
+/// `n_side^d` particles on an unperturbed (non-periodic) unit lattice carrying the linear field
+/// `u = g·x`, with the kit's SPH gradient (plain, or Bonet–Lok corrected when `corrected`), and
+/// the indices of the particles whose whole kernel support lies inside the lattice: there the
+/// SPH gradient is the lattice's approximation of `g` (the plain one is off by the kernel's
+/// moment error, 2.1 % in 3D and 2.6 % in 2D for this kit's kernel; the corrected one is exact
+/// for a linear field), and a closure's response to an analytic velocity gradient (pure shear,
+/// solid rotation, a 3D strain) can be checked against its formula.
+pub fn linear_field<D: Dim>(n_side: usize, g: D::M, corrected: bool) -> (Inputs<D>, Vec<usize>) {
+    let mut s = lattice::<D>(n_side, None, |x| g.apply(x));
+    if corrected {
+        for i in 0..s.id.len() {
+            // M = −Σ V_j x_ij ⊗ ∇W: the plain gradient is g·M for a linear field.
+            let mut m = D::M::ZERO_M;
+            for &(j, dx, _, f) in &s.nbr[i] {
+                m += dx.outer(dx * (-f * s.mass[j] / s.rho[j]));
+            }
+            s.grad_v[i] = s.grad_v[i].matmul(&m.inv());
+        }
+    }
+    let dx = 1.0 / n_side as f64;
+    let margin = 2.6 * dx;
+    let interior = (0..s.id.len())
+        .filter(|&i| (0..D::D).all(|d| s.pos[i].get(d) > margin && s.pos[i].get(d) < 1.0 - margin))
+        .collect();
+    (s, interior)
+}
+
+fn lattice<D: Dim>(n_side: usize, seed: Option<u64>, vel: impl Fn(D::V) -> D::V) -> Inputs<D> {
     let n = n_side.pow(D::D as u32);
     let dx = 1.0 / n_side as f64;
     let h = 1.3 * dx;
@@ -67,15 +103,14 @@ pub fn cloud<D: Dim>(n_side: usize, seed: u64) -> Inputs<D> {
         let mut x = D::V::ZERO;
         let mut rest = i;
         for d in 0..D::D {
-            let jit = crate::rng::normal(seed, 0, i as u64, d as u64).clamp(-1.0, 1.0) * 0.2;
+            let jit = seed.map_or(0.0, |seed| {
+                crate::rng::normal(seed, 0, i as u64, d as u64).clamp(-1.0, 1.0) * 0.2
+            });
             x.set(d, ((rest % n_side) as f64 + 0.5 + jit) * dx);
             rest /= n_side;
         }
         s.pos[i] = x;
-        let mut v = D::V::ZERO;
-        v.set(0, (6.0 * x.get(1)).sin() + 0.3 * x.get(0));
-        v.set(1, (5.0 * x.get(0)).cos() - 0.2 * x.get(1));
-        s.vel[i] = v;
+        s.vel[i] = vel(x);
     }
     s.mass = vec![dx.powi(D::D as i32); n];
     for i in 0..n {
