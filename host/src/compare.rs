@@ -649,7 +649,8 @@ pub fn compare(
     prepare_batch_out(out, "compare", batch)?;
     let mut rows = Vec::new();
     for c in closures {
-        let dir = out.join(c);
+        // `sps:model=wale` runs in `sps_model_wale`.
+        let dir = out.join(c.replace([':', ',', '=', '"', '/'], "_"));
         if batch.resume {
             let cl = Some(c.as_str());
             if let Some(row) = finished(c, case_path, cl, sets, plugin_dirs, &dir) {

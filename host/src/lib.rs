@@ -118,27 +118,48 @@ pub fn prepare(
 ) -> Result<(LoadedCase, Option<Plugin>), String> {
     let mut lc = case::load(case_path, &opts.sets)?;
     if let Some(ov) = &opts.closure_override {
-        lc.case.closure = ov.as_ref().map(|name| {
-            let same = lc.case.closure.as_ref().is_some_and(|c| {
-                c.name.as_deref() == Some(name.as_str())
-                    || c.library.as_deref() == Some(closures::library_file(name).as_str())
-            });
-            let params = if same {
-                lc.case.closure.as_ref().unwrap().params.clone()
-            } else {
-                toml::Table::new()
-            };
-            case::ClosureSel {
-                name: Some(name.clone()),
-                library: None,
-                params,
-            }
-        });
+        lc.case.closure = match ov {
+            None => None,
+            Some(spec) => Some(closure_variant(lc.case.closure.as_ref(), spec)?),
+        };
         lc.effective_toml = toml::to_string(&lc.case).unwrap_or_default();
     }
     check_reference(&lc)?;
     let plugin = resolve_plugin(&lc, &opts.plugin_dirs, opts.linked)?;
     Ok((lc, plugin))
+}
+
+/// The closure a `--closure` variant selects: `name` or `name:key=value,key=value` (parameters
+/// as `--set` reads values), on top of the case's own parameters when the case names the same
+/// closure. `compare --closure sps:model=wale --closure sps:model=sigma` compares two variants
+/// of one plugin.
+fn closure_variant(
+    base: Option<&case::ClosureSel>,
+    spec: &str,
+) -> Result<case::ClosureSel, String> {
+    let (name, sets) = spec.split_once(':').unwrap_or((spec, ""));
+    let same = base.is_some_and(|c| {
+        c.name.as_deref() == Some(name)
+            || c.library.as_deref() == Some(closures::library_file(name).as_str())
+    });
+    let mut params = if same {
+        base.unwrap().params.clone()
+    } else {
+        toml::Table::new()
+    };
+    for kv in compare::expand_set(&format!("v={sets}"))?
+        .iter()
+        .filter_map(|s| s.strip_prefix("v="))
+        .filter(|s| !s.is_empty())
+    {
+        case::apply_set(&mut params, kv)
+            .map_err(|e| format!("--closure `{spec}`: {e}"))?;
+    }
+    Ok(case::ClosureSel {
+        name: Some(name.to_string()),
+        library: None,
+        params,
+    })
 }
 
 /// A case that names a reference curve must be able to read it before anything runs: a run

@@ -84,7 +84,7 @@ enum Cmd {
     Compare {
         /// Case file.
         case: PathBuf,
-        /// Closure to compare (`none` for standard SPH); repeat.
+        /// Closure to compare (`none` for standard SPH; `name:key=value,...` for a parameter variant); repeat.
         #[arg(long = "closure", required = true)]
         closures: Vec<String>,
         /// Override a case key for every run.
