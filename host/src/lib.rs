@@ -152,8 +152,7 @@ fn closure_variant(
         .filter_map(|s| s.strip_prefix("v="))
         .filter(|s| !s.is_empty())
     {
-        case::apply_set(&mut params, kv)
-            .map_err(|e| format!("--closure `{spec}`: {e}"))?;
+        case::apply_set(&mut params, kv).map_err(|e| format!("--closure `{spec}`: {e}"))?;
     }
     Ok(case::ClosureSel {
         name: Some(name.to_string()),

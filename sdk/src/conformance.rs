@@ -33,6 +33,8 @@ pub fn scene_json<D: Dim>(n_side: usize) -> String {
         nu: 1e-3,
         gamma: 1.0,
         velocity: 1.0,
+        kernel: "wendland_c2".into(),
+        w_dx: wendland_c2(dx, 1.3 * dx, D::D).0,
         ..Scene::default()
     })
     .unwrap_or_default()

@@ -1,0 +1,108 @@
+//! δ-LES-SPH's pair terms on the SDK kit's disordered cloud: conservation where the form is
+//! conservative, the harmonic means read from the neighbour, and the shifting cap.
+
+use super::*;
+use tsph_sdk::conformance as cf;
+use tsph_sdk::testkit::{run_phase, Inputs};
+use tsph_sdk::{phase, D2, D3};
+
+fn obj<D: Dim>(params: &str, n: usize) -> tsph_sdk::abi::ClosureBox {
+    tsph_sdk::create::<DeltaLes>(params, &cf::scene_json::<D>(n)).unwrap()
+}
+
+/// The cloud with a non-uniform density (so δ-diffusion acts) and a pressure of both signs.
+fn cloud<D: Dim>(n: usize) -> Inputs<D> {
+    let mut c = cf::cloud::<D>(n, 7);
+    for k in 0..c.id.len() {
+        let x = c.pos[k];
+        c.rho[k] = 1.0 + 0.01 * (7.0 * x.get(0)).sin() * (3.0 * x.get(1)).cos();
+        c.grad_rho[k] = D::V::ZERO;
+        c.p[k] = 100.0 * (c.rho[k] - 1.0);
+    }
+    c
+}
+
+/// Without the tensile control and the ALE terms the pair terms (MCG viscosity with harmonic
+/// means, δ-diffusion) are antisymmetric: Σ m a = 0 to round-off on a disordered set, in 2D
+/// and 3D; outputs are Galilean invariant and chunking-independent. Catches: an α_ij that is
+/// not symmetric in i and j (the destination's ν_t used for both).
+#[test]
+fn conservative_part_conserves_momentum() {
+    let p = "tensile_control = false\nshifting = 0.0";
+    let pm = cf::pair_momentum(&obj::<D2>(p, 12), &cloud::<D2>(12)).unwrap();
+    assert!(pm < 1e-12, "2D {pm}");
+    let o3 = obj::<D3>(p, 7);
+    let c3 = cloud::<D3>(7);
+    let pm = cf::pair_momentum(&o3, &c3).unwrap();
+    assert!(pm < 1e-12, "3D {pm}");
+    assert!(cf::galilean(&o3, &c3).unwrap() < 1e-12);
+    assert!(cf::chunking(&o3, &c3).unwrap());
+    assert!(cf::chunking(&obj::<D3>("", 7), &c3).unwrap());
+}
+
+/// With the default shifting the closure moves particles (δu ≠ 0 on a disordered cloud),
+/// |δu| ≤ U_max/2 holds everywhere, and without strain ν_t = ν_δ = 0. Catches: a missing cap,
+/// an eddy viscosity from the velocity instead of its gradient.
+#[test]
+fn shifting_is_capped_and_no_strain_means_no_eddy_viscosity() {
+    let o = obj::<D2>("shifting = 50.0", 12);
+    let c = cloud::<D2>(12);
+    let out = cf::evaluate(&o, &c).unwrap();
+    let u_max = c.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let worst = out.shift.iter().map(|s| s.norm()).fold(0.0, f64::max);
+    assert!(
+        worst > 0.0 && worst <= 0.5 * u_max * (1.0 + 1e-12),
+        "{worst} vs {u_max}"
+    );
+    let zs = cf::zero_strain(
+        &obj::<D2>("shifting = 0.0\ntensile_control = false", 12),
+        &c,
+    );
+    let zs = zs.unwrap();
+    assert_eq!(zs, 0.0);
+}
+
+/// The harmonic means read ν_t,j and ν_δ,j from the neighbour: a particle whose neighbours
+/// all have ν_t = ν_δ = 0 feels only the laminar viscosity and no density diffusion, however
+/// large its own ν_t. Catches the bug of a public δ-LES code (the destination's |D| read for j,
+/// which turns the harmonic mean into ν_t,i).
+#[test]
+fn harmonic_means_read_the_neighbour() {
+    let o = obj::<D2>("shifting = 0.0\ntensile_control = false", 12);
+    let mut c = cloud::<D2>(12);
+    let n = c.id.len();
+    c.info.stage = 1;
+    c.nu_t = vec![0.0; n];
+    c.fields = vec![vec![0.0; 2 * n], vec![0.0; n], vec![1.0; n]];
+    let base = run_phase(&o, &c, phase::PAIR).unwrap();
+    c.nu_t[0] = 10.0;
+    c.fields[NU_D][0] = 10.0;
+    let own = run_phase(&o, &c, phase::PAIR).unwrap();
+    assert_eq!(own.acc[0], base.acc[0]);
+    assert_eq!(own.drho[0], base.drho[0]);
+    // … while neighbours that share it change i.
+    c.nu_t = vec![10.0; n];
+    c.fields[NU_D] = vec![10.0; n];
+    let all = run_phase(&o, &c, phase::PAIR).unwrap();
+    assert!((all.acc[0] - base.acc[0]).length() > 1e-3 * base.acc[0].length());
+    assert!(all.drho[0] != base.drho[0]);
+}
+
+#[test]
+fn bad_parameters_and_summation_density_are_errors() {
+    let s = cf::scene_json::<D2>(12);
+    for (p, key) in [
+        ("c_delta = -1.0", "c_delta"),
+        ("cs = 0.1", "cs"),
+        ("gradient = \"mls\"", "gradient"),
+    ] {
+        let e = tsph_sdk::create::<DeltaLes>(p, &s).err().unwrap();
+        assert!(e.contains(key), "{p}: {e}");
+    }
+    let mut sc: Scene = serde_json::from_str(&s).unwrap();
+    sc.density = tsph_sdk::DensityMode::Summation;
+    let e = tsph_sdk::create::<DeltaLes>("", &serde_json::to_string(&sc).unwrap())
+        .err()
+        .unwrap();
+    assert!(e.contains("continuity"), "{e}");
+}
