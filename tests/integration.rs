@@ -7,6 +7,7 @@ mod util;
 mod cases;
 mod closures;
 mod errors;
+mod les;
 mod lose_nothing;
 mod plugins;
 mod results;

@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, bench), then the README block
+#                                          # extremes, tgv3d-re100, tgv3d, les, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -37,6 +37,15 @@ step tgv3d-re100 $T sweep cases/tgv3d-re100.toml --set resolution=16,24 --out $R
 if [ -z "${SKIP_3D:-}" ]; then
   fresh tgv3d
   step tgv3d $T compare cases/tgv3d.toml $ALL $NOSNAP --out $R/tgv3d --force
+fi
+# LES closures (issue 11): the high-Re single-mode vortex, the 8×8 field, 3D Re 400 at 32³.
+LES="--closure none --closure sps --closure sps:model=wale --closure sps:model=sigma --closure delta_les --closure msph"
+fresh les
+step les $T compare cases/tgv2d-re1e4.toml $LES --closure eddy_viscosity --closure glm $NOSNAP --out $R/les/tgv2d-re1e4 --force
+step les $T compare cases/tgv2d-re1e5.toml $LES --closure eddy_viscosity --closure glm $NOSNAP --out $R/les/tgv2d-re1e5 --force
+step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure sps --closure delta_les $NOSNAP --out $R/les/tgv2d-8x8 --force
+if [ -z "${SKIP_3D:-}" ]; then
+  step les $T compare cases/tgv3d-re400.toml $LES $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
 fresh bench
 bench() { $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
