@@ -113,6 +113,52 @@ def tgv3d():
                      "peak time error", "E(k) slope"], body))
 
 
+def les_2d():
+    a, b = rows("les/tgv2d-re1e4/compare.csv"), rows("les/tgv2d-re1e5/compare.csv")
+    if not a or not b:
+        return ""
+    by_b = {r["label"]: r for r in b}
+    body = []
+    for r in a:
+        q = by_b.get(r["label"], {})
+        body.append([r["label"], sci(num(r, "particle_steps_per_s")),
+                     pct(num(r, "error_kinetic_energy")), pct(num(r, "error_velocity_l2"), False),
+                     pct(num(q, "error_kinetic_energy")), pct(num(q, "error_velocity_l2"), False)])
+    return ("LES closures on the single-mode 2D Taylor–Green vortex at high Re, 100², t = 2 "
+            "(`les/tgv2d-re1e4/compare.csv`, `les/tgv2d-re1e5/compare.csv`; the exact E(2)/E(0) is "
+            "0.9689 and 0.9968):\n\n" + table(
+                ["variant", "particle-steps/s (Re 10⁴)", "E(2) error, Re 10⁴", "velocity L2, Re 10⁴",
+                 "E(2) error, Re 10⁵", "velocity L2, Re 10⁵"], body))
+
+
+def les_8x8():
+    rs = rows("les/tgv2d-8x8/compare.csv")
+    if not rs:
+        return ""
+    body = []
+    for r in rs:
+        ratio = energy_ratio(os.path.join("les/tgv2d-8x8", r["label"]))
+        slope = num(r, "spectrum_slope")
+        body.append([r["label"], r["status"], f"{ratio:.3f}" if ratio else "–",
+                     f"{slope:+.2f}" if slope is not None else "–"])
+    return ("LES closures on the 8×8 vortices, Re = ∞, 64², t = 10 (`les/tgv2d-8x8/compare.csv`):\n\n"
+            + table(["variant", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)"], body))
+
+
+def les_3d():
+    rs = rows("les/tgv3d-re400/compare.csv")
+    if not rs:
+        return ""
+    f2 = lambda r, k: f"{num(r, k):+.2f}" if num(r, k) is not None else "–"
+    body = [[r["label"], r["status"], sci(num(r, "particle_steps_per_s")),
+             f2(r, "error_dissipation_l2"), pct(num(r, "error_dissipation_peak")),
+             f2(r, "error_dissipation_peak_time"), f"{num(r, 'wall_s') or 0:.0f}"] for r in rs]
+    return ("3D Taylor–Green, Re = 400, 32³, t = 10, against the N = 128 pseudo-spectral curve "
+            "(`les/tgv3d-re400/compare.csv`):\n\n" + table(
+                ["variant", "status", "particle-steps/s", "ε(t) L2 error", "ε peak error", "peak time error",
+                 "wall s"], body))
+
+
 def bench():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
@@ -142,6 +188,9 @@ def block():
         sweep("tgv3d-re100/sweep.csv", "3D Taylor–Green, Re = 100, t = 6, against Brachet et al. 1983 "
               "(`tgv3d-re100/sweep.csv`):", ["error_dissipation_l2", "error_dissipation_peak"]),
         tgv3d(),
+        les_2d(),
+        les_8x8(),
+        les_3d(),
         bench(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"
