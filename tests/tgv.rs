@@ -124,6 +124,8 @@ fn energy_csv_has_documented_columns() {
         "momentum_x",
         "momentum_y",
         "max_mach",
+        "compressional_energy",
+        "total_energy",
     ] {
         assert!(h.iter().any(|x| x == c), "missing column {c}");
     }
@@ -131,5 +133,46 @@ fn energy_csv_has_documented_columns() {
     assert!(
         (rows.last().unwrap()[0] - 0.1).abs() < 1e-12,
         "last row must be at t_end"
+    );
+}
+
+/// The energy budget of inviscid WCSPH (no δ-SPH, shifting or artificial viscosity; Re = ∞,
+/// 32², t = 1): the kinetic energy alone falls by 16–18 % (plain SPH's lattice noise turns it
+/// into acoustic, compressional energy), while kinetic + EOS energy (`total_energy`) is kept to
+/// 4.5 % at CFL 0.25 and 0.53 % at CFL 0.125 (measured 2026-12-16): a time-integration error
+/// that falls with dt. Bars: drift < 1 % at CFL 0.125, at least 4× smaller than at 0.25, and
+/// 10× smaller than the kinetic change. Catches: an EOS energy of the wrong sign or scale (the
+/// compressional part must absorb the 16 % the kinetic part loses, so either leaves a drift of
+/// that size), a dt-independent leak. (A missing constant-volume part, `Σ m(1/r − 1)`, would
+/// not be caught: in a periodic box it barely changes.)
+#[test]
+fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
+    let dir = tmp("energy-budget");
+    let case = root().join("cases/tgv2d.toml");
+    let drift = |cfl: &str| {
+        let out = dir.join(cfl);
+        let c = format!("time.cfl={cfl}");
+        let sets = [
+            "output.snapshots=false",
+            "flow.reynolds=inf",
+            "sph.delta_sph=0.0",
+            "sph.shifting=0.0",
+            "t_end=1.0",
+            "resolution=32",
+            c.as_str(),
+        ];
+        run_case(&case, &out, &sets, None).unwrap();
+        let k = column(&out.join("energy.csv"), "kinetic_energy");
+        let tot = column(&out.join("energy.csv"), "total_energy");
+        let worst = |v: &[f64]| v.iter().map(|x| (x - v[0]).abs()).fold(0.0, f64::max) / v[0];
+        (worst(&k), worst(&tot))
+    };
+    let (k1, t1) = drift("0.25");
+    let (k2, t2) = drift("0.125");
+    assert!(t2 < 0.01, "total-energy drift {t2:.2e} at CFL 0.125");
+    assert!(t2 < t1 / 4.0, "drift {t1:.2e} → {t2:.2e} when dt halves");
+    assert!(
+        k2 > 10.0 * t2 && k1 > 0.1,
+        "kinetic change {k1:.2e}, {k2:.2e}"
     );
 }

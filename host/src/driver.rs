@@ -254,7 +254,7 @@ impl<'a, D: Dim> Driver<'a, D> {
         };
         let mut arrays = sim.save_arrays();
         arrays.push((
-            "rows".into(),
+            "energy_rows_14".into(),
             checkpoint::Array::F64(st.rows.iter().flatten().copied().collect()),
         ));
         arrays.push((
@@ -617,12 +617,12 @@ fn restore<D: Dim>(
     sim.closure_dt = st.closure_dt;
     sim.rebuilds = st.rebuilds;
     sim.pair_interactions = st.pair_interactions;
-    let rows = match arrays.iter().find(|a| a.0 == "rows") {
+    let rows = match arrays.iter().find(|a| a.0 == "energy_rows_14") {
         Some((_, checkpoint::Array::F64(v))) if v.len() % Diag::ROW == 0 => v
             .chunks(Diag::ROW)
             .map(|c| Diag::from_row(c.try_into().unwrap()))
             .collect(),
-        _ => return Err("checkpoint lacks its energy rows".into()),
+        _ => return Err(format!("checkpoint lacks its energy rows ({} columns each; a checkpoint of an older tsph has 13: start a new run)", Diag::ROW)),
     };
     Ok((st, rows))
 }

@@ -45,6 +45,8 @@ pub struct Diag {
     pub dissipation_model: f64,
     /// Total momentum `Σ m u`.
     pub momentum: [f64; 3],
+    /// EOS (compressional) energy `(1/(ρ0|Ω|)) Σ m e(ρ)`, normalised as `kinetic_energy`.
+    pub compressional_energy: f64,
     /// max |u| / c0.
     pub max_mach: f64,
     /// Step.
@@ -55,7 +57,7 @@ pub struct Diag {
 
 impl Diag {
     /// Values per row in a checkpoint.
-    pub const ROW: usize = 13;
+    pub const ROW: usize = 14;
 
     /// The row as stored in a checkpoint (raw f64, NaN and ∞ kept).
     pub fn to_row(&self) -> [f64; Self::ROW] {
@@ -74,6 +76,7 @@ impl Diag {
             m[2],
             self.max_mach,
             self.dt,
+            self.compressional_energy,
         ]
     }
 
@@ -91,6 +94,7 @@ impl Diag {
             momentum: [r[8], r[9], r[10]],
             max_mach: r[11],
             dt: r[12],
+            compressional_energy: r[13],
         }
     }
 }
@@ -100,11 +104,13 @@ pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag 
     let mut e = 0.0;
     let mut mom = [0.0; 3];
     let mut vmax2: f64 = 0.0;
+    let mut ec = 0.0;
     for i in 0..sim.n() {
         let v = sim.vel[i];
         let m = sim.mass[i];
         let v2 = v.norm2();
         e += 0.5 * m * v2;
+        ec += m * sim.pr.internal_energy(sim.rho[i]);
         vmax2 = vmax2.max(v2);
         for d in 0..D::D {
             mom[d] += m * v.get(d);
@@ -121,6 +127,7 @@ pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag 
         dissipation_enstrophy: 2.0 * sim.pr.nu * zeta,
         dissipation_model: eps_model,
         momentum: mom,
+        compressional_energy: ec / (sim.pr.rho0 * vol),
         max_mach: vmax2.sqrt() / sim.pr.c0,
         step: sim.step,
         dt,
@@ -163,7 +170,7 @@ impl EnergyCsv {
         if dim == 3 {
             h.push_str(",momentum_z");
         }
-        h.push_str(",max_mach,step,dt\n");
+        h.push_str(",max_mach,step,dt,compressional_energy,total_energy\n");
         h
     }
 
@@ -183,7 +190,15 @@ impl EnergyCsv {
         if dim == 3 {
             let _ = write!(s, ",{:.17e}", d.momentum[2]);
         }
-        let _ = writeln!(s, ",{:.17e},{},{:.17e}", d.max_mach, d.step, d.dt);
+        let _ = writeln!(
+            s,
+            ",{:.17e},{},{:.17e},{:.17e},{:.17e}",
+            d.max_mach,
+            d.step,
+            d.dt,
+            d.compressional_energy,
+            d.kinetic_energy + d.compressional_energy
+        );
         s
     }
 

@@ -63,6 +63,20 @@ impl Params {
             b * ((rho / self.rho0).powf(self.gamma) - 1.0) + self.pb
         }
     }
+    /// Internal (compressional) energy per unit mass stored by the EOS,
+    /// `e(ρ) = ∫_{ρ0}^{ρ} p/ρ'² dρ'` (0 at ρ0): with r = ρ/ρ0 and B = ρ0c0²/γ,
+    /// `(B/ρ0)[(r^{γ−1} − 1)/(γ − 1) + 1/r − 1] + p_b(1/ρ0 − 1/ρ)`, `ln r` for γ = 1. Kinetic plus
+    /// this energy is what an inviscid WCSPH scheme conserves (J/kg).
+    pub fn internal_energy(&self, rho: f64) -> f64 {
+        let b = self.rho0 * self.c0 * self.c0 / self.gamma;
+        let r = rho / self.rho0;
+        let g = if self.gamma == 1.0 {
+            r.ln()
+        } else {
+            (r.powf(self.gamma - 1.0) - 1.0) / (self.gamma - 1.0)
+        };
+        b / self.rho0 * (g + 1.0 / r - 1.0) + self.pb * (1.0 / self.rho0 - 1.0 / rho)
+    }
     /// Inverse EOS (initial density from pressure).
     pub fn density(&self, p: f64) -> f64 {
         let b = self.rho0 * self.c0 * self.c0 / self.gamma;
