@@ -124,3 +124,58 @@ fn msph_requires_summation_density() {
     let e = run_case(&case, &dir.join("out"), &[], None).unwrap_err();
     assert!(e.contains("msph") && e.contains("sph.density"), "{e}");
 }
+
+/// max |ε − ε_ref| over the first 0.5 time units and E_c(0) of msph on the 3D Taylor–Green
+/// vortex at Re 400, 24³, with the given summation masses.
+fn msph_start(mass: &str) -> (f64, f64) {
+    let d = tmp(&format!("msph-start-{mass}"));
+    let case = root().join("cases/tgv3d-re400.toml");
+    let m = format!("sph.summation_mass={mass}");
+    let sets = [
+        "closure.name=msph",
+        "sph.density=summation",
+        "sph.delta_sph=0.0",
+        "sph.shifting=0.0",
+        "resolution=24",
+        "t_end=0.5",
+        "spectrum.times=[]",
+        "output.snapshots=false",
+        m.as_str(),
+    ];
+    run_case(&case, &d, &sets, None).unwrap();
+    let t = column(&d.join("energy.csv"), "t");
+    let eps = column(&d.join("energy.csv"), "dissipation");
+    let ec = column(&d.join("energy.csv"), "compressional_energy");
+    let reference = tsph::reference::Curve::read(
+        &root().join("reference/tgv3d/pseudospectral_Re400_N128.csv"),
+        0,
+        2,
+    )
+    .unwrap();
+    let worst = t
+        .iter()
+        .zip(&eps)
+        .map(|(t, e)| (e - reference.at(*t).unwrap()).abs())
+        .fold(0.0, f64::max);
+    (worst, ec[0])
+}
+
+/// Issue 14: a summation-density run starts in the flow's pressure field. With masses solving
+/// Σ m_j W_ij = ρ_exact (the default) msph's ε stays within 0.003 of the DNS over t ≤ 0.5
+/// (measured 0.0024, the one-sided difference at t = 0) and the start holds only the physical
+/// compressional energy (1.1e-4); with uniform masses (the old start) ε is −0.045 at t = 0
+/// (measured max error 0.047) and the lattice's kernel-sum error stores 3.1e-2 of EOS energy,
+/// a quarter of the kinetic energy. Catches: the masses not set, or set from ρ Δx³ (which keeps
+/// the kernel-sum error). Later, at t ≈ 0.8, msph rearranges its particles and ε rises to 7×
+/// the DNS: that is the scheme, not the start (docs/results/les/tgv3d-re400).
+#[test]
+fn msph_starts_in_the_exact_pressure_field() {
+    let (e_new, ec_new) = msph_start("kernel_sum");
+    let (e_old, ec_old) = msph_start("uniform");
+    assert!(e_new < 0.003, "max |ε − ε_ref| over t ≤ 0.5: {e_new}");
+    assert!(
+        e_old > 0.01,
+        "the old start should show its transient: {e_old}"
+    );
+    assert!(ec_new < 0.01 * ec_old, "E_c(0) {ec_new:e} vs {ec_old:e}");
+}

@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, bench), then the README block
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -47,6 +47,9 @@ step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure
 if [ -z "${SKIP_3D:-}" ]; then
   step les $T compare cases/tgv3d-re400.toml $LES $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
+# The 8×8 field at 128² (about 40 min on the 2-core machine; 256² would take about 5 h).
+fresh les-8x8-128
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none --closure msph --closure sps --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
 fresh bench
 bench() { $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
 step bench bench

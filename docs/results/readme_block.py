@@ -53,6 +53,18 @@ def energy_ratio(run_dir):
     return es[-1] / es[0] if es else None
 
 
+def run_folder(label):
+    """The folder `tsph compare` runs a variant in (`sps:model=wale` → `sps_model_wale`)."""
+    for c in ':,="/':
+        label = label.replace(c, "_")
+    return label
+
+
+def run_summary(run_dir):
+    p = os.path.join(HERE, run_dir, "summary.json")
+    return json.load(open(p)) if os.path.exists(p) else {}
+
+
 def table(header, body):
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(r) + " |" for r in body]
@@ -132,17 +144,21 @@ def les_2d():
 
 
 def les_8x8():
-    rs = rows("les/tgv2d-8x8/compare.csv")
-    if not rs:
-        return ""
     body = []
-    for r in rs:
-        ratio = energy_ratio(os.path.join("les/tgv2d-8x8", r["label"]))
-        slope = num(r, "spectrum_slope")
-        body.append([r["label"], r["status"], f"{ratio:.3f}" if ratio else "–",
-                     f"{slope:+.2f}" if slope is not None else "–"])
-    return ("LES closures on the 8×8 vortices, Re = ∞, 64², t = 10 (`les/tgv2d-8x8/compare.csv`):\n\n"
-            + table(["variant", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)"], body))
+    for folder, res in [("les/tgv2d-8x8", 64), ("les-8x8-128", 128)]:
+        for r in rows(folder + "/compare.csv") or []:
+            ratio = energy_ratio(os.path.join(folder, run_folder(r["label"])))
+            slope = num(r, "spectrum_slope")
+            sp = run_summary(os.path.join(folder, run_folder(r["label"]))).get("spectrum") or {}
+            fit = f'{sp["k_min"]:g}–{sp["k_max"]:g}' if sp.get("k_min") is not None else "–"
+            body.append([r["label"], f"{res}²", r["status"], f"{ratio:.3f}" if ratio else "–",
+                         f"{slope:+.2f}" if slope is not None else "–", fit])
+    if not body:
+        return ""
+    return ("LES closures on the 8×8 vortices, Re = ∞, t = 10 (`les/tgv2d-8x8/compare.csv`, "
+            "`les-8x8-128/compare.csv`; the exact solution keeps E(10) = E(0)):\n\n"
+            + table(["variant", "resolution", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)",
+                     "fit range k"], body))
 
 
 def les_3d():

@@ -188,6 +188,19 @@ pub enum ViscosityForm {
     MonaghanCleary,
 }
 
+/// How summation-density runs set their particle masses.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SummationMass {
+    /// `m_i = ρ_i,exact / Σ_j W_ij` at the initial positions: the summed density is the exact
+    /// initial density, so the EOS pressure is the flow's initial pressure (no start-up
+    /// transient from the lattice's kernel-sum error or the lost pressure field).
+    KernelSum,
+    /// `m_i = ρ0 Δx^d` (uniform): the initial density is whatever the lattice sums to, and the
+    /// initial pressure field is lost (the behaviour before 2026-12-16, kept for comparison).
+    Uniform,
+}
+
 /// Discretisation settings.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -211,6 +224,8 @@ pub struct Sph {
     /// Verlet skin as a fraction of the kernel support: the list holds pairs within
     /// support·(1 + skin) and is rebuilt when a particle has moved half the skin (0: every step).
     pub verlet_skin: f64,
+    /// Masses of a summation-density run (ignored with continuity, where `m = ρ Δx^d`).
+    pub summation_mass: SummationMass,
 }
 
 impl Default for Sph {
@@ -225,6 +240,7 @@ impl Default for Sph {
             artificial_viscosity: 0.0,
             shifting: 0.0,
             verlet_skin: 0.1,
+            summation_mass: SummationMass::KernelSum,
         }
     }
 }

@@ -260,7 +260,9 @@ impl<D: Dim> Sim<D> {
         let vol = dx.powi(dim as i32);
         let rho0 = case.fluid.rho0;
         let mass: Vec<f64> = rho.iter().map(|r| r * vol).collect();
-        // With summation density the mass is uniform (ρ0 Δx^d), and ρ follows from the positions.
+        // With summation density ρ follows from the positions; the masses start uniform
+        // (ρ0 Δx^d) and, with `summation_mass = "kernel_sum"`, are set from the kernel sums in
+        // the first evaluation (`equilibrate_masses`), when the neighbour list exists.
         let mass = if case.sph.density == DensityMode::Summation {
             vec![rho0 * vol; n]
         } else {
@@ -312,6 +314,39 @@ impl<D: Dim> Sim<D> {
             scheme: crate::scheme::of::<D>(case),
             step_scratch: Default::default(),
         })
+    }
+
+    /// Summation density with `summation_mass = "kernel_sum"`: before the first evaluation
+    /// `rho` holds the exact initial density ρ* (the flow's pressure through the inverted EOS).
+    /// The masses solve `Σ_j m_j W_ij = ρ*_i` at the initial positions, so the run starts in the
+    /// flow's pressure field instead of the lattice's kernel-sum error times c0²: Richardson
+    /// iteration `m ← m + (ρ* − Σ m W)/Σ W` from `m = ρ*/Σ W` (the kernel matrix is positive
+    /// with largest eigenvalue ≈ Σ W, so it converges; the lattice-scale modes it cannot reach
+    /// are those the kernel filters out). Stops at a residual of 1e-12 ρ0 or 50 sweeps.
+    fn equilibrate_masses(&mut self) {
+        if self.case.sph.summation_mass != crate::case::SummationMass::KernelSum {
+            return;
+        }
+        let n = self.n();
+        let target = self.rho.clone();
+        let mut sums = vec![0.0; n];
+        physics::summation_density::<D>(&self.pr, &self.nb, &vec![1.0; n], &mut sums);
+        for ((m, r), s) in self.mass.iter_mut().zip(&target).zip(&sums) {
+            *m = r / s;
+        }
+        let mut rho = vec![0.0; n];
+        for _ in 0..50 {
+            physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut rho);
+            let mut worst: f64 = 0.0;
+            for i in 0..n {
+                let r = target[i] - rho[i];
+                worst = worst.max(r.abs());
+                self.mass[i] += r / sums[i];
+            }
+            if worst < 1e-12 * self.pr.rho0 {
+                break;
+            }
+        }
     }
 
     /// Number of particles.
@@ -448,6 +483,9 @@ impl<D: Dim> Sim<D> {
         self.neighbours();
         let t0 = Instant::now();
         if self.pr.density == DensityMode::Summation {
+            if self.step == 0 && !self.initialised {
+                self.equilibrate_masses();
+            }
             physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut self.rho);
         }
         let pr = &self.pr;

@@ -56,7 +56,7 @@ pub enum DensityMode {
     /// Continuity equation, `dρ/dt = Σ m_j u_ij·∇W`.
     #[default]
     Continuity,
-    /// Summation density, `ρ_i = m_i Σ_j W_ij` (number-density form).
+    /// Summation density, `ρ_i = Σ_j m_j W_ij` (j includes i).
     Summation,
 }
 
