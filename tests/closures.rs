@@ -53,7 +53,8 @@ fn msph_case(extra_flow: &str) -> String {
 }
 
 /// Spread of particle volumes (summation density) before and after 200 steps of a perturbed
-/// lattice almost at rest, with p_b = `factor`·ρ0c0².
+/// lattice almost at rest, with p_b = `factor`·ρ0c0². Uniform masses, so that the density
+/// spread measures the particles' disorder (kernel-sum masses would hide it at t = 0).
 fn msph_relaxation(factor: f64) -> (f64, f64) {
     let dir = tmp(&format!("msph-relax-{factor}"));
     let case = write_case(
@@ -62,7 +63,8 @@ fn msph_relaxation(factor: f64) -> (f64, f64) {
         &format!(
             "{}[closure.params]\nbackground_pressure_factor = {factor:?}\n",
             msph_case("velocity = 1e-9\nperturbation = 0.3")
-        ),
+        )
+        .replace("[sph]\n", "[sph]\nsummation_mass = \"uniform\"\n"),
     );
     let lc = tsph::case::load(&case, &[]).unwrap();
     let plugin = tsph::closures::Plugin::load(&plugin("msph")).unwrap();
@@ -105,10 +107,11 @@ fn msph_conserves_momentum() {
     let case = write_case(&dir, "m.toml", &msph_case("perturbation = 0.1"));
     run_case(&case, &dir.join("out"), &[], None).unwrap();
     for c in ["momentum_x", "momentum_y"] {
-        let worst = column(&dir.join("out/energy.csv"), c)
-            .iter()
-            .fold(0.0f64, |a, b| a.max(b.abs()));
-        assert!(worst < 1e-13, "{c} drifted to {worst}");
+        // Drift from P(0): with masses solving Σ m_j W_ij = ρ_exact on a perturbed lattice,
+        // Σ m u(0) is not exactly 0 (3.7e-4 here), but it must not change.
+        let p = column(&dir.join("out/energy.csv"), c);
+        let worst = p.iter().fold(0.0f64, |a, b| a.max((b - p[0]).abs()));
+        assert!(worst < 1e-13, "{c} drifted by {worst}");
     }
 }
 

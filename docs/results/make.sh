@@ -47,9 +47,9 @@ step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure
 if [ -z "${SKIP_3D:-}" ]; then
   step les $T compare cases/tgv3d-re400.toml $LES $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
-# The 8×8 field at 128² (about 40 min on the 2-core machine; 256² would take about 5 h).
+# The 8×8 field at 128² (about 30 min on the 2-core machine; 256² would take about 4 h).
 fresh les-8x8-128
-step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none --closure msph --closure sps --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none --closure msph --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
 fresh bench
 bench() { $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
 step bench bench
