@@ -55,9 +55,7 @@ def energy_ratio(run_dir):
 
 def run_folder(label):
     """The folder `tsph compare` runs a variant in (`sps:model=wale` → `sps_model_wale`)."""
-    for c in ':,="/':
-        label = label.replace(c, "_")
-    return label
+    return "".join(c if (c.isascii() and c.isalnum()) or c in "_-." else "_" for c in label)
 
 
 def run_summary(run_dir):

@@ -649,8 +649,7 @@ pub fn compare(
     prepare_batch_out(out, "compare", batch)?;
     let mut rows = Vec::new();
     for c in closures {
-        // `sps:model=wale` runs in `sps_model_wale`.
-        let dir = out.join(c.replace([':', ',', '=', '"', '/'], "_"));
+        let dir = out.join(variant_dir(c));
         if batch.resume {
             let cl = Some(c.as_str());
             if let Some(row) = finished(c, case_path, cl, sets, plugin_dirs, &dir) {
@@ -692,6 +691,21 @@ pub fn compare(
     plots(out, &rows, dim, reference);
     all_failed(&rows, out)?;
     Ok(rows)
+}
+
+/// The folder a `--closure` variant runs in: its text with every character other than ASCII
+/// letters, digits, `_`, `-` and `.` replaced by `_` (`sps:model=wale` → `sps_model_wale`).
+pub fn variant_dir(label: &str) -> String {
+    label
+        .chars()
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() || matches!(ch, '_' | '-' | '.') {
+                ch
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// An error (exit code ≠ 0) when no variant completed; the tables are written first.

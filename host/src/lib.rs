@@ -310,3 +310,31 @@ pub fn slope(x: &[f64], y: &[f64]) -> f64 {
     let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
     sxy / sxx
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--closure name:key=value,...`: the parameters land in the closure's table with TOML
+    /// types, on top of the case's own when the case names the same closure, and not otherwise.
+    #[test]
+    fn closure_variants_carry_their_parameters() {
+        let c = closure_variant(None, "sps:model=wale,c_s=0.1").unwrap();
+        assert_eq!(c.name.as_deref(), Some("sps"));
+        assert_eq!(c.params["model"].as_str(), Some("wale"));
+        assert_eq!(c.params["c_s"].as_float(), Some(0.1));
+        let mut base = closure_variant(None, "sps:c_i=0.0").unwrap();
+        base.params
+            .insert("delta".into(), toml::Value::String("dx".into()));
+        let same = closure_variant(Some(&base), "sps:model=sigma").unwrap();
+        assert_eq!(same.params["delta"].as_str(), Some("dx"));
+        assert_eq!(same.params["model"].as_str(), Some("sigma"));
+        let other = closure_variant(Some(&base), "delta_les").unwrap();
+        assert!(other.params.is_empty());
+        assert!(closure_variant(None, "sps:model").is_err());
+        assert_eq!(
+            compare::variant_dir("sps:model=wale,delta=\"dx\""),
+            "sps_model_wale_delta__dx_"
+        );
+    }
+}
