@@ -47,11 +47,19 @@ step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure
 if [ -z "${SKIP_3D:-}" ]; then
   step les $T compare cases/tgv3d-re400.toml $LES $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
-# The 8×8 field at 128² (about 30 min on the 2-core machine; 256² would take about 4 h).
+# The 8×8 field at 128² for the two schemes that stay stable without losing all energy at 64²
+# (about 35 min on the 2-core machine; 256² would take about 5 h).
 fresh les-8x8-128
-step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none --closure msph --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
 fresh bench
-bench() { $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt; }
+bench() {
+  $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
+  # The LES closures' cost against the same plain case (scale 1, median of 3).
+  $T bench --repeat 3 --json $R/bench/closure-none.json | tee $R/bench/closure-none.txt
+  for c in sps delta_les; do
+    $T bench --repeat 3 --closure $c --json $R/bench/closure-$c.json | tee $R/bench/closure-$c.txt
+  done
+}
 step bench bench
 # Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
 # energy/spectrum files, drop the bulky state.

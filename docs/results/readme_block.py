@@ -189,6 +189,30 @@ def bench():
                  "neighbours/particle (incl. skin)"], body))
 
 
+def bench_closures():
+    runs = {}
+    for c in ["none", "sps", "delta_les"]:
+        p = os.path.join(HERE, f"bench/closure-{c}.json")
+        if not os.path.exists(p):
+            return ""
+        runs[c] = {(r["case"], r["threads"]): r for r in json.load(open(p))["rows"]}
+    body = []
+    for key, r0 in runs["none"].items():
+        row = [key[0], str(key[1]), sci(r0["particle_steps_per_second"])]
+        for c in ["sps", "delta_les"]:
+            r = runs[c].get(key)
+            if r is None:
+                row += ["–", "–"]
+                continue
+            row += [sci(r["particle_steps_per_second"]),
+                    f'{r0["particle_steps_per_second"] / r["particle_steps_per_second"]:.2f}×']
+        body.append(row)
+    return ("Cost of the LES closures (`bench/closure-*.json`: `tsph bench --repeat 3 [--closure c]`, "
+            "plain WCSPH case of the bench, closure defaults):\n\n" + table(
+                ["case", "threads", "none: particle-steps/s", "sps", "sps cost", "delta_les",
+                 "delta_les cost"], body))
+
+
 def block():
     parts = [
         "<!-- written by docs/results/readme_block.py from docs/results/; do not edit by hand -->",
@@ -206,6 +230,7 @@ def block():
         les_8x8(),
         les_3d(),
         bench(),
+        bench_closures(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"
 
