@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, bench), then the README block
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -51,6 +51,9 @@ fi
 # (about 35 min on the 2-core machine; 256² would take about 5 h).
 fresh les-8x8-128
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
+# Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
+fresh msph-start
+step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt

@@ -173,6 +173,42 @@ def les_3d():
                  "wall s"], body))
 
 
+def reference_curve(path, tcol, ycol):
+    """(t, y) of a reference CSV (comment lines start with #)."""
+    with open(os.path.join(ROOT, path)) as f:
+        lines = [l for l in f if not l.startswith("#")]
+    rs = list(csv.reader(lines))[1:]
+    return [(float(r[tcol]), float(r[ycol])) for r in rs]
+
+
+def interp(curve, t):
+    for (t0, y0), (t1, y1) in zip(curve, curve[1:]):
+        if t0 <= t <= t1:
+            return y0 + (y1 - y0) * (t - t0) / (t1 - t0)
+    return None
+
+
+def msph_start():
+    rs = rows("msph-start/sweep.csv")
+    if not rs:
+        return ""
+    ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
+    body = []
+    for k, r in enumerate(rs):
+        p = os.path.join(HERE, "msph-start", f"run{k:03d}", "energy.csv")
+        with open(p, newline="") as f:
+            e = [(float(x["t"]), float(x["dissipation"]), float(x["compressional_energy"]))
+                 for x in csv.DictReader(f)]
+        early = max(abs(d - interp(ref, t)) for t, d, _ in e if t <= 2.0)
+        body.append([r["label"].replace(" output.snapshots=false", ""), f"{e[0][1]:+.4f}",
+                     f"{early:.4f}", f"{e[0][2]:.1e}",
+                     f'{num(r, "error_dissipation_l2"):.2f}', pct(num(r, "error_dissipation_peak"))])
+    return ("mSPH's start, 3D Taylor–Green Re = 400, 32³ (`msph-start/sweep.csv`; ε_ref(0) = 0.0019, "
+            "the default scheme's ε(t) L2 error is in the table above):\n\n" + table(
+                ["variant", "ε(0)", "max |ε − ε_ref|, t ≤ 2", "E_c(0)", "ε(t) L2 error, t ≤ 10",
+                 "ε peak error"], body))
+
+
 def bench():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
@@ -229,6 +265,7 @@ def block():
         les_2d(),
         les_8x8(),
         les_3d(),
+        msph_start(),
         bench(),
         bench_closures(),
     ]
