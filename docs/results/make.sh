@@ -45,12 +45,13 @@ step les $T compare cases/tgv2d-re1e4.toml $LES --closure eddy_viscosity --closu
 step les $T compare cases/tgv2d-re1e5.toml $LES --closure eddy_viscosity --closure glm $NOSNAP --out $R/les/tgv2d-re1e5 --force
 step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure sps --closure delta_les $NOSNAP --out $R/les/tgv2d-8x8 --force
 if [ -z "${SKIP_3D:-}" ]; then
-  step les $T compare cases/tgv3d-re400.toml $LES $NOSNAP --out $R/les/tgv3d-re400 --force
+  # σ is left out in 3D for time (each 32³ run takes 5–15 min here).
+  step les $T compare cases/tgv3d-re400.toml --closure none --closure sps --closure sps:model=wale --closure delta_les --closure msph $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
-# The 8×8 field at 128² for the two schemes that stay stable without losing all energy at 64²
-# (about 35 min on the 2-core machine; 256² would take about 5 h).
+# The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
+# about 1 h here and was not run; 256² would take about 5 h).
 fresh les-8x8-128
-step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph --closure delta_les $NOSNAP --out $R/les-8x8-128 --force
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph $NOSNAP --out $R/les-8x8-128 --force
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force
