@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, bench), then the README block
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -55,6 +55,11 @@ step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure 
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force
+# delta_les at Re 100 beside the host with the same (MCG) viscous form; msph's start in 2D.
+fresh les-re100
+step les-re100 $T compare cases/tgv2d.toml --closure none --closure delta_les --set sph.viscosity=monaghan_cleary $NOSNAP --out $R/les-re100 --force
+fresh msph-start-2d
+step msph-start-2d $T sweep cases/tgv2d-msph.toml --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start-2d --force
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
