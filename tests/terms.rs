@@ -62,6 +62,8 @@ fn run(sim: &Sim<D2>, pr: &Params, f: &Fields) -> (Vec<DVec2>, Vec<f64>, Vec<DVe
         mass: &mass,
         nu_t: &[],
         grad_rho: &f.grad_rho,
+        kind: &[],
+        body_force: DVec2::ZERO,
     };
     let (mut acc, mut drho, mut shift) = (vec![DVec2::ZERO; n], vec![0.0; n], vec![DVec2::ZERO; n]);
     forces::<D2>(pr, &sim.nb, &inp, &mut acc, &mut drho, &mut shift);

@@ -56,6 +56,9 @@ pub struct Case {
     /// Checkpointing.
     #[serde(default)]
     pub checkpoint: CheckpointSel,
+    /// Solid walls (only for flows with walls).
+    #[serde(default)]
+    pub walls: Option<WallsSel>,
 }
 
 /// When checkpoints are written (always also at t_end and on SIGINT/SIGTERM).
@@ -146,6 +149,12 @@ pub struct Flow {
     /// Random initial displacement, as a fraction of Δx (uniform in each component).
     #[serde(default)]
     pub perturbation: f64,
+    /// Walled flows: the box length along each periodic direction, in units of `length`.
+    #[serde(default = "unit")]
+    pub periodic_length: f64,
+    /// A constant body force (acceleration, m/s²) added to the flow's own (absent: none).
+    #[serde(default)]
+    pub body_force: Option<[f64; 3]>,
 }
 
 fn unit() -> f64 {
@@ -162,6 +171,41 @@ pub enum FlowKind {
     /// 3D Taylor–Green vortex (PHYSICS §4.3).
     #[serde(rename = "taylor_green_3d")]
     TaylorGreen3d,
+    /// Start-up plane Poiseuille flow between walls (Morris, Fox & Zhu 1997).
+    #[serde(rename = "poiseuille_2d")]
+    Poiseuille2d,
+    /// Start-up plane Couette flow, upper wall moving (Morris, Fox & Zhu 1997).
+    #[serde(rename = "couette_2d")]
+    Couette2d,
+}
+
+/// Solid walls (Adami, Hu & Adams 2012), for the flows that have them.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallsSel {
+    /// Layers of wall particles (0: enough to fill the kernel support, ceil(support/Δx)).
+    pub layers: u64,
+    /// The wall condition on the velocity.
+    pub slip: Slip,
+}
+
+impl Default for WallsSel {
+    fn default() -> Self {
+        WallsSel {
+            layers: 0,
+            slip: Slip::NoSlip,
+        }
+    }
+}
+
+/// Velocity condition at a wall.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Slip {
+    /// The extrapolated (ghost) velocity `2 v_w − ũ` in every pair term (Adami 2012 eq. 23).
+    NoSlip,
+    /// Only the wall-normal part mirrored: no penetration, no shear.
+    FreeSlip,
 }
 
 /// Fluid properties.
@@ -226,6 +270,10 @@ pub struct Sph {
     pub verlet_skin: f64,
     /// Masses of a summation-density run (ignored with continuity, where `m = ρ Δx^d`).
     pub summation_mass: SummationMass,
+    /// Regularisation of the pair terms' 1/(r² + η²), as η²/h² (Morris et al. 1997: 0.01). It
+    /// biases the viscous operator low by about η²/r² (0.8 % at 0.01 on a lattice with h = Δx):
+    /// the wall-bounded laminar cases, whose convergence it would floor, use 1e-4.
+    pub eta2: f64,
 }
 
 impl Default for Sph {
@@ -241,6 +289,7 @@ impl Default for Sph {
             shifting: 0.0,
             verlet_skin: 0.1,
             summation_mass: SummationMass::KernelSum,
+            eta2: 0.01,
         }
     }
 }
@@ -483,6 +532,8 @@ enum Range {
     UpTo(f64),
     /// > 0, `inf` allowed.
     PositiveOrInf,
+    /// Any finite value.
+    Finite,
 }
 
 impl Range {
@@ -495,6 +546,7 @@ impl Range {
             Range::HalfOpen(a, b) => v.is_finite() && (a..b).contains(&v),
             Range::UpTo(b) => v.is_finite() && v > 0.0 && v <= b,
             Range::PositiveOrInf => v > 0.0,
+            Range::Finite => v.is_finite(),
         }
     }
     fn text(self) -> String {
@@ -506,6 +558,7 @@ impl Range {
             Range::HalfOpen(a, b) => format!("in [{a}, {b})"),
             Range::UpTo(b) => format!("in (0, {b}]"),
             Range::PositiveOrInf => "> 0 (inf for inviscid)".into(),
+            Range::Finite => "finite".into(),
         }
     }
 }
@@ -514,13 +567,14 @@ impl Range {
 /// that table with extreme values).
 fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
     use Range::*;
-    let mut keys = vec![
+    let mut keys: Vec<(&'static str, f64, Range)> = vec![
         ("t_end", c.t_end, NonNegative),
         ("flow.velocity", c.flow.velocity, Positive),
         ("flow.length", c.flow.length, Positive),
         ("flow.reynolds", c.flow.reynolds, PositiveOrInf),
         ("flow.modes", c.flow.modes as f64, AtLeast(1.0)),
         ("flow.perturbation", c.flow.perturbation, HalfOpen(0.0, 0.5)),
+        ("flow.periodic_length", c.flow.periodic_length, Positive),
         ("fluid.rho0", c.fluid.rho0, Positive),
         ("sph.h_over_dx", c.sph.h_over_dx, Positive),
         ("sph.c0", c.sph.c0, Positive),
@@ -531,6 +585,7 @@ fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
             NonNegative,
         ),
         ("sph.shifting", c.sph.shifting, NonNegative),
+        ("sph.eta2", c.sph.eta2, UpTo(1.0)),
         // A negative or NaN skin would make the list radius smaller than the support and drop
         // pairs silently; above 1 the list only grows.
         ("sph.verlet_skin", c.sph.verlet_skin, Closed(0.0, 1.0)),
@@ -561,6 +616,9 @@ fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
             NonNegative,
         ),
     ];
+    if let Some(f) = c.flow.body_force {
+        keys.extend(f.iter().map(|&v| ("flow.body_force", v, Finite)));
+    }
     keys.extend(
         c.spectrum
             .times
@@ -621,17 +679,27 @@ fn validate_shape(c: &Case) -> Result<(), String> {
     Ok(())
 }
 
-/// The box must hold at least three kernel supports per edge (cell stencil, minimum image).
+/// The box must hold at least three kernel supports per periodic edge (cell stencil, minimum
+/// image); walls and body forces are the flow's checks.
 fn validate_box(c: &Case) -> Result<(), String> {
-    let edge = c.resolution as f64;
-    let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max() * (1.0 + c.sph.verlet_skin));
-    if cells < 3.0 {
-        return Err(format!(
-            "the box is smaller than three kernel supports ({edge} particles per edge, support {} Δx): raise `resolution` or lower `sph.h_over_dx`",
-            c.sph.h_over_dx * c.sph.kernel.q_max()
-        ));
+    let lay = crate::flow::layout(c);
+    let wall_axis = lay.walls.map(|w| w.spec.axis);
+    for d in (0..c.dimension as usize).filter(|&d| Some(d) != wall_axis) {
+        let edge = lay.lattice[d] as f64;
+        let cells = edge / (c.sph.h_over_dx * c.sph.kernel.q_max() * (1.0 + c.sph.verlet_skin));
+        if cells < 3.0 {
+            let key = if wall_axis.is_some() {
+                "`flow.periodic_length`"
+            } else {
+                "`resolution`"
+            };
+            return Err(format!(
+                "the box is smaller than three kernel supports ({edge} particles per edge, support {} Δx): raise {key} or lower `sph.h_over_dx`",
+                c.sph.h_over_dx * c.sph.kernel.q_max()
+            ));
+        }
     }
-    Ok(())
+    crate::flow::validate(c)
 }
 
 /// Spectrum grid and fit range.

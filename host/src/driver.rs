@@ -373,12 +373,20 @@ impl<'a, D: Dim> Driver<'a, D> {
             .first()
             .map(|r| r.kinetic_energy)
             .unwrap_or(d.kinetic_energy);
+        // A flow started from rest has no initial energy to grow beyond: its bound is the
+        // exact energy at the same time where one is known (else only the finiteness and
+        // blow-up checks apply).
+        let (e_ref, what) = if e0 > 0.0 {
+            (e0, "its initial value")
+        } else {
+            (d.kinetic_energy_exact, "the exact energy")
+        };
         let limit = case.time.energy_growth_limit;
-        if limit > 0.0 && d.kinetic_energy > limit * e0 {
+        if limit > 0.0 && e_ref > 0.0 && d.kinetic_energy > limit * e_ref {
             return Err(Stop::failed(format!(
-                "unstable at {}: kinetic energy grew to {:.3}× its initial value (limit time.energy_growth_limit = {limit})",
+                "unstable at {}: kinetic energy grew to {:.3}× {what} (limit time.energy_growth_limit = {limit})",
                 self.at(true),
-                d.kinetic_energy / e0
+                d.kinetic_energy / e_ref
             )));
         }
         if !d.kinetic_energy.is_finite() {

@@ -105,7 +105,7 @@ pub fn diagnostics<D: Dim>(sim: &Sim<D>, exact_e: Option<f64>, dt: f64) -> Diag 
     let mut mom = [0.0; 3];
     let mut vmax2: f64 = 0.0;
     let mut ec = 0.0;
-    for i in 0..sim.n() {
+    for i in (0..sim.n()).filter(|&i| sim.is_fluid(i)) {
         let v = sim.vel[i];
         let m = sim.mass[i];
         let v2 = v.norm2();
@@ -342,6 +342,9 @@ impl Snapshots {
         data_array(&mut s, "density", 1, idx.iter().map(|&i| sim.rho[i]));
         data_array(&mut s, "pressure", 1, idx.iter().map(|&i| sim.p[i]));
         data_array(&mut s, "mass", 1, idx.iter().map(|&i| sim.mass[i]));
+        if !sim.kind.is_empty() {
+            data_array(&mut s, "wall", 1, idx.iter().map(|&i| sim.kind[i] as f64));
+        }
         data_array(&mut s, "id", 1, idx.iter().map(|&i| sim.id[i] as f64));
         if !sim.nu_t.is_empty() {
             data_array(&mut s, "nu_t", 1, idx.iter().map(|&i| sim.nu_t[i]));

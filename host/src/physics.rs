@@ -50,6 +50,8 @@ pub struct Params {
     pub nu_t_applied: bool,
     /// Apply the viscous term.
     pub viscosity_on: bool,
+    /// η² of the pair terms' 1/(r² + η²) (`sph.eta` h, squared).
+    pub eta2: f64,
 }
 
 impl Params {
@@ -314,6 +316,11 @@ pub struct ForceIn<'a, D: Dim> {
     pub nu_t: &'a [f64],
     /// Density gradient for δ-SPH (empty: Molteni–Colagrossi form without the correction).
     pub grad_rho: &'a [D::V],
+    /// Particle kinds (`walls::FLUID`/`WALL`; empty: all fluid). Wall particles get no rates
+    /// and take no part in δ-SPH diffusion.
+    pub kind: &'a [u8],
+    /// Body force (acceleration) added to every fluid particle.
+    pub body_force: D::V,
 }
 
 /// The weakly compressible scheme's pair terms, one small function each: the fused loop of
@@ -441,7 +448,7 @@ pub fn forces<D: Dim>(
     drho: &mut [f64],
     shift: &mut [D::V],
 ) {
-    let eta2 = 0.01 * pr.h * pr.h;
+    let eta2 = pr.eta2;
     let continuity = pr.density == DensityMode::Continuity && pr.continuity_on;
     let diffusion = pr.density == DensityMode::Continuity;
     let delta = if diffusion {
@@ -458,6 +465,8 @@ pub fn forces<D: Dim>(
     let zeta = pr.shifting * 2.0 * pr.h * pr.u_ref;
     let shift_cap = 0.5 * pr.u_ref;
     let inv_wdx = 1.0 / pr.w_dx;
+    let walls = !inp.kind.is_empty();
+    let is_fluid = |i: usize| !walls || inp.kind[i] == crate::walls::FLUID;
     acc.par_chunks_mut(CHUNK)
         .zip(drho.par_chunks_mut(CHUNK))
         .zip(shift.par_chunks_mut(CHUNK))
@@ -465,6 +474,9 @@ pub fn forces<D: Dim>(
         .for_each(|(c, ((acc_c, drho_c), shift_c))| {
             for l in 0..acc_c.len() {
                 let i = c * CHUNK + l;
+                if !is_fluid(i) {
+                    continue;
+                }
                 let (vi, rhoi, pi) = (inp.vel[i], inp.rho[i], inp.p[i]);
                 let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
                 let pi_r2 = pi / (rhoi * rhoi);
@@ -486,7 +498,7 @@ pub fn forces<D: Dim>(
                     if continuity {
                         dr += terms::continuity(mj, dv, gw);
                     }
-                    if delta != 0.0 {
+                    if delta != 0.0 && is_fluid(j) {
                         let gj = if has_grad_rho {
                             inp.grad_rho[j]
                         } else {
@@ -524,7 +536,7 @@ pub fn forces<D: Dim>(
                         sh += gw * terms::shifting_weight(mj, rhoj, w, inv_wdx);
                     }
                 }
-                acc_c[l] += a;
+                acc_c[l] += a + inp.body_force;
                 drho_c[l] += dr;
                 if zeta != 0.0 {
                     shift_c[l] -= cap_length(sh * zeta, shift_cap);

@@ -137,21 +137,26 @@ pub struct Sim<D: Dim> {
     pub scheme: &'static dyn crate::scheme::Scheme<D>,
     /// Output buffers of the closure's step phase (acc = Δv, drho, shift), kept between steps.
     step_scratch: (Vec<D::V>, Vec<f64>, Vec<D::V>),
+    /// Where the particles are: lattice, fluid region, box, walls.
+    pub layout: flow::Layout,
+    /// Particle kinds (`walls::FLUID`, `walls::WALL`); empty when the scene has no walls.
+    pub kind: Vec<u8>,
+    /// Prescribed velocity of each particle (wall particles; empty without walls).
+    pub wall_vel: Vec<D::V>,
+    /// Body force (acceleration) on the fluid.
+    pub body_force: D::V,
 }
 
 /// The scene a case sets up (what closures are told), without building particles.
 pub fn scene_of(case: &Case) -> Scene {
     let dim = case.dimension as usize;
-    let edge = box_edge(case);
-    let dx = edge / case.resolution as f64;
+    let lay = flow::layout(case);
+    let dx = lay.dx;
     let h = case.sph.h_over_dx * dx;
-    let mut size = [0.0; 3];
-    for s in size.iter_mut().take(dim) {
-        *s = edge;
-    }
+    let size = lay.box_size;
     Scene {
         dim: dim as u32,
-        particles: case.resolution.pow(dim as u32),
+        particles: lay.fluid_particles() as u64,
         dx,
         h,
         support: case.sph.kernel.q_max() * h,
@@ -173,22 +178,22 @@ pub fn scene_of(case: &Case) -> Scene {
     }
 }
 
-/// Box edge for the case (the flows' boxes are cubes).
-pub fn box_edge(case: &Case) -> f64 {
-    flow::of(case).box_size(case)[0]
-}
-
-/// Particles on the lattice with the flow's initial velocity and the density of its initial
-/// pressure (inverse EOS); the seeded perturbation moves the particles only.
+/// Fluid particles on the lattice with the flow's initial velocity and the density of its
+/// initial pressure (inverse EOS); the seeded perturbation moves the particles only. The
+/// flow sees fluid coordinates (box coordinates less the wall offset).
 fn initial_particles<D: Dim>(
     case: &Case,
+    lay: &flow::Layout,
     grid: &Grid,
     pr: &Params,
-    dx: f64,
 ) -> (Vec<D::V>, Vec<D::V>, Vec<f64>) {
-    let (dim, n1) = (D::D, case.resolution as usize);
-    let n = n1.pow(dim as u32);
+    let (dim, dx) = (D::D, lay.dx);
+    let n = lay.fluid_particles();
     let the_flow = flow::of(case);
+    let origin = |d: usize| match lay.walls {
+        Some(w) if w.spec.axis == d => w.offset,
+        _ => 0.0,
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case.seed);
     let (mut pos, mut vel, mut rho) = (
         Vec::with_capacity(n),
@@ -198,12 +203,15 @@ fn initial_particles<D: Dim>(
     for idx in 0..n {
         let mut x3 = [0.0; 3];
         let mut rest = idx;
-        for c in x3.iter_mut().take(dim) {
-            *c = ((rest % n1) as f64 + 0.5) * dx;
-            rest /= n1;
+        for (d, c) in x3.iter_mut().enumerate().take(dim) {
+            *c = ((rest % lay.lattice[d]) as f64 + 0.5) * dx;
+            rest /= lay.lattice[d];
         }
         let (v3, p) = the_flow.initial(case, x3);
         let mut x = D::V::from_slice_(&x3);
+        for d in 0..dim {
+            x.set(d, x.get(d) + origin(d));
+        }
         if case.flow.perturbation > 0.0 {
             for d in 0..dim {
                 let s: f64 = rng.random::<f64>() * 2.0 - 1.0;
@@ -217,20 +225,49 @@ fn initial_particles<D: Dim>(
     (pos, vel, rho)
 }
 
+/// Wall particles: `layers` lattice layers below the fluid and above it along the wall axis,
+/// with the walls' prescribed velocities. Returns positions and velocities.
+fn wall_particles<D: Dim>(lay: &flow::Layout) -> (Vec<D::V>, Vec<D::V>) {
+    let Some(w) = lay.walls else {
+        return (Vec::new(), Vec::new());
+    };
+    let (ax, dx) = (w.spec.axis, lay.dx);
+    let mut counts = lay.lattice;
+    counts[ax] = w.layers;
+    let per_wall: usize = counts[..D::D].iter().product();
+    let (mut pos, mut vel) = (Vec::new(), Vec::new());
+    for (side, v) in w.spec.velocity.iter().enumerate() {
+        let base = if side == 0 {
+            0.0
+        } else {
+            w.offset + lay.fluid_box[ax]
+        };
+        for idx in 0..per_wall {
+            let mut x = D::V::ZERO;
+            let mut rest = idx;
+            for d in 0..D::D {
+                let k = rest % counts[d];
+                rest /= counts[d];
+                let c = (k as f64 + 0.5) * dx;
+                x.set(d, if d == ax { base + c } else { c });
+            }
+            pos.push(x);
+            vel.push(D::V::from_slice_(v));
+        }
+    }
+    (pos, vel)
+}
+
 impl<D: Dim> Sim<D> {
     /// Sets up particles on a lattice with the case's initial field. The closure is attached
     /// afterwards with [`Sim::attach`].
     pub fn new(case: &Case) -> Result<Sim<D>, String> {
         let dim = D::D;
-        let n1 = case.resolution as usize;
-        let edge = box_edge(case);
-        let dx = edge / n1 as f64;
+        let lay = flow::layout(case);
+        let dx = lay.dx;
         let h = case.sph.h_over_dx * dx;
         let kernel = Kernel::new(case.sph.kernel, dim, h);
-        let mut size = [0.0; 3];
-        for s in size.iter_mut().take(dim) {
-            *s = edge;
-        }
+        let size = lay.box_size;
         let skin = case.sph.verlet_skin * kernel.support;
         let grid = Grid::new(dim, size, kernel.support + skin)?;
         let nu = flow::viscosity(case);
@@ -254,11 +291,26 @@ impl<D: Dim> Sim<D> {
             continuity_on: true,
             nu_t_applied: false,
             viscosity_on: nu > 0.0,
+            eta2: case.sph.eta2 * h * h,
         };
-        let n = n1.pow(dim as u32);
-        let (pos, vel, rho) = initial_particles::<D>(case, &grid, &pr, dx);
-        let vol = dx.powi(dim as i32);
+        let (mut pos, mut vel, mut rho) = initial_particles::<D>(case, &lay, &grid, &pr);
+        let n_fluid = pos.len();
+        let (wpos, wvel) = wall_particles::<D>(&lay);
         let rho0 = case.fluid.rho0;
+        let (kind, wall_vel) = if lay.walls.is_some() {
+            let mut kind = vec![crate::walls::FLUID; n_fluid];
+            kind.resize(n_fluid + wpos.len(), crate::walls::WALL);
+            let mut wv = vec![D::V::ZERO; n_fluid];
+            wv.extend_from_slice(&wvel);
+            (kind, wv)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        pos.extend(wpos);
+        vel.extend(wvel);
+        rho.resize(pos.len(), rho0);
+        let n = pos.len();
+        let vol = dx.powi(dim as i32);
         let mass: Vec<f64> = rho.iter().map(|r| r * vol).collect();
         // With summation density ρ follows from the positions; the masses start uniform
         // (ρ0 Δx^d) and, with `summation_mass = "kernel_sum"`, are set from the kernel sums in
@@ -313,6 +365,10 @@ impl<D: Dim> Sim<D> {
             initialised: false,
             scheme: crate::scheme::of::<D>(case),
             step_scratch: Default::default(),
+            body_force: D::V::from_slice_(&flow::of(case).body_force(case)),
+            layout: lay,
+            kind,
+            wall_vel,
         })
     }
 
@@ -354,8 +410,20 @@ impl<D: Dim> Sim<D> {
         self.pos.len()
     }
 
-    /// Wrapped positions and velocities as 3-vectors (unused components 0), for analyses that
-    /// do not depend on the dimension.
+    /// True for a fluid particle (every particle of a scene without walls).
+    #[inline]
+    pub fn is_fluid(&self, i: usize) -> bool {
+        self.kind.is_empty() || self.kind[i] == crate::walls::FLUID
+    }
+
+    /// Number of fluid particles.
+    pub fn n_fluid(&self) -> usize {
+        self.layout.fluid_particles()
+    }
+
+    /// Fluid particles' wrapped positions in fluid coordinates (box less the wall offset) and
+    /// velocities, as 3-vectors (unused components 0), for analyses that do not depend on the
+    /// dimension.
     pub fn state3(&self) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
         let to3 = |v: D::V| {
             let mut a = [0.0; 3];
@@ -364,8 +432,19 @@ impl<D: Dim> Sim<D> {
             }
             a
         };
-        let pos = self.pos.iter().map(|x| to3(self.grid.wrap(*x))).collect();
-        let vel = self.vel.iter().map(|v| to3(*v)).collect();
+        let shift = self.layout.walls.map(|w| (w.spec.axis, w.offset));
+        let fluid = (0..self.n()).filter(|&i| self.is_fluid(i));
+        let pos = fluid
+            .clone()
+            .map(|i| {
+                let mut x = to3(self.grid.wrap(self.pos[i]));
+                if let Some((ax, off)) = shift {
+                    x[ax] -= off;
+                }
+                x
+            })
+            .collect();
+        let vel = fluid.map(|i| to3(self.vel[i])).collect();
         (pos, vel)
     }
 
@@ -437,6 +516,8 @@ impl<D: Dim> Sim<D> {
         p(&mut self.acc, perm);
         p(&mut self.shift, perm);
         p(&mut self.nu_t, perm);
+        p(&mut self.kind, perm);
+        p(&mut self.wall_vel, perm);
         let n = self.pos.len();
         for k in 0..self.fields.len() {
             let c = self.fields[k].len() / n.max(1);
@@ -493,6 +574,7 @@ impl<D: Dim> Sim<D> {
             .par_iter_mut()
             .zip(self.rho.par_iter())
             .for_each(|(p, &r)| *p = pr.pressure(r));
+        self.update_walls();
         let t1 = Instant::now();
         self.times.density += (t1 - t0).as_secs_f64();
         let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
@@ -530,6 +612,8 @@ impl<D: Dim> Sim<D> {
                     &[]
                 },
                 grad_rho: &self.derived.grad_rho,
+                kind: &self.kind,
+                body_force: self.body_force,
             };
             physics::forces::<D>(
                 &self.pr,
@@ -542,9 +626,55 @@ impl<D: Dim> Sim<D> {
         }
         self.times.forces += t2.elapsed().as_secs_f64();
         passes += self.closure_after_forces(info)?;
+        self.settle_walls();
         self.pair_interactions += passes * self.nb.pairs() as u64;
         self.pair_passes = passes;
         Ok(())
+    }
+
+    /// Wall particles' pressure, density and ghost velocity from the fluid ([`crate::walls`]).
+    fn update_walls(&mut self) {
+        let Some(w) = self.layout.walls else {
+            return;
+        };
+        let bc = crate::walls::WallBc::<D> {
+            g: self.body_force,
+            free_slip: w.slip == crate::case::Slip::FreeSlip,
+            axis: w.spec.axis,
+        };
+        crate::walls::update::<D>(
+            &self.pr,
+            &bc,
+            &self.nb,
+            &self.kind,
+            &self.wall_vel,
+            &mut self.vel,
+            &mut self.rho,
+            &mut self.p,
+        );
+    }
+
+    /// After an evaluation: walls carry their prescribed velocity and no rates (closure
+    /// field rates included), so no scheme integrates them.
+    fn settle_walls(&mut self) {
+        if self.kind.is_empty() {
+            return;
+        }
+        crate::walls::settle::<D>(
+            &self.kind,
+            &self.wall_vel,
+            &mut self.vel,
+            &mut self.acc,
+            &mut self.drho,
+            &mut self.shift,
+        );
+        let n = self.n();
+        for r in &mut self.rates {
+            let c = r.len() / n.max(1);
+            for i in (0..n).filter(|&i| self.kind[i] == crate::walls::WALL) {
+                r[i * c..(i + 1) * c].iter_mut().for_each(|x| *x = 0.0);
+            }
+        }
     }
 
     /// The closure's init phase (first evaluation only) and its `pre` phase.
@@ -798,6 +928,9 @@ impl<D: Dim> Sim<D> {
         let r = self.closure_phase(self.step_info(phase::STEP, dt));
         self.swap_step_scratch();
         r?;
+        for i in (0..self.kind.len()).filter(|&i| self.kind[i] == crate::walls::WALL) {
+            self.step_scratch.0[i] = D::V::ZERO;
+        }
         self.vel
             .par_iter_mut()
             .zip(self.step_scratch.0.par_iter())
@@ -852,6 +985,11 @@ impl<D: Dim> Sim<D> {
                 || bad_fields(i).is_some()
         };
         let first = (0..self.n()).into_par_iter().find_first(|&i| is_bad(i));
+        if first.is_none() {
+            if let Some(c) = self.wall_crossing() {
+                return Some(c);
+            }
+        }
         let Some(bad) = first else {
             if self.max_step_disp > cell {
                 return Some(Instability {
@@ -901,6 +1039,36 @@ impl<D: Dim> Sim<D> {
         })
     }
 
+    /// Fluid particles outside the fluid region along the wall axis (they went through a wall).
+    fn wall_crossing(&self) -> Option<Instability> {
+        let w = self.layout.walls?;
+        let (ax, lo) = (w.spec.axis, w.offset);
+        let hi = lo + self.layout.fluid_box[ax];
+        let out: Vec<usize> = (0..self.n())
+            .filter(|&i| {
+                let y = self.grid.wrap(self.pos[i]).get(ax);
+                self.is_fluid(i) && !(lo..=hi).contains(&y)
+            })
+            .take(8)
+            .collect();
+        let &first = out.first()?;
+        Some(Instability {
+            check: "fluid particle crossed a wall".into(),
+            field: "position".into(),
+            particles: out.iter().map(|&i| self.id[i]).collect(),
+            detail: format!(
+                "fluid particle id {} is outside the walls (x = {:?}, fluid region {lo:.4e}..{hi:.4e} along axis {ax})",
+                self.id[first], self.pos[first]
+            ),
+            indices: out,
+        })
+    }
+
+    /// Fluid particles outside the walls now (0 without walls); `summary.json` reports it.
+    pub fn crossed_walls(&self) -> usize {
+        self.wall_crossing().map_or(0, |c| c.indices.len())
+    }
+
     /// Neighbours (current list) of the given particles, with the particles themselves.
     pub fn with_neighbours(&self, idx: &[usize]) -> Vec<usize> {
         let mut v: Vec<usize> = idx.to_vec();
@@ -932,6 +1100,10 @@ impl<D: Dim> Sim<D> {
             ("nu_t".to_string(), Array::F64(self.nu_t.clone())),
             ("pos_ref".to_string(), f(&self.pos_ref)),
         ];
+        if !self.kind.is_empty() {
+            a.push(("kind".to_string(), Array::U64(self.kind.iter().map(|&k| k as u64).collect())));
+            a.push(("wall_vel".to_string(), f(&self.wall_vel)));
+        }
         for k in 0..self.fields.len() {
             a.push((format!("field{k}"), Array::F64(self.fields[k].clone())));
             a.push((format!("rate{k}"), Array::F64(self.rates[k].clone())));
@@ -980,6 +1152,15 @@ impl<D: Dim> Sim<D> {
         self.shift = vecs("shift")?;
         self.nu_t = fl("nu_t", self.nu_t.len())?;
         self.pos_ref = vecs("pos_ref")?;
+        if !self.kind.is_empty() {
+            self.kind = match get("kind")? {
+                Array::U64(v) if v.len() == n && v.iter().all(|&k| k <= 1) => {
+                    v.iter().map(|&k| k as u8).collect()
+                }
+                _ => return Err(format!("checkpoint array `kind` does not hold {n} particle kinds")),
+            };
+            self.wall_vel = vecs("wall_vel")?;
+        }
         for k in 0..self.fields.len() {
             self.fields[k] = fl(&format!("field{k}"), self.fields[k].len())?;
             self.rates[k] = fl(&format!("rate{k}"), self.rates[k].len())?;
@@ -1019,7 +1200,7 @@ impl<D: Dim> Sim<D> {
             &self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d,
         );
         let (mut z, mut em) = (0.0, 0.0);
-        for i in 0..self.n() {
+        for i in (0..self.n()).filter(|&i| self.is_fluid(i)) {
             let g = d.grad_v[i];
             let vol = self.mass[i] / self.rho[i];
             // |ω|² = 2 R:R with R the antisymmetric part.
@@ -1041,9 +1222,9 @@ impl<D: Dim> Sim<D> {
         )
     }
 
-    /// Volume of the box.
+    /// Volume of the fluid region (the box, for a scene without walls).
     pub fn box_volume(&self) -> f64 {
-        self.grid.size[..D::D].iter().product()
+        self.layout.fluid_box[..D::D].iter().product()
     }
 }
 

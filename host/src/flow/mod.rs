@@ -7,11 +7,98 @@
 use crate::case::{Case, FlowKind};
 use serde_json::{Map, Value};
 
+mod channel;
 mod tgv2d;
 mod tgv3d;
 
+pub use channel::{Couette2d, Poiseuille2d};
 pub use tgv2d::TaylorGreen2d;
 pub use tgv3d::TaylorGreen3d;
+
+/// The plane walls of a scene: normal to `axis`, one at 0 and one at the fluid box's edge
+/// along it, each moving tangentially at a prescribed velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct WallSpec {
+    /// The wall-normal direction (0 x, 1 y, 2 z).
+    pub axis: usize,
+    /// Velocities of the lower and upper wall.
+    pub velocity: [[f64; 3]; 2],
+}
+
+/// Where the particles of a case go: the lattice spacing, the fluid lattice, and the
+/// computational box. With walls the box grows along the wall-normal axis by the wall layers on
+/// both sides and a gap of one list radius (support + skin), so the periodic grid never joins
+/// the two walls across its seam; fluid coordinates are box coordinates minus `offset` there.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    /// Lattice spacing Δx.
+    pub dx: f64,
+    /// Fluid particles along each direction (1 beyond the dimension).
+    pub lattice: [usize; 3],
+    /// The fluid region's edges.
+    pub fluid_box: [f64; 3],
+    /// The computational (periodic) box.
+    pub box_size: [f64; 3],
+    /// The walls, their layers and the fluid offset along the wall axis.
+    pub walls: Option<WallLayout>,
+}
+
+/// The wall part of a [`Layout`].
+#[derive(Clone, Copy, Debug)]
+pub struct WallLayout {
+    /// The flow's wall description.
+    pub spec: WallSpec,
+    /// Particle layers per wall.
+    pub layers: usize,
+    /// The fluid region starts at this box coordinate along the wall axis (= layers Δx).
+    pub offset: f64,
+    /// Velocity condition.
+    pub slip: crate::case::Slip,
+}
+
+impl Layout {
+    /// Number of fluid particles.
+    pub fn fluid_particles(&self) -> usize {
+        self.lattice.iter().product()
+    }
+}
+
+/// The layout of a case (validated cases only: the flow and its keys are consistent).
+pub fn layout(case: &Case) -> Layout {
+    let f = of(case);
+    let dim = case.dimension as usize;
+    let dx = f.dx(case);
+    let fluid_box = f.box_size(case);
+    let mut lattice = [1; 3];
+    for d in 0..dim {
+        lattice[d] = ((fluid_box[d] / dx).round() as usize).max(1);
+    }
+    let mut box_size = fluid_box;
+    let walls = f.walls(case).map(|spec| {
+        let sel = case.walls.clone().unwrap_or_default();
+        let support = case.sph.kernel.q_max() * case.sph.h_over_dx * dx;
+        let layers = if sel.layers == 0 {
+            (support / dx - 1e-9).ceil() as usize
+        } else {
+            sel.layers as usize
+        };
+        let offset = layers as f64 * dx;
+        box_size[spec.axis] = fluid_box[spec.axis] + 2.0 * offset + support * (1.0 + case.sph.verlet_skin);
+        WallLayout {
+            spec,
+            layers,
+            offset,
+            slip: sel.slip,
+        }
+    });
+    Layout {
+        dx,
+        lattice,
+        fluid_box,
+        box_size,
+        walls,
+    }
+}
 
 /// The state a flow's error measures read: wrapped positions and velocities as 3-vectors.
 pub struct State<'a> {
@@ -27,8 +114,24 @@ pub struct State<'a> {
 pub trait Flow: Sync {
     /// The dimension the flow is defined in.
     fn dimension(&self) -> u32;
-    /// Edges of the (periodic) box (unused components 0).
+    /// Edges of the fluid region (unused components 0); periodic except along a wall axis.
     fn box_size(&self, case: &Case) -> [f64; 3];
+    /// The lattice spacing (default: the first edge over `resolution`).
+    fn dx(&self, case: &Case) -> f64 {
+        self.box_size(case)[0] / case.resolution as f64
+    }
+    /// Solid walls (default: none, periodic in every direction).
+    fn walls(&self, _case: &Case) -> Option<WallSpec> {
+        None
+    }
+    /// True where the flow sets its own body force (then `flow.body_force` is refused).
+    fn sets_body_force(&self) -> bool {
+        false
+    }
+    /// The body force (acceleration) driving the flow (default: `flow.body_force` or none).
+    fn body_force(&self, case: &Case) -> [f64; 3] {
+        case.flow.body_force.unwrap_or([0.0; 3])
+    }
     /// Velocity and pressure at `x` at t = 0.
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64);
     /// Kinetic energy per unit mass at time `t`, where an exact solution is known.
@@ -49,7 +152,59 @@ pub fn of(case: &Case) -> &'static dyn Flow {
     match case.flow.kind {
         FlowKind::TaylorGreen2d => &TaylorGreen2d,
         FlowKind::TaylorGreen3d => &TaylorGreen3d,
+        FlowKind::Poiseuille2d => &Poiseuille2d,
+        FlowKind::Couette2d => &Couette2d,
     }
+}
+
+/// The case checks that belong to flows and walls: a `[walls]` table only where the flow has
+/// walls, no `flow.body_force` where the flow sets its own, walls at least as thick as the
+/// kernel support, and a channel at least two supports wide (else a particle's support spans
+/// both walls and the lattice has no interior).
+pub fn validate(case: &Case) -> Result<(), String> {
+    let f = of(case);
+    let lay = layout(case);
+    if case.flow.body_force.is_some() && f.sets_body_force() {
+        return Err(format!(
+            "key `flow.body_force`: flow `{}` sets its own body force from `flow.velocity` and `flow.reynolds`; remove the key",
+            kind_name(case)
+        ));
+    }
+    let support = case.sph.kernel.q_max() * case.sph.h_over_dx * lay.dx;
+    let Some(w) = lay.walls else {
+        if case.walls.is_some() {
+            return Err(format!(
+                "table `walls`: flow `{}` has no walls (it is periodic in every direction); remove the table",
+                kind_name(case)
+            ));
+        }
+        return Ok(());
+    };
+    if (w.layers as f64) * lay.dx < support - 1e-9 * lay.dx {
+        return Err(format!(
+            "key `walls.layers` = {}: {} layers of Δx = {:.4e} are thinner than the kernel support {:.4e}; use at least {} (or 0 for that many)",
+            w.layers,
+            w.layers,
+            lay.dx,
+            support,
+            (support / lay.dx - 1e-9).ceil()
+        ));
+    }
+    let across = lay.lattice[w.spec.axis];
+    if (across as f64) * lay.dx < 2.0 * support {
+        return Err(format!(
+            "key `resolution` = {across}: the channel is {across} particles across, less than two kernel supports ({:.1} Δx); raise `resolution` or lower `sph.h_over_dx`",
+            2.0 * support / lay.dx
+        ));
+    }
+    Ok(())
+}
+
+fn kind_name(case: &Case) -> String {
+    serde_json::to_value(case.flow.kind)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
 }
 
 /// Kinematic viscosity from the Reynolds number (0 for `inf`): ν = U L / Re.
