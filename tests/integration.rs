@@ -16,3 +16,4 @@ mod terms;
 mod tgv;
 mod tgv3d;
 mod thirdparty;
+mod walls;

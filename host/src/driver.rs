@@ -11,7 +11,7 @@ use crate::{checkpoint, flow, reference, spectrum, RunError, RunOptions};
 use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;
-use tsph_sdk::Dim;
+use tsph_sdk::{Dim, Vector};
 
 fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
     if out.exists() {
@@ -584,7 +584,8 @@ impl<'a, D: Dim> Driver<'a, D> {
             "neighbour_rebuilds": sim.rebuilds,
             "phase_seconds": sim.times,
             "errors": errors,
-            "conservation": conservation(&self.rows, sim.mass.iter().sum(), case.flow.velocity),
+            "conservation": conservation(&self.rows, sim.fluid_mass(), case.flow.velocity),
+            "walls": walls_summary(sim),
             "spectrum": st.spectra.last(),
             "spectra": st.spectra,
             "reference": case.reference.as_ref().map(|r| lc.dir.join(&r.dissipation).display().to_string()),
@@ -593,6 +594,37 @@ impl<'a, D: Dim> Driver<'a, D> {
             "effective_case": toml::from_str::<toml::Table>(&lc.effective_toml).ok(),
         })
     }
+}
+
+/// The walls' block of `summary.json` (null without walls): layers, particles, the fluid
+/// particles found outside the walls, the walls' force on the fluid, the mean wall shear stress
+/// τ_w (along x, per unit wall area and density: the kinematic stress u_τ²) and u_τ with a
+/// body force along x, and the momentum balance `F_walls,x / (g_x M) + 1` (0 once steady).
+fn walls_summary<D: Dim>(sim: &Sim<D>) -> Value {
+    let Some(w) = sim.layout.walls else {
+        return Value::Null;
+    };
+    let f = sim.wall_force();
+    let area: f64 = (0..D::D)
+        .filter(|&d| d != w.spec.axis)
+        .map(|d| sim.layout.fluid_box[d])
+        .product();
+    let tau = -f[0] / (2.0 * area * sim.pr.rho0);
+    let gx = sim.body_force.get(0);
+    let m = sim.fluid_mass();
+    json!({
+        "layers": w.layers,
+        "wall_particles": sim.n() - sim.n_fluid(),
+        "slip": w.slip,
+        "crossed": sim.crossed_walls(),
+        "fluid_mass": m,
+        "force": f,
+        // A driven channel's walls carry equal stresses; with moving walls (Couette) the net
+        // force says nothing about either wall, so the stress is left out.
+        "shear_stress": (gx != 0.0).then_some(tau),
+        "u_tau": (gx != 0.0).then_some(tau.abs().sqrt()),
+        "force_balance": (gx != 0.0).then_some(f[0] / (gx * m) + 1.0),
+    })
 }
 
 /// Restores the state and loop counters of a checkpoint into a freshly built `sim`.

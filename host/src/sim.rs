@@ -1064,6 +1064,28 @@ impl<D: Dim> Sim<D> {
         })
     }
 
+    /// The force the walls exert on the fluid, `Σ_fluid m_i (a_i − g)` at the last evaluation:
+    /// the host's fluid–fluid pair forces are antisymmetric and cancel in the sum, so what is left
+    /// is the walls' (and, where a closure adds non-antisymmetric terms, the closure's).
+    pub fn wall_force(&self) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        for i in (0..self.n()).filter(|&i| self.is_fluid(i)) {
+            let a = self.acc[i] - self.body_force;
+            for (d, x) in f.iter_mut().enumerate().take(D::D) {
+                *x += self.mass[i] * a.get(d);
+            }
+        }
+        f
+    }
+
+    /// Mass of the fluid.
+    pub fn fluid_mass(&self) -> f64 {
+        (0..self.n())
+            .filter(|&i| self.is_fluid(i))
+            .map(|i| self.mass[i])
+            .sum()
+    }
+
     /// Fluid particles outside the walls now (0 without walls); `summary.json` reports it.
     pub fn crossed_walls(&self) -> usize {
         self.wall_crossing().map_or(0, |c| c.indices.len())
@@ -1101,7 +1123,10 @@ impl<D: Dim> Sim<D> {
             ("pos_ref".to_string(), f(&self.pos_ref)),
         ];
         if !self.kind.is_empty() {
-            a.push(("kind".to_string(), Array::U64(self.kind.iter().map(|&k| k as u64).collect())));
+            a.push((
+                "kind".to_string(),
+                Array::U64(self.kind.iter().map(|&k| k as u64).collect()),
+            ));
             a.push(("wall_vel".to_string(), f(&self.wall_vel)));
         }
         for k in 0..self.fields.len() {
@@ -1157,7 +1182,11 @@ impl<D: Dim> Sim<D> {
                 Array::U64(v) if v.len() == n && v.iter().all(|&k| k <= 1) => {
                     v.iter().map(|&k| k as u8).collect()
                 }
-                _ => return Err(format!("checkpoint array `kind` does not hold {n} particle kinds")),
+                _ => {
+                    return Err(format!(
+                        "checkpoint array `kind` does not hold {n} particle kinds"
+                    ))
+                }
             };
             self.wall_vel = vecs("wall_vel")?;
         }

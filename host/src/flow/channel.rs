@@ -77,7 +77,9 @@ fn series_energy(case: &Case, t: f64, poiseuille: bool) -> f64 {
 
 fn channel_box(case: &Case) -> [f64; 3] {
     let dx = case.flow.length / case.resolution as f64;
-    let nx = (case.flow.periodic_length * case.resolution as f64).round().max(1.0);
+    let nx = (case.flow.periodic_length * case.resolution as f64)
+        .round()
+        .max(1.0);
     [nx * dx, case.flow.length, 0.0]
 }
 
@@ -134,7 +136,11 @@ impl Flow for Poiseuille2d {
     /// F = 8νU/L² along x (a `flow.body_force` is refused for this flow by the case checks).
     fn body_force(&self, case: &Case) -> [f64; 3] {
         let l = case.flow.length;
-        [8.0 * viscosity(case) * case.flow.velocity / (l * l), 0.0, 0.0]
+        [
+            8.0 * viscosity(case) * case.flow.velocity / (l * l),
+            0.0,
+            0.0,
+        ]
     }
     fn sets_body_force(&self) -> bool {
         true
@@ -205,8 +211,14 @@ mod tests {
             for k in 1..10 {
                 let y = k as f64 / 10.0;
                 let steady = if p { 4.0 * y * (1.0 - y) } else { y };
-                assert!(series(&c, y, 0.0, p).abs() < 2e-3, "{kind} at rest, y = {y}");
-                assert!((series(&c, y, 50.0, p) - steady).abs() < 1e-12, "{kind} steady");
+                assert!(
+                    series(&c, y, 0.0, p).abs() < 2e-3,
+                    "{kind} at rest, y = {y}"
+                );
+                assert!(
+                    (series(&c, y, 50.0, p) - steady).abs() < 1e-12,
+                    "{kind} steady"
+                );
             }
             // Steady energies: Poiseuille (1/2)∫(4η(1−η))² = 4/15, Couette 1/6 (U = L = 1).
             let e = series_energy(&c, 50.0, p);

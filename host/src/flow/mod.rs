@@ -83,7 +83,8 @@ pub fn layout(case: &Case) -> Layout {
             sel.layers as usize
         };
         let offset = layers as f64 * dx;
-        box_size[spec.axis] = fluid_box[spec.axis] + 2.0 * offset + support * (1.0 + case.sph.verlet_skin);
+        box_size[spec.axis] =
+            fluid_box[spec.axis] + 2.0 * offset + support * (1.0 + case.sph.verlet_skin);
         WallLayout {
             spec,
             layers,

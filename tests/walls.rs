@@ -1,0 +1,227 @@
+//! Solid walls (Adami, Hu & Adams 2012) on the laminar channel cases: convergence against the
+//! series solutions of Morris et al. (1997), no fluid through a wall, mass conserved, the wall
+//! stress against the body force, free slip, bad wall set-ups refused, exact restart.
+
+use crate::util::*;
+use std::path::Path;
+
+fn case_path(name: &str) -> std::path::PathBuf {
+    root().join("cases").join(name)
+}
+
+fn run(name: &str, tag: &str, sets: &[&str]) -> serde_json::Value {
+    let dir = tmp(&format!("walls-{tag}"));
+    let mut s = vec!["output.snapshots=false"];
+    s.extend_from_slice(sets);
+    let sum = run_case(&case_path(name), &dir, &s, None).unwrap();
+    assert_eq!(sum["status"], "complete", "{sum}");
+    assert_eq!(
+        sum["walls"]["crossed"], 0,
+        "fluid crossed a wall: {}",
+        sum["walls"]
+    );
+    sum
+}
+
+fn err(s: &serde_json::Value, key: &str) -> f64 {
+    s["errors"][key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no error {key}: {s}"))
+}
+
+/// Start-up Poiseuille flow at 10, 20 and 40 particles across, t = 0.25 (the transient): the
+/// velocity error falls at order ≥ 1.5 per doubling (measured 1.85 and 1.71). A first-order
+/// wall (the wall velocity instead of the ghost velocity in the viscous term, or ghost
+/// velocities from the wall particles' own old values) or the η² bias of the default
+/// `sph.eta2` (a 0.8 % floor) fail it.
+#[test]
+fn poiseuille_start_up_converges_at_second_order() {
+    let e: Vec<f64> = [10, 20, 40]
+        .iter()
+        .map(|r| {
+            let s = run(
+                "poiseuille2d.toml",
+                &format!("p{r}"),
+                &[&format!("resolution={r}"), "t_end=0.25"],
+            );
+            err(&s, "velocity_l2")
+        })
+        .collect();
+    for k in 0..2 {
+        let order = (e[k] / e[k + 1]).log2();
+        assert!(
+            order >= 1.5,
+            "order {order:.2} between refinements {k}: errors {e:?}"
+        );
+    }
+    assert!(e[2] < 2e-3, "{e:?}");
+}
+
+/// Start-up Couette flow (the upper wall's particles moving at U) at 10, 20, 40 across: the
+/// energy error over the run falls at order ≥ 1.5 per doubling (measured 2.0 and 1.9), the
+/// velocity error at t_end at order ≥ 1 over the two doublings (measured 1.45; it flattens
+/// near 3e-4, the sliding wall lattice's stir).
+#[test]
+fn couette_start_up_converges() {
+    let runs: Vec<serde_json::Value> = [10, 20, 40]
+        .iter()
+        .map(|r| {
+            run(
+                "couette2d.toml",
+                &format!("c{r}"),
+                &[&format!("resolution={r}"), "t_end=0.25"],
+            )
+        })
+        .collect();
+    let em: Vec<f64> = runs.iter().map(|s| err(s, "energy_max")).collect();
+    let ev: Vec<f64> = runs.iter().map(|s| err(s, "velocity_l2")).collect();
+    for k in 0..2 {
+        let order = (em[k] / em[k + 1]).log2();
+        assert!(order >= 1.5, "energy order {order:.2}: {em:?}");
+    }
+    assert!(
+        (ev[0] / ev[2]).log2() >= 2.0,
+        "velocity order over 4x: {ev:?}"
+    );
+    assert!(ev[2] < 1e-3, "{ev:?}");
+}
+
+/// Steady Poiseuille flow (t = 1, 20 across): the walls' force balances the body force to
+/// within 2 % (measured 4e-5), the wall shear stress is 4νU/L to 1 %, the fluid mass is
+/// unchanged to round-off (no particle changed kind or was lost), and the profile's L2 error is below 1 %.
+#[test]
+fn steady_poiseuille_balances_the_body_force() {
+    let s = run("poiseuille2d.toml", "steady", &[]);
+    let w = &s["walls"];
+    let fb = w["force_balance"].as_f64().unwrap();
+    assert!(fb.abs() < 0.02, "force balance {fb}: {w}");
+    let tau = w["shear_stress"].as_f64().unwrap();
+    // U = L = 1, Re = 1: ν = 1, τ_w/ρ = 4νU/L = 4.
+    assert!((tau / 4.0 - 1.0).abs() < 0.01, "τ_w = {tau}");
+    assert!(err(&s, "velocity_l2") < 0.01, "{s}");
+    assert_eq!(w["wall_particles"], 120);
+    // 400 fluid particles of ρ0 Δx² = 1/400 each.
+    let m = w["fluid_mass"].as_f64().unwrap();
+    assert!((m - 1.0).abs() < 1e-12, "fluid mass {m}");
+}
+
+/// Free-slip walls carry no shear: the body-force-driven fluid accelerates as a plug,
+/// u = F t everywhere (F = 8 here), to 0.1 %. A no-slip ghost velocity (or walls in the
+/// viscous term) would hold the fluid near the walls back by tens of per cent.
+#[test]
+fn free_slip_walls_let_a_plug_accelerate() {
+    let dir = tmp("walls-free-slip");
+    let sum = run_case(
+        &case_path("poiseuille2d.toml"),
+        &dir,
+        &[
+            "output.snapshots=false",
+            "walls.slip=\"free_slip\"",
+            "t_end=0.05",
+            // The flow's exact energy is the no-slip one; the growth stop would compare with it.
+            "time.energy_growth_limit=0",
+        ],
+        None,
+    )
+    .unwrap();
+    assert_eq!(sum["walls"]["crossed"], 0);
+    let (t, e) = (
+        column(&dir.join("energy.csv"), "t"),
+        column(&dir.join("energy.csv"), "kinetic_energy"),
+    );
+    let (t, e) = (t[t.len() - 1], e[e.len() - 1]);
+    let plug = 0.5 * (8.0 * t).powi(2);
+    assert!(
+        (e / plug - 1.0).abs() < 2e-3,
+        "E = {e}, plug {plug} at t = {t}"
+    );
+}
+
+fn refused(text: &str) -> String {
+    tsph::case::load_str(text, Path::new("bad.toml"), &[])
+        .err()
+        .unwrap_or_else(|| panic!("accepted:\n{text}"))
+}
+
+/// Bad wall set-ups are refused before step 0, naming the key.
+#[test]
+fn bad_wall_set_ups_are_refused_with_the_key() {
+    let base = |flow: &str, extra: &str, res: u32| {
+        format!(
+            "dimension = 2\nresolution = {res}\nt_end = 0.1\n[flow]\nkind = \"{flow}\"\nreynolds = 1.0\n{extra}"
+        )
+    };
+    let e = refused(&base("poiseuille_2d", "[walls]\nlayers = 2\n", 20));
+    assert!(e.contains("walls.layers") && e.contains("thinner"), "{e}");
+    let e = refused(&base("poiseuille_2d", "periodic_length = 4.0\n", 5));
+    assert!(
+        e.contains("resolution") && e.contains("two kernel supports"),
+        "{e}"
+    );
+    let e = refused(&base("taylor_green_2d", "[walls]\n", 20));
+    assert!(e.contains("walls") && e.contains("no walls"), "{e}");
+    let e = refused(&base("poiseuille_2d", "body_force = [1.0, 0.0, 0.0]\n", 20));
+    assert!(e.contains("flow.body_force"), "{e}");
+    let e = refused(&base("couette_2d", "periodic_length = 0.2\n", 20));
+    assert!(e.contains("flow.periodic_length"), "{e}");
+    let e = refused(&base("couette_2d", "[walls]\nslip = \"sticky\"\n", 20));
+    assert!(e.contains("sticky") || e.contains("slip"), "{e}");
+}
+
+/// A walled run restarted half-way ends bit for bit where the straight run ends (the wall
+/// particles' kinds and velocities are in the checkpoint).
+#[test]
+fn restart_with_walls_is_exact() {
+    let dir = tmp("walls-restart");
+    let c = case_path("couette2d.toml");
+    let c = c.to_str().unwrap();
+    let (a, b, s) = (dir.join("a"), dir.join("b"), dir.join("s"));
+    let common = ["--set", "resolution=10", "--set", "output.snapshots=false"];
+    let go = |args: &[&str]| {
+        let mut v = args.to_vec();
+        v.extend_from_slice(&common);
+        let o = tsph_run(&v, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    go(&[
+        "run",
+        c,
+        "--out",
+        a.to_str().unwrap(),
+        "--set",
+        "t_end=0.05",
+    ]);
+    let o = tsph_run(
+        &[
+            "run",
+            "--restart",
+            a.to_str().unwrap(),
+            "--out",
+            b.to_str().unwrap(),
+            "--set",
+            "t_end=0.1",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    go(&["run", c, "--out", s.to_str().unwrap(), "--set", "t_end=0.1"]);
+    let eb = std::fs::read_to_string(b.join("energy.csv")).unwrap();
+    let es = std::fs::read_to_string(s.join("energy.csv")).unwrap();
+    assert_eq!(eb, es);
+    let arrays = |d: &Path| tsph::checkpoint::read(d).unwrap().1;
+    let bits = |a: &tsph::checkpoint::Array| -> Vec<u64> {
+        match a {
+            tsph::checkpoint::Array::F64(v) => v.iter().map(|x| x.to_bits()).collect(),
+            tsph::checkpoint::Array::U64(v) => v.clone(),
+        }
+    };
+    let (xb, xs) = (arrays(&b), arrays(&s));
+    assert!(
+        xs.iter().any(|a| a.0 == "kind"),
+        "no kinds in the checkpoint"
+    );
+    for (name, v) in &xs {
+        let other = &xb.iter().find(|x| &x.0 == name).unwrap().1;
+        assert_eq!(bits(other), bits(v), "final state array `{name}` differs");
+    }
+}
