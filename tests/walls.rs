@@ -225,3 +225,25 @@ fn restart_with_walls_is_exact() {
         assert_eq!(bits(other), bits(v), "final state array `{name}` differs");
     }
 }
+
+/// A closure that reads the wall distance is refused in a scene without walls, before step 0
+/// and naming the need; in a walled scene the same closure runs (the channel's first steps).
+#[test]
+fn wall_distance_needs_walls() {
+    let dir = tmp("walls-need");
+    let case = write_case(
+        &dir,
+        "c.toml",
+        &small_tgv2d(
+            "[closure]\nname = \"eddy_viscosity\"\n[closure.params]\nwall = \"van_driest\"\nu_tau = 1.0\n",
+        ),
+    );
+    let e = run_case(&case, &dir.join("out"), &[], None).unwrap_err();
+    assert!(e.contains("walls"), "{e}");
+    let s = run(
+        "channel2d-mixing-length.toml",
+        "channel-start",
+        &["t_end=0.01", "resolution=45", "flow.periodic_length=0.3"],
+    );
+    assert!(s["errors"]["u_plus"].as_f64().unwrap() < 0.05, "{s}");
+}

@@ -177,6 +177,9 @@ pub enum FlowKind {
     /// Start-up plane Couette flow, upper wall moving (Morris, Fox & Zhu 1997).
     #[serde(rename = "couette_2d")]
     Couette2d,
+    /// Turbulent channel for RANS closures, from the mixing-length solution (PHYSICS §4.4).
+    #[serde(rename = "channel_2d")]
+    Channel2d,
 }
 
 /// Solid walls (Adami, Hu & Adams 2012), for the flows that have them.

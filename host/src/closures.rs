@@ -330,6 +330,10 @@ pub struct PhaseIn<'a> {
     pub fields: Vec<&'a [f64]>,
     /// Declared reductions, as of the start of the phase.
     pub reductions: &'a [f64],
+    /// Particle kinds (empty: all fluid).
+    pub kind: &'a [u8],
+    /// Wall distance and normal (empty unless needed).
+    pub wall: &'a [f64],
 }
 
 /// The chunk-local output slices of one call.
@@ -379,6 +383,8 @@ impl Instance {
             grad_rho: RSlice::from_slice(inp.grad_rho),
             fields: RSlice::from_slice(fields_in),
             reductions: RSlice::from_slice(inp.reductions),
+            kind: RSlice::from_slice(inp.kind),
+            wall: RSlice::from_slice(inp.wall),
         };
         debug_assert_eq!(buf.acc.len(), len * dim);
         let mut fo: Vec<RSliceMut<'_, f64>> = buf

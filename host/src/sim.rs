@@ -145,6 +145,9 @@ pub struct Sim<D: Dim> {
     pub wall_vel: Vec<D::V>,
     /// Body force (acceleration) on the fluid.
     pub body_force: D::V,
+    /// Distance to the nearest wall and the unit normal into the fluid, `1 + dim` per
+    /// particle (negative inside a wall); filled only when the closure declares it.
+    pub wall_distance: Vec<f64>,
 }
 
 /// The scene a case sets up (what closures are told), without building particles.
@@ -175,6 +178,7 @@ pub fn scene_of(case: &Case) -> Scene {
         w_dx: Kernel::new(case.sph.kernel, dim, h).eval(dx).0,
         velocity: case.flow.velocity,
         scheme: crate::scheme::name_of(case).into(),
+        walls: lay.walls.is_some(),
     }
 }
 
@@ -369,6 +373,7 @@ impl<D: Dim> Sim<D> {
             layout: lay,
             kind,
             wall_vel,
+            wall_distance: Vec::new(),
         })
     }
 
@@ -485,6 +490,15 @@ impl<D: Dim> Sim<D> {
         self.needs.smoothed_v |= nd.smoothed_velocity || nd.smoothed_velocity_gradient;
         self.needs.grad_smoothed_v |= nd.smoothed_velocity_gradient;
         self.needs.grad_rho |= nd.density_gradient;
+        if nd.wall_distance {
+            if self.layout.walls.is_none() {
+                return Err(format!(
+                    "closure `{}` needs the wall distance (needs.wall_distance), but this scene has no walls: use a flow with walls",
+                    inst.info.name
+                ));
+            }
+            self.wall_distance = vec![0.0; n * (D::D + 1)];
+        }
         self.closure = Some(inst);
         Ok(())
     }
@@ -597,6 +611,7 @@ impl<D: Dim> Sim<D> {
         for r in &mut self.rates {
             r.par_iter_mut().for_each(|a| *a = 0.0);
         }
+        self.update_wall_distance();
         let info = self.step_info(0, dt);
         self.closure_before_forces(info)?;
         let t2 = Instant::now();
@@ -630,6 +645,31 @@ impl<D: Dim> Sim<D> {
         self.pair_interactions += passes * self.nb.pairs() as u64;
         self.pair_passes = passes;
         Ok(())
+    }
+
+    /// The wall distance and normal of every particle (exact for the plane walls), when needed.
+    fn update_wall_distance(&mut self) {
+        let Some(w) = self.layout.walls.filter(|_| !self.wall_distance.is_empty()) else {
+            return;
+        };
+        let (ax, lo) = (w.spec.axis, w.offset);
+        let hi = lo + self.layout.fluid_box[ax];
+        let grid = &self.grid;
+        let pos = &self.pos;
+        self.wall_distance
+            .par_chunks_mut(D::D + 1)
+            .enumerate()
+            .for_each(|(i, o)| {
+                let y = grid.wrap(pos[i]).get(ax);
+                let (d, sign) = if y - lo <= hi - y {
+                    (y - lo, 1.0)
+                } else {
+                    (hi - y, -1.0)
+                };
+                o.iter_mut().for_each(|x| *x = 0.0);
+                o[0] = d;
+                o[1 + ax] = sign;
+            });
     }
 
     /// Wall particles' pressure, density and ghost velocity from the fluid ([`crate::walls`]).
@@ -817,6 +857,8 @@ impl<D: Dim> Sim<D> {
                 grad_rho: bytemuck::cast_slice(&self.derived.grad_rho),
                 fields: self.fields.iter().map(|f| f.as_slice()).collect(),
                 reductions: &reductions,
+                kind: &self.kind,
+                wall: &self.wall_distance,
             };
             let fields_in: Vec<RSlice<'_, f64>> =
                 inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();

@@ -86,6 +86,11 @@ pub struct ChunkIn<'a> {
     /// The closure's declared global reductions, in declaration order, computed by the host
     /// from the current field values just before this phase.
     pub reductions: RSlice<'a, f64>,
+    /// Particle kinds, 0 fluid and 1 wall (empty: every particle is fluid). Since SDK 0.3.
+    pub kind: RSlice<'a, u8>,
+    /// Per particle `1 + dim` values: the distance to the nearest wall and the unit normal
+    /// from that wall into the fluid (empty unless `needs.wall_distance`). Since SDK 0.3.
+    pub wall: RSlice<'a, f64>,
 }
 
 /// Outputs of one chunk call, for the chunk's particles only (gather form: disjoint per call).

@@ -28,6 +28,11 @@ pub trait EddyViscosityModel: Sized + Send + Sync + 'static {
     fn gradient(&self) -> Gradient {
         Gradient::Plain
     }
+    /// True where `nu_t` reads `Particle::wall_distance` (the host then computes it, and
+    /// refuses scenes without walls).
+    fn wall_distance(&self) -> bool {
+        false
+    }
     /// ν_t of particle `i` (m²/s).
     fn nu_t<D: Dim>(&self, i: &Particle<'_, D>) -> f64;
 }
@@ -51,6 +56,7 @@ impl<M: EddyViscosityModel> Closure for EddyViscosity<M> {
         Spec {
             needs: Needs {
                 velocity_gradient: self.0.gradient(),
+                wall_distance: self.0.wall_distance(),
                 ..Needs::default()
             },
             eddy_viscosity: true,

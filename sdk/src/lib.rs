@@ -192,6 +192,8 @@ pub struct View<'a, D: Dim> {
     grad_rho: &'a [D::V],
     fields: Vec<(&'a [f64], usize)>,
     reductions: &'a [f64],
+    kind: &'a [u8],
+    wall: &'a [f64],
 }
 
 fn cast<'a, T: bytemuck::Pod>(s: &'a [f64], what: &str) -> Result<&'a [T], String> {
@@ -226,6 +228,8 @@ impl<'a, D: Dim> View<'a, D> {
                 .map(|(s, &c)| (s.as_slice(), c))
                 .collect(),
             reductions: inp.reductions.as_slice(),
+            kind: inp.kind.as_slice(),
+            wall: inp.wall.as_slice(),
         };
         let ok = v.id.len() == n
             && v.pos.len() == n
@@ -237,6 +241,8 @@ impl<'a, D: Dim> View<'a, D> {
             && v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3)
             && v.fields.len() == ncomp.len()
             && v.fields.iter().all(|(s, c)| s.len() == n * c)
+            && (v.kind.is_empty() || v.kind.len() == n)
+            && (v.wall.is_empty() || v.wall.len() == n * (D::D + 1))
             && inp.end as usize <= n
             && inp.start <= inp.end;
         if ok {
@@ -292,6 +298,30 @@ impl<'a, D: Dim> Particle<'a, D> {
     #[inline(always)]
     pub fn mass(&self) -> f64 {
         self.v.mass[self.i]
+    }
+    /// True for a wall particle (Adami et al. 2012 dummy particle: its pressure, density and
+    /// velocity are the host's wall images, it is never integrated and what a closure writes
+    /// for it is discarded, except ν_t and computed fields). Since SDK 0.3.
+    #[inline(always)]
+    pub fn is_wall(&self) -> bool {
+        self.v.kind.get(self.i).is_some_and(|&k| k == 1)
+    }
+    /// Distance to the nearest wall (m), with `needs.wall_distance`.
+    #[inline(always)]
+    pub fn wall_distance(&self) -> f64 {
+        match self.v.wall.get(self.i * (D::D + 1)) {
+            Some(d) => *d,
+            None => missing("wall_distance", "needs.wall_distance"),
+        }
+    }
+    /// Unit normal from the nearest wall into the fluid, with `needs.wall_distance`.
+    #[inline(always)]
+    pub fn wall_normal(&self) -> D::V {
+        let s = self.i * (D::D + 1) + 1;
+        match self.v.wall.get(s..s + D::D) {
+            Some(n) => D::V::from_slice_(n),
+            None => missing("wall_normal", "needs.wall_distance"),
+        }
     }
     /// Volume `m/ρ` (m³).
     #[inline(always)]

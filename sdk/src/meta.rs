@@ -102,6 +102,10 @@ pub struct Scene {
     /// it does not support with [`Requires::schemes`].
     #[serde(default)]
     pub scheme: String,
+    /// The scene has solid walls (wall particles appear as neighbours; `Particle::is_wall`).
+    /// Since SDK 0.3.
+    #[serde(default)]
+    pub walls: bool,
 }
 
 /// Which velocity-gradient operator the host uses.
@@ -130,6 +134,10 @@ pub struct Needs {
     pub smoothed_velocity_gradient: bool,
     /// Density gradient `Σ V_j (ρ_j − ρ_i) ∇W`.
     pub density_gradient: bool,
+    /// Distance to the nearest wall and the wall normal (exact for the plane walls of the
+    /// host's scenes; the host refuses a scene without walls). Since SDK 0.3.
+    #[serde(default)]
+    pub wall_distance: bool,
 }
 
 impl Needs {
@@ -144,6 +152,7 @@ impl Needs {
             smoothed_velocity_gradient: self.smoothed_velocity_gradient
                 || o.smoothed_velocity_gradient,
             density_gradient: self.density_gradient || o.density_gradient,
+            wall_distance: self.wall_distance || o.wall_distance,
         }
     }
 }

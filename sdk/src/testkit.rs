@@ -48,6 +48,10 @@ pub struct Inputs<D: Dim> {
     pub fields: Vec<Vec<f64>>,
     /// Declared reductions (empty: computed from `fields` as the host does).
     pub reductions: Vec<f64>,
+    /// Particle kinds, 0 fluid, 1 wall (empty: all fluid).
+    pub kind: Vec<u8>,
+    /// Wall distance and normal, `1 + dim` per particle (empty: none).
+    pub wall: Vec<f64>,
 }
 
 impl<D: Dim> Inputs<D> {
@@ -79,6 +83,8 @@ impl<D: Dim> Inputs<D> {
             grad_rho: Vec::new(),
             fields: Vec::new(),
             reductions: Vec::new(),
+            kind: Vec::new(),
+            wall: Vec::new(),
         }
     }
 }
@@ -235,6 +241,8 @@ fn chunk_call<D: Dim>(
         grad_rho: RSlice::from_slice(gr),
         fields: RSlice::from_slice(&fin),
         reductions: RSlice::from_slice(&reductions),
+        kind: RSlice::from_slice(&inp.kind),
+        wall: RSlice::from_slice(&inp.wall),
     };
     let mut acc = vec![0.0; len * D::D];
     let mut drho = vec![0.0; len];

@@ -227,3 +227,136 @@ mod tests {
         }
     }
 }
+
+/// The review's turbulent Poiseuille flow as a 2D (statistically one-dimensional) channel for
+/// RANS closures: walls at y = 0 and y = 2δ (δ = `flow.length`), periodic in x (box
+/// `periodic_length`·2δ), driven by g = u_τ²/δ along x (u_τ = `flow.velocity`), `flow.reynolds`
+/// = Re_τ = u_τδ/ν. It starts from the exact solution of the mixing-length model (PHYSICS-NEXT
+/// §5.5, uncapped: L_m = κy(1 − e^{−y⁺/A⁺}), κ = 0.41, A⁺ = 26),
+///
+/// ```text
+/// dU⁺/dy⁺ = 2(1 − η) / (1 + sqrt(1 + 4 l⁺²(1 − η))),   η = y/δ,   U⁺(0) = 0,
+/// ```
+///
+/// so a run measures how far the SPH discretisation moves it. Errors: `u_plus`, the relative L2
+/// error of U⁺ over the fluid particles against that solution; `log_law`, the relative L2 error
+/// against U⁺ = ln(y⁺)/0.41 + 5.2 over 30 < y⁺ < 0.3 Re_τ (absent when that range is empty).
+pub struct Channel2d;
+
+/// κ and B of the log law the errors use (GPUSPH's constants, PHYSICS-NEXT §5.5).
+const KAPPA: f64 = 0.41;
+const LOG_B: f64 = 5.2;
+
+/// U⁺(y⁺) of the mixing-length channel at Re_τ, by RK4 on 4000 steps per half channel,
+/// returned as a table on those points.
+pub fn mixing_length_profile(re_tau: f64) -> Vec<(f64, f64)> {
+    let n = 4000;
+    let h = re_tau / n as f64;
+    let slope = |yp: f64| {
+        let eta = (yp / re_tau).min(1.0);
+        let l = KAPPA * yp * (1.0 - (-yp / 26.0).exp());
+        2.0 * (1.0 - eta) / (1.0 + (1.0 + 4.0 * l * l * (1.0 - eta)).sqrt())
+    };
+    let mut out = vec![(0.0, 0.0)];
+    let mut u = 0.0;
+    for k in 0..n {
+        let y = k as f64 * h;
+        let (k1, k2, k4) = (slope(y), slope(y + 0.5 * h), slope(y + h));
+        u += h / 6.0 * (k1 + 4.0 * k2 + k4);
+        out.push((y + h, u));
+    }
+    out
+}
+
+fn interp(table: &[(f64, f64)], x: f64) -> f64 {
+    let h = table[1].0;
+    let k = ((x / h) as usize).min(table.len() - 2);
+    let f = (x - table[k].0) / h;
+    table[k].1 * (1.0 - f) + table[k + 1].1 * f
+}
+
+impl Channel2d {
+    fn wall_units(case: &Case, y: f64) -> f64 {
+        let d = case.flow.length;
+        y.min(2.0 * d - y).max(0.0) * case.flow.velocity / viscosity(case)
+    }
+}
+
+impl Flow for Channel2d {
+    fn dimension(&self) -> u32 {
+        2
+    }
+    fn box_size(&self, case: &Case) -> [f64; 3] {
+        let h = 2.0 * case.flow.length;
+        let dx = h / case.resolution as f64;
+        let nx = (case.flow.periodic_length * case.resolution as f64)
+            .round()
+            .max(1.0);
+        [nx * dx, h, 0.0]
+    }
+    fn dx(&self, case: &Case) -> f64 {
+        2.0 * case.flow.length / case.resolution as f64
+    }
+    fn walls(&self, _case: &Case) -> Option<WallSpec> {
+        Some(WallSpec {
+            axis: 1,
+            velocity: [[0.0; 3]; 2],
+        })
+    }
+    /// g = u_τ²/δ along x.
+    fn body_force(&self, case: &Case) -> [f64; 3] {
+        [case.flow.velocity.powi(2) / case.flow.length, 0.0, 0.0]
+    }
+    fn sets_body_force(&self) -> bool {
+        true
+    }
+    fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64) {
+        let table = mixing_length_profile(case.flow.reynolds);
+        let u = interp(&table, Self::wall_units(case, x[1])) * case.flow.velocity;
+        ([u, 0.0, 0.0], 0.0)
+    }
+    fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
+        let re = case.flow.reynolds;
+        let table = mixing_length_profile(re);
+        let ut = case.flow.velocity;
+        let (mut n1, mut d1, mut n2, mut d2) = (0.0, 0.0, 0.0, 0.0);
+        for (x, v) in end.pos.iter().zip(end.vel) {
+            let yp = Self::wall_units(case, x[1]);
+            let up = v[0] / ut;
+            let want = interp(&table, yp);
+            n1 += (up - want).powi(2);
+            d1 += want * want;
+            if yp > 30.0 && yp < 0.3 * re {
+                let log = yp.ln() / KAPPA + LOG_B;
+                n2 += (up - log).powi(2);
+                d2 += log * log;
+            }
+        }
+        let mut e = Map::new();
+        if d1 > 0.0 {
+            e.insert("u_plus".into(), json!((n1 / d1).sqrt()));
+        }
+        if d2 > 0.0 {
+            e.insert("log_law".into(), json!((n2 / d2).sqrt()));
+        }
+        e
+    }
+    fn spectrum_peak(&self, _case: &Case) -> usize {
+        1
+    }
+}
+
+#[cfg(test)]
+mod channel_tests {
+    /// The mixing-length channel has the known limits: U⁺ = y⁺ in the viscous sublayer and the
+    /// log law ln(y⁺)/κ + B with B ≈ 5.2–5.5 for κ = 0.41, A⁺ = 26 (van Driest's calibration);
+    /// a wrong factor in the slope formula misses both.
+    #[test]
+    fn mixing_length_profile_has_the_sublayer_and_the_log_law() {
+        let t = super::mixing_length_profile(2000.0);
+        let at = |y: f64| super::interp(&t, y);
+        assert!((at(1.0) - 1.0).abs() < 0.01, "U+(1) = {}", at(1.0));
+        let b = at(100.0) - 100f64.ln() / 0.41;
+        assert!((5.0..5.7).contains(&b), "B = {b}");
+    }
+}

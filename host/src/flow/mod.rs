@@ -11,7 +11,7 @@ mod channel;
 mod tgv2d;
 mod tgv3d;
 
-pub use channel::{Couette2d, Poiseuille2d};
+pub use channel::{mixing_length_profile, Channel2d, Couette2d, Poiseuille2d};
 pub use tgv2d::TaylorGreen2d;
 pub use tgv3d::TaylorGreen3d;
 
@@ -155,6 +155,7 @@ pub fn of(case: &Case) -> &'static dyn Flow {
         FlowKind::TaylorGreen3d => &TaylorGreen3d,
         FlowKind::Poiseuille2d => &Poiseuille2d,
         FlowKind::Couette2d => &Couette2d,
+        FlowKind::Channel2d => &Channel2d,
     }
 }
 
