@@ -247,3 +247,18 @@ fn wall_distance_needs_walls() {
     );
     assert!(s["errors"]["u_plus"].as_f64().unwrap() < 0.05, "{s}");
 }
+
+/// The review's turbulent Poiseuille flow with the van Driest mixing length (Re_τ 180, Δy⁺ = 2,
+/// t = 0.2 δ/u_τ from the model's exact solution): the walls' stress balances the body force to
+/// 2 % (measured −0.75 %), U⁺ stays within 0.5 % of the exact solution (measured 0.04 %) and
+/// the model's own distance from the log law is the 1D solution's (measured 4.7 %, < 6 %). At
+/// Δy⁺ = 4 the balance is −3.5 % and fails; so would a wall distance measured from the wrong
+/// wall or the first wall layer instead of the wall surface.
+#[test]
+fn mixing_length_channel_holds_its_solution_at_dy_plus_2() {
+    let s = run("channel2d-mixing-length.toml", "channel", &["t_end=0.2"]);
+    let fb = s["walls"]["force_balance"].as_f64().unwrap();
+    assert!(fb.abs() < 0.02, "force balance {fb}: {}", s["walls"]);
+    assert!(err(&s, "u_plus") < 0.005, "{s}");
+    assert!(err(&s, "log_law") < 0.06, "{s}");
+}
