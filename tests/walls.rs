@@ -5,6 +5,11 @@
 use crate::util::*;
 use std::path::Path;
 
+/// The folder `run` wrote for a tag.
+fn tmp_dir(tag: &str) -> std::path::PathBuf {
+    bin_dir().join("test-tmp").join(tag)
+}
+
 fn case_path(name: &str) -> std::path::PathBuf {
     root().join("cases").join(name)
 }
@@ -89,9 +94,23 @@ fn couette_start_up_converges() {
 /// Steady Poiseuille flow (t = 1, 20 across): the walls' force balances the body force to
 /// within 2 % (measured 4e-5), the wall shear stress is 4νU/L to 1 %, the fluid mass is
 /// unchanged to round-off (no particle changed kind or was lost), and the profile's L2 error is below 1 %.
+/// The profile statistics (`[statistics]` from t = 0.9) give the exact profile 4Uy(L − y)/L²
+/// bin by bin to 1 % of U, in wall units with u_τ = sqrt(gL/2) = 2.
 #[test]
 fn steady_poiseuille_balances_the_body_force() {
-    let s = run("poiseuille2d.toml", "steady", &[]);
+    let s = run("poiseuille2d.toml", "steady", &["statistics.start=0.9"]);
+    assert_eq!(s["statistics"]["u_tau_force"], 2.0, "{}", s["statistics"]);
+    let csv = tmp_dir("walls-steady").join("profiles.csv");
+    let (y, u) = (column(&csv, "y"), column(&csv, "U"));
+    assert_eq!(y.len(), 20);
+    for (y, u) in y.iter().zip(&u) {
+        let exact = 4.0 * y * (1.0 - y);
+        // 1 % of U = 1; the first bin is off 0.4 % of U (4 % of its own value: the wall's
+        // small slip), the centre 0.4 %.
+        assert!((u - exact).abs() < 0.01, "U({y}) = {u}, exact {exact}");
+    }
+    let up = column(&csv, "U_plus");
+    assert!((up[10] - u[10] / 2.0).abs() < 1e-9, "{} {}", up[10], u[10]);
     let w = &s["walls"];
     let fb = w["force_balance"].as_f64().unwrap();
     assert!(fb.abs() < 0.02, "force balance {fb}: {w}");
@@ -169,14 +188,21 @@ fn bad_wall_set_ups_are_refused_with_the_key() {
 }
 
 /// A walled run restarted half-way ends bit for bit where the straight run ends (the wall
-/// particles' kinds and velocities are in the checkpoint).
+/// particles' kinds and velocities and the profile accumulators are in the checkpoint).
 #[test]
 fn restart_with_walls_is_exact() {
     let dir = tmp("walls-restart");
     let c = case_path("couette2d.toml");
     let c = c.to_str().unwrap();
     let (a, b, s) = (dir.join("a"), dir.join("b"), dir.join("s"));
-    let common = ["--set", "resolution=10", "--set", "output.snapshots=false"];
+    let common = [
+        "--set",
+        "resolution=10",
+        "--set",
+        "output.snapshots=false",
+        "--set",
+        "statistics.start=0.02",
+    ];
     let go = |args: &[&str]| {
         let mut v = args.to_vec();
         v.extend_from_slice(&common);
@@ -208,6 +234,8 @@ fn restart_with_walls_is_exact() {
     let eb = std::fs::read_to_string(b.join("energy.csv")).unwrap();
     let es = std::fs::read_to_string(s.join("energy.csv")).unwrap();
     assert_eq!(eb, es);
+    let prof = |d: &Path| std::fs::read_to_string(d.join("profiles.csv")).unwrap();
+    assert_eq!(prof(&b), prof(&s), "profiles differ after a restart");
     let arrays = |d: &Path| tsph::checkpoint::read(d).unwrap().1;
     let bits = |a: &tsph::checkpoint::Array| -> Vec<u64> {
         match a {

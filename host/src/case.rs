@@ -59,6 +59,20 @@ pub struct Case {
     /// Solid walls (only for flows with walls).
     #[serde(default)]
     pub walls: Option<WallsSel>,
+    /// Wall-normal profiles of a statistically steady flow (flows with walls only).
+    #[serde(default)]
+    pub statistics: Option<StatisticsSel>,
+}
+
+/// Profile statistics (`profiles.csv`), accumulated at every energy row from `start` on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatisticsSel {
+    /// Time from which samples are taken (s).
+    pub start: f64,
+    /// Wall-normal bins across the fluid (0: one per particle layer).
+    #[serde(default)]
+    pub bins: u64,
 }
 
 /// When checkpoints are written (always also at t_end and on SIGINT/SIGTERM).
@@ -619,6 +633,9 @@ fn numeric_keys(c: &Case) -> Vec<(&'static str, f64, Range)> {
             NonNegative,
         ),
     ];
+    if let Some(s) = &c.statistics {
+        keys.push(("statistics.start", s.start, NonNegative));
+    }
     if let Some(f) = c.flow.body_force {
         keys.extend(f.iter().map(|&v| ("flow.body_force", v, Finite)));
     }

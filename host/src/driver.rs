@@ -138,6 +138,8 @@ struct Driver<'a, D: Dim> {
     closure_name: String,
     stop_flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
     last_ckpt: Instant,
+    /// Profile accumulators (`[statistics]`).
+    profiles: Option<crate::statistics::Profiles>,
 }
 
 /// The whole pipeline of one run (new or restarted): set up, step to `t_end`, summarise.
@@ -181,8 +183,25 @@ impl<'a, D: Dim> Driver<'a, D> {
             ..Default::default()
         };
         let mut rows: Vec<Diag> = Vec::new();
+        let mut profiles = case.statistics.as_ref().map(|s| {
+            let across = sim
+                .layout
+                .walls
+                .map_or(1, |w| sim.layout.lattice[w.spec.axis]);
+            crate::statistics::Profiles::new(if s.bins > 0 { s.bins as usize } else { across })
+        });
         if let Some(r) = restart {
             (st, rows) = restore(&mut sim, r).map_err(RunError::Input)?;
+            if let Some(p) = &mut profiles {
+                let a = r.1.iter().find(|a| a.0 == "statistics");
+                let Some((_, checkpoint::Array::F64(v))) = a else {
+                    return Err(RunError::Input(
+                        "checkpoint lacks array `statistics` (the case has a [statistics] table)"
+                            .into(),
+                    ));
+                };
+                *p = crate::statistics::Profiles::from_array(p.bins, v).map_err(RunError::Input)?;
+            }
         }
         let out = opts.out.as_path();
         prepare_out(out, opts.force).map_err(RunError::Input)?;
@@ -231,6 +250,7 @@ impl<'a, D: Dim> Driver<'a, D> {
             closure_name,
             stop_flag,
             last_ckpt: Instant::now(),
+            profiles,
         })
     }
 
@@ -257,6 +277,9 @@ impl<'a, D: Dim> Driver<'a, D> {
             "energy_rows_14".into(),
             checkpoint::Array::F64(st.rows.iter().flatten().copied().collect()),
         ));
+        if let Some(p) = &self.profiles {
+            arrays.push(("statistics".into(), checkpoint::Array::F64(p.to_array())));
+        }
         arrays.push((
             "scalars".into(),
             checkpoint::Array::F64(vec![st.dt0, st.closure_dt, sim.t]),
@@ -397,6 +420,11 @@ impl<'a, D: Dim> Driver<'a, D> {
         }
         self.energy.row(&d)?;
         self.rows.push(d);
+        if let (Some(p), Some(s)) = (&mut self.profiles, &case.statistics) {
+            if sim.t >= s.start - 1e-12 {
+                p.add(sim);
+            }
+        }
         Ok(())
     }
 
@@ -487,7 +515,14 @@ impl<'a, D: Dim> Driver<'a, D> {
                 unstable_file = Some("unstable_particles.vtu");
             }
         }
-        let summary = self.summary(&failure, wall, unstable_file, restart);
+        let complete = failure.is_ok() && self.sim.t >= self.lc.case.t_end * (1.0 - 1e-12);
+        let statistics = if complete {
+            self.write_profiles()
+        } else {
+            Value::Null
+        };
+        let mut summary = self.summary(&failure, wall, unstable_file, restart);
+        summary["statistics"] = statistics;
         let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
         output::write_atomic(&self.out.join("summary.json"), text.as_bytes())
             .map_err(RunError::Run)?;
@@ -495,6 +530,30 @@ impl<'a, D: Dim> Driver<'a, D> {
             Ok(()) => Ok(summary),
             Err(e) => Err(RunError::Run(e.message)),
         }
+    }
+
+    /// `profiles.csv`/`.png` of a complete run with `[statistics]`, and the summary's block:
+    /// samples, bins, the u_τ of the force balance and Re_τ (null without statistics).
+    fn write_profiles(&self) -> Value {
+        let (Some(p), Some(w)) = (&self.profiles, self.sim.layout.walls) else {
+            return Value::Null;
+        };
+        let (sim, case) = (&self.sim, &self.lc.case);
+        let height = sim.layout.fluid_box[w.spec.axis];
+        let u_tau = (sim.body_force.get(0).abs() * 0.5 * height).sqrt();
+        let nu = sim.pr.nu;
+        let reference = flow::of(case).reference_profile(case);
+        let written = p.write(self.out, height, u_tau, nu, reference);
+        if let Err(e) = &written {
+            eprintln!("tsph: warning: profiles: {e}");
+        }
+        json!({
+            "samples": p.samples,
+            "bins": p.bins,
+            "u_tau_force": u_tau,
+            "re_tau": if nu > 0.0 { u_tau * 0.5 * height / nu } else { f64::NAN },
+            "profiles": written.is_ok().then_some("profiles.csv"),
+        })
     }
 
     /// The flow's errors and the reference errors of a complete run.

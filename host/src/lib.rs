@@ -17,6 +17,7 @@ pub mod reference;
 pub mod scheme;
 pub mod sim;
 pub mod spectrum;
+pub mod statistics;
 pub mod walls;
 
 use case::LoadedCase;

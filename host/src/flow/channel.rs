@@ -315,6 +315,14 @@ impl Flow for Channel2d {
         let u = interp(&table, Self::wall_units(case, x[1])) * case.flow.velocity;
         ([u, 0.0, 0.0], 0.0)
     }
+    fn reference_profile(&self, case: &Case) -> Option<(&'static str, Vec<(f64, f64)>)> {
+        let t = mixing_length_profile(case.flow.reynolds);
+        let step = (t.len() / 400).max(1);
+        Some((
+            "mixing length, exact (kappa 0.41, A+ 26)",
+            t.into_iter().skip(1).step_by(step).collect(),
+        ))
+    }
     fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
         let re = case.flow.reynolds;
         let table = mixing_length_profile(re);

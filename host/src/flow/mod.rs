@@ -144,6 +144,10 @@ pub trait Flow: Sync {
     fn errors(&self, _case: &Case, _rows: &[(f64, f64)], _end: &State<'_>) -> Map<String, Value> {
         Map::new()
     }
+    /// A reference mean-velocity profile U⁺(y⁺) for `profiles.png`, with its label.
+    fn reference_profile(&self, _case: &Case) -> Option<(&'static str, Vec<(f64, f64)>)> {
+        None
+    }
     /// Integer wavenumber of the initial field's energy peak (spectrum fits start above it).
     fn spectrum_peak(&self, case: &Case) -> usize;
 }
@@ -174,6 +178,12 @@ pub fn validate(case: &Case) -> Result<(), String> {
     }
     let support = case.sph.kernel.q_max() * case.sph.h_over_dx * lay.dx;
     let Some(w) = lay.walls else {
+        if case.statistics.is_some() {
+            return Err(format!(
+                "table `statistics`: flow `{}` has no walls; profiles are for wall-bounded flows",
+                kind_name(case)
+            ));
+        }
         if case.walls.is_some() {
             return Err(format!(
                 "table `walls`: flow `{}` has no walls (it is periodic in every direction); remove the table",

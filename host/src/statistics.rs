@@ -1,0 +1,184 @@
+//! Statistics of statistically steady wall-bounded flows: time- and plane-averaged profiles on
+//! wall-normal bins, accumulated at every energy row from `statistics.start` to t_end, written
+//! as `profiles.csv` (and `profiles.png`, U⁺(y⁺) with the flow's reference curves):
+//!
+//! ```text
+//! U_α(y) = ⟨u_α⟩,  u'_αu'_β(y) = ⟨u_α u_β⟩ − U_α U_β,  k = ½ u'_αu'_α,  ν_t(y) = ⟨ν_t⟩
+//! ```
+//!
+//! averages over the fluid particles of each bin and over the samples (each particle counts
+//! once per sample, so the average is mass-weighted for equal masses). Wall units use the u_τ the
+//! body force implies, u_τ² = g_x H/2 (the force balance of a channel of height H), with ν.
+
+use crate::plot::{xy_plot, Series, Style};
+use crate::sim::Sim;
+use std::path::Path;
+use tsph_sdk::{Dim, Vector};
+
+/// Sums per bin: count, Σu, Σv, Σw, Σuu, Σvv, Σww, Σuv, Σν_t.
+const SUMS: usize = 9;
+
+/// Profile accumulators.
+#[derive(Clone, Debug)]
+pub struct Profiles {
+    /// Bins across the fluid region.
+    pub bins: usize,
+    /// Samples taken.
+    pub samples: u64,
+    sums: Vec<f64>,
+}
+
+impl Profiles {
+    /// Empty accumulators on `bins` bins.
+    pub fn new(bins: usize) -> Profiles {
+        Profiles {
+            bins,
+            samples: 0,
+            sums: vec![0.0; bins * SUMS],
+        }
+    }
+
+    /// Adds one sample of the current state (fluid particles only).
+    pub fn add<D: Dim>(&mut self, sim: &Sim<D>) {
+        let Some(w) = sim.layout.walls else {
+            return;
+        };
+        let (ax, off, height) = (w.spec.axis, w.offset, sim.layout.fluid_box[w.spec.axis]);
+        for i in (0..sim.n()).filter(|&i| sim.is_fluid(i)) {
+            let y = sim.grid.wrap(sim.pos[i]).get(ax) - off;
+            let b = ((y / height * self.bins as f64).floor().max(0.0) as usize).min(self.bins - 1);
+            let v = sim.vel[i];
+            let c = |d: usize| if d < D::D { v.get(d) } else { 0.0 };
+            let (u, vv, ww) = (c(0), c(1), c(2));
+            let nu_t = sim.nu_t.get(i).copied().unwrap_or(0.0);
+            let s = &mut self.sums[b * SUMS..(b + 1) * SUMS];
+            for (k, x) in [1.0, u, vv, ww, u * u, vv * vv, ww * ww, u * vv, nu_t]
+                .into_iter()
+                .enumerate()
+            {
+                s[k] += x;
+            }
+        }
+        self.samples += 1;
+    }
+
+    /// The accumulators as one flat array (checkpoints): samples, then the sums.
+    pub fn to_array(&self) -> Vec<f64> {
+        let mut a = vec![self.samples as f64];
+        a.extend_from_slice(&self.sums);
+        a
+    }
+
+    /// Restores [`Profiles::to_array`].
+    pub fn from_array(bins: usize, a: &[f64]) -> Result<Profiles, String> {
+        if a.len() != 1 + bins * SUMS {
+            return Err(format!(
+                "checkpoint array `statistics` has {} values, {bins} bins need {}",
+                a.len(),
+                1 + bins * SUMS
+            ));
+        }
+        Ok(Profiles {
+            bins,
+            samples: a[0] as u64,
+            sums: a[1..].to_vec(),
+        })
+    }
+
+    /// Rows `y, y⁺, U, U⁺, uu, vv, ww, uv, k, ν_t, particle samples` (bins with no sample skipped).
+    pub fn rows(&self, height: f64, u_tau: f64, nu: f64) -> Vec<[f64; 11]> {
+        let mut out = Vec::new();
+        for b in 0..self.bins {
+            let s = &self.sums[b * SUMS..(b + 1) * SUMS];
+            if s[0] == 0.0 {
+                continue;
+            }
+            let m = |k: usize| s[k] / s[0];
+            let (u, v, w) = (m(1), m(2), m(3));
+            let (uu, vv, ww, uv) = (m(4) - u * u, m(5) - v * v, m(6) - w * w, m(7) - u * v);
+            let y = (b as f64 + 0.5) / self.bins as f64 * height;
+            // Wall units from the nearer wall.
+            let yw = y.min(height - y);
+            let yp = if nu > 0.0 { yw * u_tau / nu } else { f64::NAN };
+            out.push([
+                y,
+                yp,
+                u,
+                u / u_tau,
+                uu,
+                vv,
+                ww,
+                uv,
+                0.5 * (uu + vv + ww),
+                m(8),
+                s[0],
+            ]);
+        }
+        out
+    }
+
+    /// Writes `profiles.csv` and `profiles.png` (U⁺ against y⁺ over the lower half, with the log
+    /// law and the flow's reference profile where it has one).
+    pub fn write(
+        &self,
+        dir: &Path,
+        height: f64,
+        u_tau: f64,
+        nu: f64,
+        reference: Option<(&str, Vec<(f64, f64)>)>,
+    ) -> Result<(), String> {
+        let rows = self.rows(height, u_tau, nu);
+        let mut s = String::from("y,y_plus,U,U_plus,uu,vv,ww,uv,k,nu_t,particle_samples\n");
+        for r in &rows {
+            let line: Vec<String> = r.iter().map(|x| format!("{x:.10e}")).collect();
+            s.push_str(&line.join(","));
+            s.push('\n');
+        }
+        crate::output::write_atomic(&dir.join("profiles.csv"), s.as_bytes())?;
+        let lower: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r[0] <= 0.5 * height)
+            .map(|r| (r[1], r[3]))
+            .collect();
+        let top = lower.iter().map(|p| p.0).fold(1.0, f64::max);
+        let log: Vec<(f64, f64)> = (0..60)
+            .map(|k| 10f64.powf(k as f64 / 59.0 * top.log10()))
+            .filter(|&y| y >= 5.0)
+            .map(|y| (y, y.ln() / 0.41 + 5.2))
+            .collect();
+        let sub: Vec<(f64, f64)> = [0.5, 1.0, 2.0, 5.0].iter().map(|&y| (y, y)).collect();
+        let mut series = vec![
+            Series {
+                label: "tsph".into(),
+                xy: lower,
+                style: Style::Points,
+            },
+            Series {
+                label: "log law ln(y+)/0.41 + 5.2".into(),
+                xy: log,
+                style: Style::Line,
+            },
+            Series {
+                label: "U+ = y+".into(),
+                xy: sub,
+                style: Style::Line,
+            },
+        ];
+        if let Some((label, xy)) = reference {
+            series.push(Series {
+                label: label.into(),
+                xy,
+                style: Style::Line,
+            });
+        }
+        xy_plot(
+            &dir.join("profiles.png"),
+            "mean velocity in wall units",
+            "y+",
+            "U+",
+            &series,
+            true,
+            false,
+        )
+    }
+}
