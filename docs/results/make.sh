@@ -5,7 +5,8 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d, bench), then the README block
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d,
+#                                          # walls, channel, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -60,6 +61,15 @@ fresh les-re100
 step les-re100 $T compare cases/tgv2d.toml --closure none --closure delta_les --set sph.viscosity=monaghan_cleary $NOSNAP --out $R/les-re100 --force
 fresh msph-start-2d
 step msph-start-2d $T sweep cases/tgv2d-msph.toml --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start-2d --force
+# Issue 10: the laminar wall cases converging (start-up, t = 0.25), and the turbulent channel
+# with the van Driest mixing length at Δy⁺ = 2 and 4, and without a closure, from the
+# mixing-length solution.
+fresh walls
+step walls $T sweep cases/poiseuille2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/poiseuille2d --force
+step walls $T sweep cases/couette2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/couette2d --force
+fresh channel
+step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000 --closure none $NOSNAP --out $R/channel/re180-dy2 --force
+step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/channel/re180-dy4 --force --quiet
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt

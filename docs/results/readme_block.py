@@ -7,6 +7,7 @@ README holds the current block (tests/results.rs runs it).
 """
 import csv
 import json
+import math
 import os
 import sys
 
@@ -249,6 +250,50 @@ def bench_closures():
                  "delta_les cost"], body))
 
 
+def walls():
+    """The laminar wall cases' convergence (sweeps over resolution at t = 0.25)."""
+    out = []
+    for case, what in (("poiseuille2d", "Poiseuille"), ("couette2d", "Couette")):
+        rs = rows(f"walls/{case}/sweep.csv")
+        if not rs:
+            continue
+        body, prev = [], None
+        for r in rs:
+            res = r["label"].split()[0].split("=")[1]
+            v, e = num(r, "error_velocity_l2"), num(r, "error_energy_max")
+            order = f"{math.log2(prev / v):.2f}" if prev and v else "–"
+            body.append([res, f"{v:.2e}", order, f"{e:.2e}"])
+            prev = v
+        out.append(f"{what} start-up flow between walls, t = 0.25 L²/ν (`walls/{case}/sweep.csv`):\n\n"
+                   + table(["particles across", "velocity L2", "order", "max energy error"], body))
+    return "\n\n".join(out)
+
+
+def channel():
+    """The mixing-length channel at Re_τ 180 (compare at Δy⁺ = 2, a run at Δy⁺ = 4)."""
+    runs = []
+    rs = rows("channel/re180-dy2/compare.csv") or []
+    for r in rs:
+        runs.append((r["label"] + ", Δy⁺ = 2", f"channel/re180-dy2/{run_folder(r['label'])}"))
+    runs.append(("eddy_viscosity (van Driest), Δy⁺ = 4", "channel/re180-dy4"))
+    body = []
+    for label, d in runs:
+        s = run_summary(d)
+        if not s:
+            continue
+        e, w = s.get("errors", {}), s.get("walls") or {}
+        f = lambda x, fmt: fmt.format(x) if isinstance(x, (int, float)) else "–"
+        body.append([label, s.get("status", "–"), f(e.get("u_plus"), "{:.4f}"), f(e.get("log_law"), "{:.4f}"),
+                     f(w.get("u_tau"), "{:.4f}"), f(w.get("force_balance"), "{:+.3f}"),
+                     f(s.get("wall_seconds"), "{:.0f}")])
+    if not body:
+        return ""
+    return ("Turbulent channel, Re_τ = 180, 2D, t = 1 δ/u_τ from the exact mixing-length solution "
+            "(`channel/`; u_plus: L2 of U⁺ against that solution; log_law: against ln y⁺/0.41 + 5.2 over "
+            "30 < y⁺ < 54; u_τ from the wall force, imposed 1):\n\n" + table(
+                ["closure", "status", "u_plus", "log_law", "u_τ (walls)", "force balance", "wall s"], body))
+
+
 def block():
     parts = [
         "<!-- written by docs/results/readme_block.py from docs/results/; do not edit by hand -->",
@@ -266,6 +311,8 @@ def block():
         les_8x8(),
         les_3d(),
         msph_start(),
+        walls(),
+        channel(),
         bench(),
         bench_closures(),
     ]

@@ -83,3 +83,62 @@ macro_rules! export_eddy_viscosity {
         $crate::export_closure!(@module $crate::eddy::EddyViscosity<$t>);
     };
 }
+
+/// Prandtl's wall mixing length with van Driest's damping, capped (PHYSICS.md §2.1,
+/// PHYSICS-NEXT.md §5.5): `L_m = min(κ y (1 − exp(−y⁺/A⁺)), L_cap)`, `y⁺ = y u_τ/ν`, with y the
+/// host's wall distance (`needs.wall_distance`). Shared by the mixing-length closures
+/// (`eddy_viscosity`, `glm`) so that they use the same length near walls.
+#[derive(Clone, Copy, Debug)]
+pub struct WallMixingLength {
+    kappa: f64,
+    /// u_τ/(A⁺ ν).
+    inv_ya: f64,
+    cap: f64,
+}
+
+impl WallMixingLength {
+    /// From the closures' `wall` parameter: `"none"` gives None (a uniform L_m = `cap`),
+    /// `"van_driest"` the wall form; errors name the bad parameter.
+    pub fn new(
+        wall: &str,
+        kappa: f64,
+        a_plus: f64,
+        u_tau: f64,
+        cap: f64,
+        scene: &Scene,
+    ) -> Result<Option<WallMixingLength>, String> {
+        match wall {
+            "none" => Ok(None),
+            "van_driest" => {
+                if !scene.walls {
+                    return Err("wall = \"van_driest\" needs a scene with walls".into());
+                }
+                let ok = |x: f64| x.is_finite() && x > 0.0;
+                if !(ok(kappa) && ok(a_plus) && ok(u_tau) && scene.nu > 0.0) {
+                    return Err(format!(
+                        "wall = \"van_driest\" needs kappa, a_plus, u_tau and the fluid viscosity finite and > 0 (kappa = {kappa}, a_plus = {a_plus}, u_tau = {u_tau}, nu = {})",
+                        scene.nu
+                    ));
+                }
+                Ok(Some(WallMixingLength {
+                    kappa,
+                    inv_ya: u_tau / (a_plus * scene.nu),
+                    cap,
+                }))
+            }
+            w => Err(format!(
+                "wall must be \"none\" or \"van_driest\", got \"{w}\""
+            )),
+        }
+    }
+
+    /// L_m at particle `i` (0 on a wall particle: a resolved no-slip wall).
+    #[inline(always)]
+    pub fn at<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
+        if i.is_wall() {
+            return 0.0;
+        }
+        let y = i.wall_distance().max(0.0);
+        (self.kappa * y * (1.0 - (-y * self.inv_ya).exp())).min(self.cap)
+    }
+}

@@ -78,8 +78,8 @@ impl Default for Params {
 pub struct EddyViscosity {
     lm2: f64,
     gradient: Gradient,
-    /// Wall mixing length: (κ, 1/(A⁺ ν/u_τ), L_cap).
-    wall: Option<(f64, f64, f64)>,
+    /// Wall mixing length (`wall = "van_driest"`).
+    wall: Option<tsph_sdk::eddy::WallMixingLength>,
 }
 
 impl EddyViscosityModel for EddyViscosity {
@@ -128,27 +128,8 @@ impl EddyViscosityModel for EddyViscosity {
                 ))
             }
         };
-        let wall = match p.wall.as_str() {
-            "none" => None,
-            "van_driest" => {
-                if !scene.walls {
-                    return Err("wall = \"van_driest\" needs a scene with walls".into());
-                }
-                let ok = |x: f64| x.is_finite() && x > 0.0;
-                if !(ok(p.kappa) && ok(p.a_plus) && ok(p.u_tau) && scene.nu > 0.0) {
-                    return Err(format!(
-                        "wall = \"van_driest\" needs kappa, a_plus, u_tau and the fluid viscosity finite and > 0 (kappa = {}, a_plus = {}, u_tau = {}, nu = {})",
-                        p.kappa, p.a_plus, p.u_tau, scene.nu
-                    ));
-                }
-                Some((p.kappa, p.u_tau / (p.a_plus * scene.nu), lm))
-            }
-            w => {
-                return Err(format!(
-                    "wall must be \"none\" or \"van_driest\", got \"{w}\""
-                ))
-            }
-        };
+        let wall =
+            tsph_sdk::eddy::WallMixingLength::new(&p.wall, p.kappa, p.a_plus, p.u_tau, lm, scene)?;
         Ok(EddyViscosity {
             lm2: lm * lm,
             gradient,
@@ -166,14 +147,9 @@ impl EddyViscosityModel for EddyViscosity {
 
     #[inline(always)]
     fn nu_t<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
-        match self.wall {
+        match &self.wall {
             None => self.lm2 * i.strain_norm(),
-            Some(_) if i.is_wall() => 0.0,
-            Some((kappa, inv_ya, cap)) => {
-                let y = i.wall_distance().max(0.0);
-                let lm = (kappa * y * (1.0 - (-y * inv_ya).exp())).min(cap);
-                lm * lm * i.strain_norm()
-            }
+            Some(w) => w.at(i).powi(2) * i.strain_norm(),
         }
     }
 }
@@ -209,6 +185,69 @@ mod tests {
             ..Params::default()
         };
         assert!(<EddyViscosity as EddyViscosityModel>::new(p, &s).is_err());
+    }
+
+    /// The wall mixing length: ν_t = (κy)²|S| far from the wall (y⁺ = 500: damping 1 − e^{−19}),
+    /// ≈ (κ y y⁺/A⁺)²|S| deep in the sublayer (y⁺ = 0.1), the cap where κy exceeds it, 0 on a
+    /// wall particle, and refused in a scene without walls or without u_τ. Catches a y⁺ from the
+    /// wrong viscosity, a missing damping, the cap ignored.
+    #[test]
+    fn van_driest_wall_mixing_length() {
+        use tsph_sdk::{testkit, D2};
+        let scene = Scene {
+            dim: 2,
+            dx: 0.01,
+            nu: 1e-3,
+            walls: true,
+            ..Scene::default()
+        };
+        let js = |s: &Scene| serde_json::to_string(s).unwrap();
+        let obj = tsph_sdk::create::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "wall = \"van_driest\"\nu_tau = 0.5\nmixing_length = 0.04",
+            &js(&scene),
+        )
+        .unwrap();
+        // y⁺ = y u_τ/ν = 500 y: y = 1 (y⁺ 500, capped: κy = 0.41 > 0.04), 0.05 (y⁺ 25),
+        // 2e-4 (y⁺ 0.1), and a wall particle.
+        let ys = [1.0, 0.05, 2e-4, -0.005];
+        let mut inp = testkit::Inputs::<D2>::new(4);
+        inp.grad_v = vec![tsph_sdk::glam::DMat2::from_cols_array(&[0.0, 0.0, 2.0, 0.0]); 4];
+        inp.kind = vec![0, 0, 0, 1];
+        inp.wall = ys.iter().flat_map(|&y| [y, 0.0, 1.0]).collect();
+        let out = testkit::run_phase(&obj, &inp, tsph_sdk::phase::PRE).unwrap();
+        let s = 2.0; // |S| = sqrt(2 S:S) for ∂u/∂y = 2
+        let lm = |y: f64| 0.41 * y * (1.0 - (-y * 500.0 / 26.0).exp());
+        assert!(
+            (out.nu_t[0] - 0.04f64.powi(2) * s).abs() < 1e-15,
+            "{:?}",
+            out.nu_t
+        );
+        assert!((out.nu_t[1] / (lm(0.05).powi(2) * s) - 1.0).abs() < 1e-12);
+        let deep = (0.41f64 * 2e-4 * 0.1 / 26.0).powi(2) * s;
+        assert!(
+            (out.nu_t[2] / deep - 1.0).abs() < 0.01,
+            "{} vs {deep}",
+            out.nu_t[2]
+        );
+        assert_eq!(out.nu_t[3], 0.0);
+        let no_walls = Scene {
+            walls: false,
+            ..scene.clone()
+        };
+        let e = tsph_sdk::create::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "wall = \"van_driest\"\nu_tau = 0.5",
+            &js(&no_walls),
+        )
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("walls"), "{e}");
+        let e = tsph_sdk::create::<tsph_sdk::eddy::EddyViscosity<EddyViscosity>>(
+            "wall = \"van_driest\"",
+            &js(&scene),
+        )
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("u_tau"), "{e}");
     }
 
     /// The SDK's conformance kit: no effect without strain, Galilean invariance, the same bits

@@ -38,6 +38,8 @@
 //! | `c_mu`            | 0.09    | -    | C_μ                                                |
 //! | `noise`           | true    | -    | include the stochastic term                         |
 //! | `gradient`        | "plain" | -    | "plain" or "corrected" (Bonet & Lok) for ∇⟨u⟩        |
+//! | `wall`            | "none"  | -    | "van_driest": L_m = min(κy(1 − e^{−y⁺/A⁺}), L_m) near walls, as `eddy_viscosity` (the SDK's `WallMixingLength`), so k and ε use the wall length |
+//! | `kappa`, `a_plus`, `u_tau` | 0.41, 26, 0 | -, -, m/s | its constants (`u_tau` required with `van_driest`) |
 //!
 //! ```toml
 //! [closure]
@@ -71,6 +73,14 @@ pub struct Params {
     pub noise: bool,
     /// Gradient operator.
     pub gradient: String,
+    /// "none" or "van_driest".
+    pub wall: String,
+    /// von Kármán constant.
+    pub kappa: f64,
+    /// van Driest's A⁺.
+    pub a_plus: f64,
+    /// Friction velocity (m/s) for y⁺.
+    pub u_tau: f64,
 }
 
 impl Default for Params {
@@ -84,6 +94,10 @@ impl Default for Params {
             c_mu: 0.09,
             noise: true,
             gradient: "plain".into(),
+            wall: "none".into(),
+            kappa: 0.41,
+            a_plus: 26.0,
+            u_tau: 0.0,
         }
     }
 }
@@ -103,9 +117,19 @@ pub struct Glm {
     sqrt_cmu: f64,
     noise: bool,
     gradient: Gradient,
+    wall: Option<tsph_sdk::eddy::WallMixingLength>,
 }
 
 impl Glm {
+    /// L_m² at particle i (uniform, or the wall mixing length).
+    #[inline(always)]
+    fn lm2_at<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
+        match &self.wall {
+            None => self.lm2,
+            Some(w) => w.at(i).powi(2),
+        }
+    }
+
     /// C0 in use.
     pub fn c0(&self) -> f64 {
         self.c0
@@ -148,6 +172,14 @@ impl Closure for Glm {
                 "-",
                 "\"plain\" or \"corrected\" gradient of the mean velocity",
             ),
+            ParamDoc::new(
+                "wall",
+                "-",
+                "\"none\" or \"van_driest\": L_m = min(kappa y (1 - exp(-y+/A+)), L_m)",
+            ),
+            ParamDoc::new("kappa", "-", "von Karman constant (van_driest)"),
+            ParamDoc::new("a_plus", "-", "van Driest A+ (van_driest)"),
+            ParamDoc::new("u_tau", "m/s", "friction velocity for y+ (van_driest, > 0)"),
         ]
     }
 
@@ -181,7 +213,10 @@ impl Closure for Glm {
                 ))
             }
         };
+        let wall =
+            tsph_sdk::eddy::WallMixingLength::new(&p.wall, p.kappa, p.a_plus, p.u_tau, lm, scene)?;
         Ok(Glm {
+            wall,
             lm2: lm * lm,
             c1: p.c1,
             c2: p.c2,
@@ -198,6 +233,7 @@ impl Closure for Glm {
                 velocity_gradient: self.gradient,
                 smoothed_velocity: true,
                 smoothed_velocity_gradient: true,
+                wall_distance: self.wall.is_some(),
                 ..Needs::default()
             },
             fields: vec![
@@ -215,7 +251,7 @@ impl Closure for Glm {
         let g = i.grad_smoothed_v();
         let s = g.sym();
         let s_norm = (2.0 * s.ddot(&s)).sqrt();
-        let nu_t = self.lm2 * s_norm;
+        let nu_t = self.lm2_at(i) * s_norm;
         out.set_vec(MEAN_V, i.smoothed_v());
         out.set(NU_T, nu_t);
         out.set(EPS, nu_t * s_norm * s_norm);
@@ -248,7 +284,7 @@ impl Closure for Glm {
         }
         let s = i.grad_smoothed_v().sym();
         let s_norm = (2.0 * s.ddot(&s)).sqrt();
-        let eps = self.lm2 * s_norm * s_norm * s_norm;
+        let eps = self.lm2_at(i) * s_norm * s_norm * s_norm;
         let amp = (self.c0 * eps * dt).sqrt();
         let mut xi = D::V::ZERO;
         for c in 0..D::D {
