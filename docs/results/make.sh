@@ -68,7 +68,7 @@ fresh walls
 step walls $T sweep cases/poiseuille2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/poiseuille2d --force
 step walls $T sweep cases/couette2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/couette2d --force
 fresh channel
-step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000 --closure none $NOSNAP --out $R/channel/re180-dy2 --force
+step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000 --closure glm:wall=van_driest,u_tau=1,mixing_length=1000 --closure none $NOSNAP --out $R/channel/re180-dy2 --force
 step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/channel/re180-dy4 --force --quiet
 fresh bench
 bench() {

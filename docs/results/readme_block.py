@@ -282,8 +282,13 @@ def channel():
         if not s:
             continue
         e, w = s.get("errors", {}), s.get("walls") or {}
+        status = s.get("status", "–")
+        if status != "complete":
+            # A blown-up state's wall force says nothing; give when it stopped instead.
+            w = {}
+            status += f" at t = {s.get('t_end', float('nan')):.4f}"
         f = lambda x, fmt: fmt.format(x) if isinstance(x, (int, float)) else "–"
-        body.append([label, s.get("status", "–"), f(e.get("u_plus"), "{:.4f}"), f(e.get("log_law"), "{:.4f}"),
+        body.append([label, status, f(e.get("u_plus"), "{:.4f}"), f(e.get("log_law"), "{:.4f}"),
                      f(w.get("u_tau"), "{:.4f}"), f(w.get("force_balance"), "{:+.3f}"),
                      f(s.get("wall_seconds"), "{:.0f}")])
     if not body:

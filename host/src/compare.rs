@@ -32,10 +32,13 @@ impl Default for Batch {
 
 /// Errors the accuracy verdict reads: relative errors of the state (not `decay_rate`, whose
 /// exact value tends to 0 as Re → ∞, so its relative error grows without the flow being wrong).
-pub const ACCURACY_KEYS: [&str; 3] = [
+/// `u_plus` is the channel's error against its reference profile (its `log_law` error is the
+/// closure model's distance from the log law, not the solver's, and is left out).
+pub const ACCURACY_KEYS: [&str; 4] = [
     "errors.kinetic_energy",
     "errors.velocity_l2",
     "errors.dissipation_l2",
+    "errors.u_plus",
 ];
 
 /// One finished (or failed) variant.
@@ -387,7 +390,7 @@ pub fn write_tables(
     md.push_str("\nBold: best of the column among complete runs (lowest |error|, lowest cost, highest throughput; spectrum slope closest to the ");
     let _ = writeln!(
         md,
-        "inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2| and |dissipation_l2| (those the case has) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
+        "inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2|, |dissipation_l2| and |u_plus| (those the case has) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
     );
     output::write_atomic(&dir.join(format!("{stem}.csv")), csv.as_bytes())?;
     output::write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())
@@ -827,6 +830,7 @@ pub fn sweep(
     // cross zero as settings change).
     let key = [
         "errors.velocity_l2",
+        "errors.u_plus",
         "errors.dissipation_l2",
         "errors.decay_rate",
         "errors.kinetic_energy",
