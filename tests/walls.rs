@@ -290,3 +290,17 @@ fn mixing_length_channel_holds_its_solution_at_dy_plus_2() {
     assert!(err(&s, "u_plus") < 0.005, "{s}");
     assert!(err(&s, "log_law") < 0.06, "{s}");
 }
+
+/// The k–ε closure with log-law wall functions on the coarse channel (Re_τ 1000, 20 particles
+/// across, first layer at y⁺ = 50, free-slip walls, from the mixing-length U and the log-layer
+/// equilibrium k, ε), t = 1 δ/u_τ: U⁺ within 5 % of the log law over 30 < y⁺ < 300 (measured
+/// 2.9 % at t = 5) and the walls' (the wall function's) stress within 10 % of the body force
+/// (measured +4 %). Catches a wall function that drags with u_k² instead of u_k u* (or with the
+/// wrong layer thickness), and k–ε without its wall stress (free-slip walls then drag nothing).
+#[test]
+fn k_epsilon_channel_holds_the_log_law() {
+    let s = run("channel2d-k-epsilon.toml", "k-eps", &["t_end=1"]);
+    assert!(err(&s, "log_law") < 0.05, "{s}");
+    let fb = s["walls"]["force_balance"].as_f64().unwrap();
+    assert!(fb.abs() < 0.1, "force balance {fb}: {}", s["walls"]);
+}

@@ -70,6 +70,8 @@ step walls $T sweep cases/couette2d.toml --set resolution=10,20,40 --set t_end=0
 fresh channel
 step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000 --closure glm:wall=van_driest,u_tau=1,mixing_length=1000 --closure none $NOSNAP --out $R/channel/re180-dy2 --force
 step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/channel/re180-dy4 --force --quiet
+# k–ε with wall functions, Re_τ 1000, 20 across, run to t = 40 δ/u_τ (steady), profiles over [35, 40].
+step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt

@@ -291,12 +291,28 @@ def channel():
         body.append([label, status, f(e.get("u_plus"), "{:.4f}"), f(e.get("log_law"), "{:.4f}"),
                      f(w.get("u_tau"), "{:.4f}"), f(w.get("force_balance"), "{:+.3f}"),
                      f(s.get("wall_seconds"), "{:.0f}")])
+    ke = run_summary("channel/k-epsilon-re1000")
+    ke_part = ""
+    if ke:
+        e, w = ke.get("errors", {}), ke.get("walls") or {}
+        prof = rows("channel/k-epsilon-re1000/profiles.csv") or []
+        near = [r for r in prof if num(r, "y") is not None and num(r, "y") < 1.0]
+        cells = [[f"{num(r, 'y_plus'):.0f}", f"{num(r, 'U_plus'):.2f}",
+                  f"{math.log(num(r, 'y_plus')) / 0.41 + 5.2:.2f}", f"{num(r, 'nu_t'):.4f}"] for r in near[:4]]
+        uc = max((num(r, "U_plus") for r in prof), default=None)
+        ke_part = ("\n\nk–ε with log-law wall functions, Re_τ = 1000, 20 particles across (first layer at "
+                   f"y⁺ = 50), free-slip walls, t = {ke.get('t_end', 0):.0f} δ/u_τ, profiles averaged over the last 5 "
+                   f"(`channel/k-epsilon-re1000/`): status {ke.get('status')}, log_law "
+                   f"{e.get('log_law', float('nan')):.4f}, u_τ (walls) {w.get('u_tau', float('nan')):.4f}, force balance "
+                   f"{w.get('force_balance', float('nan')):+.3f}, U_c⁺ {uc:.2f}:\n\n"
+                   + table(["y⁺", "U⁺", "log law", "ν_t"], cells))
     if not body:
-        return ""
+        return ke_part.strip()
     return ("Turbulent channel, Re_τ = 180, 2D, t = 1 δ/u_τ from the exact mixing-length solution "
             "(`channel/`; u_plus: L2 of U⁺ against that solution; log_law: against ln y⁺/0.41 + 5.2 over "
             "30 < y⁺ < 54; u_τ from the wall force, imposed 1):\n\n" + table(
-                ["closure", "status", "u_plus", "log_law", "u_τ (walls)", "force balance", "wall s"], body))
+                ["closure", "status", "u_plus", "log_law", "u_τ (walls)", "force balance", "wall s"], body)
+            + ke_part)
 
 
 def block():
