@@ -72,6 +72,8 @@ step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscos
 step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/channel/re180-dy4 --force --quiet
 # k–ε with wall functions, Re_τ 1000, 20 across, run to t = 40 δ/u_τ (steady), profiles over [35, 40].
 step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
+# The same at Re_τ 590 (first layer at y⁺ = 29.5) against the MKM 1999 DNS profile.
+step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set 'statistics.reference="../reference/channel/mkm1999/chan590.means"' --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re590 --force --quiet
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt

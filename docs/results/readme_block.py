@@ -269,6 +269,27 @@ def walls():
     return "\n\n".join(out)
 
 
+def ke_table(folder, re_tau, yp):
+    """One k–ε channel run: its errors and the profile near the wall."""
+    ke = run_summary(folder)
+    if not ke:
+        return ""
+    e, w = ke.get("errors", {}), ke.get("walls") or {}
+    prof = rows(f"{folder}/profiles.csv") or []
+    near = [r for r in prof if num(r, "y") is not None and num(r, "y") < 1.0]
+    cells = [[f"{num(r, 'y_plus'):.1f}", f"{num(r, 'U_plus'):.2f}",
+              f"{math.log(num(r, 'y_plus')) / 0.41 + 5.2:.2f}", f"{num(r, 'nu_t'):.4f}"] for r in near[:4]]
+    uc = max((num(r, "U_plus") for r in prof), default=float("nan"))
+    dns = e.get("u_plus_reference")
+    dns_text = f", U⁺ against the MKM DNS {dns:.4f}" if dns is not None else ""
+    return (f"\n\nk–ε with log-law wall functions, Re_τ = {re_tau}, 20 particles across (first layer at "
+            f"y⁺ = {yp}), free-slip walls, t = {ke.get('t_end', 0):.0f} δ/u_τ, profiles averaged over the last 5 "
+            f"(`{folder}/`): status {ke.get('status')}, log_law "
+            f"{e.get('log_law', float('nan')):.4f}{dns_text}, u_τ (walls) {w.get('u_tau', float('nan')):.4f}, "
+            f"force balance {w.get('force_balance', float('nan')):+.3f}, U_c⁺ {uc:.2f}:\n\n"
+            + table(["y⁺", "U⁺", "log law", "ν_t"], cells))
+
+
 def channel():
     """The mixing-length channel at Re_τ 180 (compare at Δy⁺ = 2, a run at Δy⁺ = 4)."""
     runs = []
@@ -288,30 +309,21 @@ def channel():
             w = {}
             status += f" at t = {s.get('t_end', float('nan')):.4f}"
         f = lambda x, fmt: fmt.format(x) if isinstance(x, (int, float)) else "–"
-        body.append([label, status, f(e.get("u_plus"), "{:.4f}"), f(e.get("log_law"), "{:.4f}"),
+        body.append([label, status, f(e.get("u_plus"), "{:.4f}"), f(e.get("u_plus_reference"), "{:.4f}"),
+                     f(e.get("log_law"), "{:.4f}"),
                      f(w.get("u_tau"), "{:.4f}"), f(w.get("force_balance"), "{:+.3f}"),
                      f(s.get("wall_seconds"), "{:.0f}")])
-    ke = run_summary("channel/k-epsilon-re1000")
     ke_part = ""
-    if ke:
-        e, w = ke.get("errors", {}), ke.get("walls") or {}
-        prof = rows("channel/k-epsilon-re1000/profiles.csv") or []
-        near = [r for r in prof if num(r, "y") is not None and num(r, "y") < 1.0]
-        cells = [[f"{num(r, 'y_plus'):.0f}", f"{num(r, 'U_plus'):.2f}",
-                  f"{math.log(num(r, 'y_plus')) / 0.41 + 5.2:.2f}", f"{num(r, 'nu_t'):.4f}"] for r in near[:4]]
-        uc = max((num(r, "U_plus") for r in prof), default=None)
-        ke_part = ("\n\nk–ε with log-law wall functions, Re_τ = 1000, 20 particles across (first layer at "
-                   f"y⁺ = 50), free-slip walls, t = {ke.get('t_end', 0):.0f} δ/u_τ, profiles averaged over the last 5 "
-                   f"(`channel/k-epsilon-re1000/`): status {ke.get('status')}, log_law "
-                   f"{e.get('log_law', float('nan')):.4f}, u_τ (walls) {w.get('u_tau', float('nan')):.4f}, force balance "
-                   f"{w.get('force_balance', float('nan')):+.3f}, U_c⁺ {uc:.2f}:\n\n"
-                   + table(["y⁺", "U⁺", "log law", "ν_t"], cells))
+    for folder, re_tau, yp in (("channel/k-epsilon-re1000", 1000, 50), ("channel/k-epsilon-re590", 590, 29.5)):
+        ke_part += ke_table(folder, re_tau, yp)
     if not body:
         return ke_part.strip()
     return ("Turbulent channel, Re_τ = 180, 2D, t = 1 δ/u_τ from the exact mixing-length solution "
-            "(`channel/`; u_plus: L2 of U⁺ against that solution; log_law: against ln y⁺/0.41 + 5.2 over "
+            "(`channel/`; u_plus: L2 of U⁺ against that solution; U⁺ vs MKM DNS: L2 of the profile over "
+            "[0.5, 1] against Moser, Kim & Mansour's chan180; log_law: against ln y⁺/0.41 + 5.2 over "
             "30 < y⁺ < 54; u_τ from the wall force, imposed 1):\n\n" + table(
-                ["closure", "status", "u_plus", "log_law", "u_τ (walls)", "force balance", "wall s"], body)
+                ["closure", "status", "u_plus", "U⁺ vs MKM DNS", "log_law", "u_τ (walls)", "force balance",
+                 "wall s"], body)
             + ke_part)
 
 

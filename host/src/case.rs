@@ -73,6 +73,17 @@ pub struct StatisticsSel {
     /// Wall-normal bins across the fluid (0: one per particle layer).
     #[serde(default)]
     pub bins: u64,
+    /// A reference mean-velocity profile (file relative to the case file, whitespace-separated
+    /// columns, `#` comments), e.g. a DNS `.means` file.
+    #[serde(default)]
+    pub reference: Option<String>,
+    /// Its columns of y⁺ and U⁺ (0-based; MKM's `.means`: 1 and 2).
+    #[serde(default = "y_u_columns")]
+    pub reference_columns: [usize; 2],
+}
+
+fn y_u_columns() -> [usize; 2] {
+    [1, 2]
 }
 
 /// When checkpoints are written (always also at t_end and on SIGINT/SIGTERM).

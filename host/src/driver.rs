@@ -522,6 +522,10 @@ impl<'a, D: Dim> Driver<'a, D> {
             Value::Null
         };
         let mut summary = self.summary(&failure, wall, unstable_file, restart);
+        // The profile's error against its reference is an error of the run like the flow's.
+        if let Some(l2) = statistics["reference"]["u_plus_l2"].as_f64() {
+            summary["errors"]["u_plus_reference"] = json!(l2);
+        }
         summary["statistics"] = statistics;
         let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
         output::write_atomic(&self.out.join("summary.json"), text.as_bytes())
@@ -542,8 +546,25 @@ impl<'a, D: Dim> Driver<'a, D> {
         let height = sim.layout.fluid_box[w.spec.axis];
         let u_tau = (sim.body_force.get(0).abs() * 0.5 * height).sqrt();
         let nu = sim.pr.nu;
-        let reference = flow::of(case).reference_profile(case);
-        let written = p.write(self.out, height, u_tau, nu, reference);
+        let mut refs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+        if let Some((label, t)) = flow::of(case).reference_profile(case) {
+            refs.push((label.into(), t));
+        }
+        let sel = case.statistics.as_ref().unwrap();
+        let mut dns = Value::Null;
+        if let Some(file) = &sel.reference {
+            let path = self.lc.dir.join(file);
+            match crate::statistics::read_profile(&path, sel.reference_columns) {
+                Ok(t) => {
+                    let (l2, n) =
+                        crate::statistics::reference_error(&p.rows(height, u_tau, nu), &t);
+                    dns = json!({"file": path.display().to_string(), "u_plus_l2": l2, "bins": n});
+                    refs.push((file.clone(), t));
+                }
+                Err(e) => dns = json!({ "unreadable": e }),
+            }
+        }
+        let written = p.write(self.out, height, u_tau, nu, &refs);
         if let Err(e) = &written {
             eprintln!("tsph: warning: profiles: {e}");
         }
@@ -553,6 +574,7 @@ impl<'a, D: Dim> Driver<'a, D> {
             "u_tau_force": u_tau,
             "re_tau": if nu > 0.0 { u_tau * 0.5 * height / nu } else { f64::NAN },
             "profiles": written.is_ok().then_some("profiles.csv"),
+            "reference": dns,
         })
     }
 

@@ -166,6 +166,19 @@ fn closure_variant(
 /// A case that names a reference curve must be able to read it before anything runs: a run
 /// without its reference would report no reference errors, which reads as "no comparison made".
 fn check_reference(lc: &LoadedCase) -> Result<(), String> {
+    if let Some(f) = lc
+        .case
+        .statistics
+        .as_ref()
+        .and_then(|s| s.reference.as_ref().map(|f| (f, s.reference_columns)))
+    {
+        statistics::read_profile(&lc.dir.join(f.0), f.1).map_err(|e| {
+            format!(
+                "{}: key `statistics.reference`: {e} (the repository ships its reference files in `reference/`; see reference/README.md)",
+                lc.path.display()
+            )
+        })?;
+    }
     let Some(r) = &lc.case.reference else {
         return Ok(());
     };

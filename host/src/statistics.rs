@@ -15,6 +15,58 @@ use crate::sim::Sim;
 use std::path::Path;
 use tsph_sdk::{Dim, Vector};
 
+/// Reads a profile file (whitespace-separated columns, `#` comments): (y⁺, U⁺) from the given
+/// columns, sorted by y⁺.
+pub fn read_profile(path: &Path, cols: [usize; 2]) -> Result<Vec<(f64, f64)>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read reference profile {}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<&str> = line.split_whitespace().collect();
+        let get = |c: usize| -> Result<f64, String> {
+            v.get(c).and_then(|x| x.parse::<f64>().ok()).ok_or(format!(
+                "{}:{}: no number in column {c}",
+                path.display(),
+                n + 1
+            ))
+        };
+        out.push((get(cols[0])?, get(cols[1])?));
+    }
+    if out.len() < 2 {
+        return Err(format!("{}: fewer than two profile rows", path.display()));
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(out)
+}
+
+/// Linear interpolation in a sorted table (None outside it).
+fn interp(t: &[(f64, f64)], x: f64) -> Option<f64> {
+    if x < t[0].0 || x > t[t.len() - 1].0 {
+        return None;
+    }
+    let k = t.partition_point(|p| p.0 < x).clamp(1, t.len() - 1);
+    let (a, b) = (t[k - 1], t[k]);
+    Some(a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+}
+
+/// Relative L2 error of U⁺ over the bins (`rows` of [`Profiles::rows`]) whose y⁺ lies inside the
+/// reference table, and the number of bins compared.
+pub fn reference_error(rows: &[[f64; 11]], reference: &[(f64, f64)]) -> (f64, usize) {
+    let (mut num, mut den, mut n) = (0.0, 0.0, 0);
+    for r in rows {
+        if let Some(u) = interp(reference, r[1]) {
+            num += (r[3] - u).powi(2);
+            den += u * u;
+            n += 1;
+        }
+    }
+    ((num / den).sqrt(), n)
+}
+
 /// Sums per bin: count, Σu, Σv, Σw, Σuu, Σvv, Σww, Σuv, Σν_t.
 const SUMS: usize = 9;
 
@@ -125,7 +177,7 @@ impl Profiles {
         height: f64,
         u_tau: f64,
         nu: f64,
-        reference: Option<(&str, Vec<(f64, f64)>)>,
+        reference: &[(String, Vec<(f64, f64)>)],
     ) -> Result<(), String> {
         let rows = self.rows(height, u_tau, nu);
         let mut s = String::from("y,y_plus,U,U_plus,uu,vv,ww,uv,k,nu_t,particle_samples\n");
@@ -164,10 +216,10 @@ impl Profiles {
                 style: Style::Line,
             },
         ];
-        if let Some((label, xy)) = reference {
+        for (label, xy) in reference {
             series.push(Series {
-                label: label.into(),
-                xy,
+                label: label.clone(),
+                xy: xy.iter().copied().filter(|p| p.0 > 0.0).collect(),
                 style: Style::Line,
             });
         }
@@ -180,5 +232,43 @@ impl Profiles {
             true,
             false,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped MKM Re_τ 180 profile reads as (y⁺, U⁺) with the sublayer U⁺ = y⁺ and the
+    /// centreline U⁺ ≈ 18.3; a profile equal to the reference has zero error, one 10 % high has
+    /// 10 %. Catches a column mix-up (y/h for y⁺) and an error normalised by the wrong norm.
+    #[test]
+    fn mkm_profile_and_its_error() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let t = read_profile(
+            &root.join("reference/channel/mkm1999/chan180.means"),
+            [1, 2],
+        )
+        .unwrap();
+        assert!((interp(&t, 1.0).unwrap() - 1.0).abs() < 0.02);
+        let uc = t.last().unwrap().1;
+        assert!((18.0..18.6).contains(&uc), "U_c+ = {uc}");
+        let rows = |f: f64| -> Vec<[f64; 11]> {
+            [1.0, 10.0, 100.0]
+                .iter()
+                .map(|&y| {
+                    let mut r = [0.0; 11];
+                    r[1] = y;
+                    r[3] = f * interp(&t, y).unwrap();
+                    r
+                })
+                .collect()
+        };
+        assert_eq!(reference_error(&rows(1.0), &t), (0.0, 3));
+        assert!((reference_error(&rows(1.1), &t).0 - 0.1).abs() < 1e-12);
+        let bad = Path::new("/nonexistent/profile.dat");
+        assert!(read_profile(bad, [1, 2])
+            .unwrap_err()
+            .contains("cannot read"));
     }
 }
