@@ -138,3 +138,28 @@ fn every_documented_numeric_key_refuses_or_documents_extreme_values() {
         "only {tried} values tried: has the table layout changed?"
     );
 }
+
+/// Every shipped reference file is the byte-for-byte copy its checksum in
+/// `reference/SHA256SUMS` says (the sums are those of the project's reference collection, see
+/// `reference/SOURCE-README.md`), and every data file under `reference/` is listed there.
+#[test]
+fn reference_files_match_their_checksums() {
+    let dir = root().join("reference");
+    let sums = std::fs::read_to_string(dir.join("SHA256SUMS")).unwrap();
+    let mut listed = Vec::new();
+    for line in sums.lines().filter(|l| !l.trim().is_empty()) {
+        let (sum, file) = line.split_once("  ").unwrap();
+        let got = tsph::checkpoint::file_sha256(&dir.join(file)).unwrap();
+        assert_eq!(got, sum, "reference/{file} differs from its checksum");
+        listed.push(file.to_string());
+    }
+    for sub in ["tgv3d", "channel/mkm1999"] {
+        for e in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let name = format!("{sub}/{}", e.unwrap().file_name().to_string_lossy());
+            assert!(
+                listed.contains(&name),
+                "reference/{name} is not in SHA256SUMS"
+            );
+        }
+    }
+}
