@@ -304,3 +304,50 @@ fn k_epsilon_channel_holds_the_log_law() {
     let fb = s["walls"]["force_balance"].as_f64().unwrap();
     assert!(fb.abs() < 0.1, "force balance {fb}: {}", s["walls"]);
 }
+
+/// Fluid at rest between walls under gravity across the channel (Adami et al. 2012 §6's
+/// hydrostatic check, here closed by both walls): after settling the mean pressure of every
+/// wall-normal bin lies on p = p_0 − ρ0 g y, slope within 2 % and every bin within 1 % of ρ0gH
+/// of the fitted line, the first and last bins included. Without the (g − a_w)·Σρ r W term of
+/// the wall pressure the bins next to the walls leave the line.
+#[test]
+fn hydrostatic_pressure_between_walls() {
+    let s = run(
+        "couette2d.toml",
+        "hydrostatic",
+        &[
+            // A wall velocity of 1e-6 and Re = 1e-6: ν = 1, a fluid practically at rest.
+            "flow.velocity=1e-6",
+            "flow.reynolds=1e-6",
+            "flow.body_force=[0.0, -1.0, 0.0]",
+            "t_end=3",
+            "statistics.start=2",
+            // The Couette exact energy is ~0: the growth stop would compare with it.
+            "time.energy_growth_limit=0",
+        ],
+    );
+    let csv = tmp_dir("walls-hydrostatic").join("profiles.csv");
+    let (y, p) = (column(&csv, "y"), column(&csv, "p"));
+    let n = y.len() as f64;
+    let (my, mp) = (y.iter().sum::<f64>() / n, p.iter().sum::<f64>() / n);
+    let slope = y
+        .iter()
+        .zip(&p)
+        .map(|(a, b)| (a - my) * (b - mp))
+        .sum::<f64>()
+        / y.iter().map(|a| (a - my).powi(2)).sum::<f64>();
+    // ρ0 = 1, g = 1: dp/dy = −1.
+    assert!((slope + 1.0).abs() < 0.02, "dp/dy = {slope}");
+    for (a, b) in y.iter().zip(&p) {
+        let off = b - (mp + slope * (a - my));
+        assert!(
+            off.abs() < 0.01,
+            "p({a}) is {off:+.4} off the hydrostatic line"
+        );
+    }
+    let fb = s["walls"]["force"][1].as_f64().unwrap();
+    assert!(
+        (fb - 1.0).abs() < 0.01,
+        "walls hold the fluid's weight: {fb}"
+    );
+}

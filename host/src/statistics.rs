@@ -55,7 +55,7 @@ fn interp(t: &[(f64, f64)], x: f64) -> Option<f64> {
 
 /// Relative L2 error of U⁺ over the bins (`rows` of [`Profiles::rows`]) whose y⁺ lies inside the
 /// reference table, and the number of bins compared.
-pub fn reference_error(rows: &[[f64; 11]], reference: &[(f64, f64)]) -> (f64, usize) {
+pub fn reference_error(rows: &[[f64; 12]], reference: &[(f64, f64)]) -> (f64, usize) {
     let (mut num, mut den, mut n) = (0.0, 0.0, 0);
     for r in rows {
         if let Some(u) = interp(reference, r[1]) {
@@ -67,8 +67,8 @@ pub fn reference_error(rows: &[[f64; 11]], reference: &[(f64, f64)]) -> (f64, us
     ((num / den).sqrt(), n)
 }
 
-/// Sums per bin: count, Σu, Σv, Σw, Σuu, Σvv, Σww, Σuv, Σν_t.
-const SUMS: usize = 9;
+/// Sums per bin: count, Σu, Σv, Σw, Σuu, Σvv, Σww, Σuv, Σν_t, Σp.
+const SUMS: usize = 10;
 
 /// Profile accumulators.
 #[derive(Clone, Debug)]
@@ -104,7 +104,8 @@ impl Profiles {
             let (u, vv, ww) = (c(0), c(1), c(2));
             let nu_t = sim.nu_t.get(i).copied().unwrap_or(0.0);
             let s = &mut self.sums[b * SUMS..(b + 1) * SUMS];
-            for (k, x) in [1.0, u, vv, ww, u * u, vv * vv, ww * ww, u * vv, nu_t]
+            let p = sim.p[i];
+            for (k, x) in [1.0, u, vv, ww, u * u, vv * vv, ww * ww, u * vv, nu_t, p]
                 .into_iter()
                 .enumerate()
             {
@@ -137,8 +138,9 @@ impl Profiles {
         })
     }
 
-    /// Rows `y, y⁺, U, U⁺, uu, vv, ww, uv, k, ν_t, particle samples` (bins with no sample skipped).
-    pub fn rows(&self, height: f64, u_tau: f64, nu: f64) -> Vec<[f64; 11]> {
+    /// Rows `y, y⁺, U, U⁺, uu, vv, ww, uv, k, ν_t, p, particle samples` (bins with no sample
+    /// skipped).
+    pub fn rows(&self, height: f64, u_tau: f64, nu: f64) -> Vec<[f64; 12]> {
         let mut out = Vec::new();
         for b in 0..self.bins {
             let s = &self.sums[b * SUMS..(b + 1) * SUMS];
@@ -163,6 +165,7 @@ impl Profiles {
                 uv,
                 0.5 * (uu + vv + ww),
                 m(8),
+                m(9),
                 s[0],
             ]);
         }
@@ -180,7 +183,7 @@ impl Profiles {
         reference: &[(String, Vec<(f64, f64)>)],
     ) -> Result<(), String> {
         let rows = self.rows(height, u_tau, nu);
-        let mut s = String::from("y,y_plus,U,U_plus,uu,vv,ww,uv,k,nu_t,particle_samples\n");
+        let mut s = String::from("y,y_plus,U,U_plus,uu,vv,ww,uv,k,nu_t,p,particle_samples\n");
         for r in &rows {
             let line: Vec<String> = r.iter().map(|x| format!("{x:.10e}")).collect();
             s.push_str(&line.join(","));
@@ -253,11 +256,11 @@ mod tests {
         assert!((interp(&t, 1.0).unwrap() - 1.0).abs() < 0.02);
         let uc = t.last().unwrap().1;
         assert!((18.0..18.6).contains(&uc), "U_c+ = {uc}");
-        let rows = |f: f64| -> Vec<[f64; 11]> {
+        let rows = |f: f64| -> Vec<[f64; 12]> {
             [1.0, 10.0, 100.0]
                 .iter()
                 .map(|&y| {
-                    let mut r = [0.0; 11];
+                    let mut r = [0.0; 12];
                     r[1] = y;
                     r[3] = f * interp(&t, y).unwrap();
                     r
