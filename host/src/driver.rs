@@ -653,6 +653,8 @@ impl<'a, D: Dim> Driver<'a, D> {
             "closure": self.prov["closure"].clone(),
             "dimension": D::D,
             "particles": sim.n(),
+            // Wall particles are listed and sorted but get no force pass; throughput counts all.
+            "fluid_particles": sim.n_fluid(),
             "steps": sim.step,
             "t_end": sim.t,
             "restarted_from": restart.map(|(h, _)| json!({"step": h.step, "t": h.t})),
