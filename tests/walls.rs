@@ -351,3 +351,35 @@ fn hydrostatic_pressure_between_walls() {
         "walls hold the fluid's weight: {fb}"
     );
 }
+
+/// The same start-up Poiseuille flow in 3D (walls normal to y, periodic in x and z, 12 particles
+/// along each periodic edge): the 1D solution holds, the error falls at order ≥ 1.5 from 10 to
+/// 20 across (measured 1.93) and stays within 15 % of the 2D error at 20 (3D 0.0043, 2D
+/// 0.0048: the 3D quintic kernel). Checks the wall layout, wall particles and wall pass in 3D.
+#[test]
+fn poiseuille_in_3d_converges_like_2d() {
+    let e: Vec<f64> = [(10, "1.2"), (20, "0.6")]
+        .iter()
+        .map(|(r, pl)| {
+            let s = run(
+                "poiseuille2d.toml",
+                &format!("p3d{r}"),
+                &[
+                    "dimension=3",
+                    "flow.kind=\"poiseuille_3d\"",
+                    &format!("flow.periodic_length={pl}"),
+                    &format!("resolution={r}"),
+                    "t_end=0.25",
+                ],
+            );
+            err(&s, "velocity_l2")
+        })
+        .collect();
+    let order = (e[0] / e[1]).log2();
+    assert!(order >= 1.5, "3D order {order:.2}: {e:?}");
+    assert!(
+        (e[1] / 0.00475 - 1.0).abs() < 0.15,
+        "3D error at 20 across: {}",
+        e[1]
+    );
+}

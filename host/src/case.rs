@@ -199,6 +199,9 @@ pub enum FlowKind {
     /// Start-up plane Poiseuille flow between walls (Morris, Fox & Zhu 1997).
     #[serde(rename = "poiseuille_2d")]
     Poiseuille2d,
+    /// The same between plane walls in 3D (periodic in x and z).
+    #[serde(rename = "poiseuille_3d")]
+    Poiseuille3d,
     /// Start-up plane Couette flow, upper wall moving (Morris, Fox & Zhu 1997).
     #[serde(rename = "couette_2d")]
     Couette2d,

@@ -20,8 +20,12 @@ use crate::case::Case;
 use serde_json::{json, Map, Value};
 use std::f64::consts::PI;
 
-/// Start-up plane Poiseuille flow.
-pub struct Poiseuille2d;
+/// Start-up plane Poiseuille flow in `D` dimensions (3D: periodic in x and z, the same 1D
+/// solution; it checks the walls in 3D).
+pub struct Poiseuille<const D: u32>;
+
+/// The 2D start-up Poiseuille flow.
+pub type Poiseuille2d = Poiseuille<2>;
 
 /// Start-up plane Couette flow.
 pub struct Couette2d;
@@ -80,7 +84,8 @@ fn channel_box(case: &Case) -> [f64; 3] {
     let nx = (case.flow.periodic_length * case.resolution as f64)
         .round()
         .max(1.0);
-    [nx * dx, case.flow.length, 0.0]
+    let z = if case.dimension == 3 { nx * dx } else { 0.0 };
+    [nx * dx, case.flow.length, z]
 }
 
 fn channel_errors(
@@ -108,7 +113,7 @@ fn channel_errors(
     let (mut num, mut den) = (0.0, 0.0);
     for (x, v) in end.pos.iter().zip(end.vel) {
         let u = series(case, x[1], end.t, poiseuille);
-        num += (v[0] - u).powi(2) + v[1].powi(2);
+        num += (v[0] - u).powi(2) + v[1].powi(2) + v[2].powi(2);
         den += u * u;
     }
     if den > 0.0 {
@@ -117,9 +122,9 @@ fn channel_errors(
     errors
 }
 
-impl Flow for Poiseuille2d {
+impl<const D: u32> Flow for Poiseuille<D> {
     fn dimension(&self) -> u32 {
-        2
+        D
     }
     fn box_size(&self, case: &Case) -> [f64; 3] {
         channel_box(case)

@@ -11,7 +11,7 @@ mod channel;
 mod tgv2d;
 mod tgv3d;
 
-pub use channel::{mixing_length_profile, Channel2d, Couette2d, Poiseuille2d};
+pub use channel::{mixing_length_profile, Channel2d, Couette2d, Poiseuille, Poiseuille2d};
 pub use tgv2d::TaylorGreen2d;
 pub use tgv3d::TaylorGreen3d;
 
@@ -157,7 +157,8 @@ pub fn of(case: &Case) -> &'static dyn Flow {
     match case.flow.kind {
         FlowKind::TaylorGreen2d => &TaylorGreen2d,
         FlowKind::TaylorGreen3d => &TaylorGreen3d,
-        FlowKind::Poiseuille2d => &Poiseuille2d,
+        FlowKind::Poiseuille2d => &Poiseuille::<2>,
+        FlowKind::Poiseuille3d => &Poiseuille::<3>,
         FlowKind::Couette2d => &Couette2d,
         FlowKind::Channel2d => &Channel2d,
     }
