@@ -443,8 +443,8 @@ fn print_plugin(p: &Plugin, path: &std::path::Path) {
                 }
             );
             println!(
-                "  reads: velocity gradient {:?}, smoothed velocity {}, its gradient {}, density gradient {}",
-                s.needs.velocity_gradient, s.needs.smoothed_velocity, s.needs.smoothed_velocity_gradient, s.needs.density_gradient
+                "  reads: velocity gradient {:?}, smoothed velocity {}, its gradient {}, density gradient {}, wall distance {} (default parameters)",
+                s.needs.velocity_gradient, s.needs.smoothed_velocity, s.needs.smoothed_velocity_gradient, s.needs.density_gradient, s.needs.wall_distance
             );
             let fields: Vec<String> = s
                 .fields

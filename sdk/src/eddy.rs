@@ -97,6 +97,21 @@ pub struct WallMixingLength {
 }
 
 impl WallMixingLength {
+    /// The documentation of the four parameters a closure using it takes (`wall`, `kappa`,
+    /// `a_plus`, `u_tau`), for its `param_docs`.
+    pub fn param_docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc::new(
+                "wall",
+                "-",
+                "\"none\" or \"van_driest\": L_m = min(kappa y (1 - exp(-y+/A+)), L_m)",
+            ),
+            ParamDoc::new("kappa", "-", "von Karman constant (van_driest)"),
+            ParamDoc::new("a_plus", "-", "van Driest A+ (van_driest)"),
+            ParamDoc::new("u_tau", "m/s", "friction velocity for y+ (van_driest, > 0)"),
+        ]
+    }
+
     /// From the closures' `wall` parameter: `"none"` gives None (a uniform L_m = `cap`),
     /// `"van_driest"` the wall form; errors name the bad parameter.
     pub fn new(

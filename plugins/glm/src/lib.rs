@@ -172,15 +172,10 @@ impl Closure for Glm {
                 "-",
                 "\"plain\" or \"corrected\" gradient of the mean velocity",
             ),
-            ParamDoc::new(
-                "wall",
-                "-",
-                "\"none\" or \"van_driest\": L_m = min(kappa y (1 - exp(-y+/A+)), L_m)",
-            ),
-            ParamDoc::new("kappa", "-", "von Karman constant (van_driest)"),
-            ParamDoc::new("a_plus", "-", "van Driest A+ (van_driest)"),
-            ParamDoc::new("u_tau", "m/s", "friction velocity for y+ (van_driest, > 0)"),
         ]
+        .into_iter()
+        .chain(tsph_sdk::eddy::WallMixingLength::param_docs())
+        .collect()
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
