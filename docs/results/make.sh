@@ -6,7 +6,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d,
-#                                          # walls, channel, bench), then the README block
+#                                          # walls, channel, channel-glm, bench), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -67,6 +67,8 @@ step msph-start-2d $T sweep cases/tgv2d-msph.toml --set sph.summation_mass=kerne
 fresh walls
 step walls $T sweep cases/poiseuille2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/poiseuille2d --force
 step walls $T sweep cases/couette2d.toml --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/couette2d --force
+# Morris's η² = 0.01h² against 1e-4 on the same convergence (the bias that floors it).
+step walls $T sweep cases/poiseuille2d.toml --set sph.eta2=0.01,1e-4 --set resolution=10,20,40 --set t_end=0.25 $NOSNAP --out $R/walls/eta2 --force
 fresh channel
 step channel $T compare cases/channel2d-mixing-length.toml --closure eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000 --closure glm:wall=van_driest,u_tau=1,mixing_length=1000 --closure none $NOSNAP --out $R/channel/re180-dy2 --force
 step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/channel/re180-dy4 --force --quiet
@@ -74,6 +76,11 @@ step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set
 step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
 # The same at Re_τ 590 (first layer at y⁺ = 29.5) against the MKM 1999 DNS profile.
 step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set 'statistics.reference="../reference/channel/mkm1999/chan590.means"' --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re590 --force --quiet
+# GLM's blow-up in the channel: at Δy⁺ = 4 to t = 0.3 with its noise, without it, and with
+# the Kolmogorov constant lowered from the consistency value 1.4 to 0.5 and 0.1.
+fresh channel-glm
+G=glm:wall=van_driest,u_tau=1,mixing_length=1000
+step channel-glm $T compare cases/channel2d-mixing-length.toml --set resolution=90 --set flow.periodic_length=0.16 --set t_end=0.3 --set output.every=0.002 --closure $G --closure $G,noise=false --closure $G,c0=0.5 --closure $G,c0=0.1 $NOSNAP --out $R/channel-glm --force
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt

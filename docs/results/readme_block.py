@@ -266,7 +266,49 @@ def walls():
             prev = v
         out.append(f"{what} start-up flow between walls, t = 0.25 L²/ν (`walls/{case}/sweep.csv`):\n\n"
                    + table(["particles across", "velocity L2", "order", "max energy error"], body))
+    rs = rows("walls/eta2/sweep.csv")
+    if rs:
+        body = []
+        for r in rs:
+            kv = dict(x.split("=", 1) for x in r["label"].split())
+            body.append([kv.get("sph.eta2", "–"), kv.get("resolution", "–"),
+                         f"{num(r, 'error_velocity_l2'):.2e}"])
+        out.append("Poiseuille, the pair terms' regularisation η²/h² (Morris's 0.01 against the wall cases' "
+                   "1e-4), t = 0.25 (`walls/eta2/sweep.csv`):\n\n"
+                   + table(["sph.eta2", "particles across", "velocity L2"], body))
     return "\n\n".join(out)
+
+
+def energy_spread(run_dir, t_from):
+    """(max − min)/mean of E over t ≥ t_from in a run's energy.csv."""
+    p = os.path.join(HERE, run_dir, "energy.csv")
+    if not os.path.exists(p):
+        return None
+    with open(p, newline="") as f:
+        es = [float(r["kinetic_energy"]) for r in csv.DictReader(f) if float(r["t"]) >= t_from]
+    return (max(es) - min(es)) / (sum(es) / len(es)) if es else None
+
+
+def channel_glm():
+    """GLM in the channel at Δy⁺ = 4: with and without noise, lower C0."""
+    rs = rows("channel-glm/compare.csv")
+    if not rs:
+        return ""
+    body = []
+    for r in rs:
+        s = run_summary(f"channel-glm/{run_folder(r['label'])}")
+        p = os.path.join(HERE, "channel-glm", run_folder(r["label"]), "energy.csv")
+        ec = None
+        if os.path.exists(p):
+            with open(p, newline="") as f:
+                last = list(csv.DictReader(f))[-1]
+            ec = float(last["compressional_energy"]) / float(last["kinetic_energy"])
+        label = r["label"].replace("glm:wall=van_driest,u_tau=1,mixing_length=1000", "glm").replace("glm,", "glm: ")
+        body.append([label, r["status"], f"{s.get('t_end', float('nan')):.4f}",
+                     f"{ec:.2e}" if ec is not None else "–"])
+    return ("GLM with the wall mixing length in the channel at Δy⁺ = 4 (Re_τ 180, to t = 0.3; "
+            "`channel-glm/compare.csv`; compressional/kinetic energy at the last energy row):\n\n"
+            + table(["variant", "status", "reached t", "E_c/E at the end"], body))
 
 
 def ke_table(folder, re_tau, yp):
@@ -280,13 +322,15 @@ def ke_table(folder, re_tau, yp):
     cells = [[f"{num(r, 'y_plus'):.1f}", f"{num(r, 'U_plus'):.2f}",
               f"{math.log(num(r, 'y_plus')) / 0.41 + 5.2:.2f}", f"{num(r, 'nu_t'):.4f}"] for r in near[:4]]
     uc = max((num(r, "U_plus") for r in prof), default=float("nan"))
+    spread = energy_spread(folder, 20.0)
+    spread_text = f", E spread over t ≥ 20 {100 * spread:.1f} %" if spread is not None else ""
     dns = e.get("u_plus_reference")
     dns_text = f", U⁺ against the MKM DNS {dns:.4f}" if dns is not None else ""
     return (f"\n\nk–ε with log-law wall functions, Re_τ = {re_tau}, 20 particles across (first layer at "
             f"y⁺ = {yp}), free-slip walls, t = {ke.get('t_end', 0):.0f} δ/u_τ, profiles averaged over the last 5 "
             f"(`{folder}/`): status {ke.get('status')}, log_law "
             f"{e.get('log_law', float('nan')):.4f}{dns_text}, u_τ (walls) {w.get('u_tau', float('nan')):.4f}, "
-            f"force balance {w.get('force_balance', float('nan')):+.3f}, U_c⁺ {uc:.2f}:\n\n"
+            f"force balance {w.get('force_balance', float('nan')):+.3f}, U_c⁺ {uc:.2f}{spread_text}:\n\n"
             + table(["y⁺", "U⁺", "log law", "ν_t"], cells))
 
 
@@ -346,6 +390,7 @@ def block():
         msph_start(),
         walls(),
         channel(),
+        channel_glm(),
         bench(),
         bench_closures(),
     ]

@@ -143,6 +143,9 @@ pub struct Sim<D: Dim> {
     pub kind: Vec<u8>,
     /// Prescribed velocity of each particle (wall particles; empty without walls).
     pub wall_vel: Vec<D::V>,
+    /// Indices of the wall particles in the current order (derived from `kind`, refreshed
+    /// after each reordering), so the per-evaluation wall passes scan only the walls.
+    wall_index: Vec<u32>,
     /// Body force (acceleration) on the fluid.
     pub body_force: D::V,
     /// Distance to the nearest wall and the unit normal into the fluid, `1 + dim` per
@@ -371,6 +374,7 @@ impl<D: Dim> Sim<D> {
             step_scratch: Default::default(),
             body_force: D::V::from_slice_(&flow::of(case).body_force(case)),
             layout: lay,
+            wall_index: crate::walls::index(&kind),
             kind,
             wall_vel,
             wall_distance: Vec::new(),
@@ -557,6 +561,7 @@ impl<D: Dim> Sim<D> {
             self.pos.par_iter_mut().for_each(|x| *x = grid.wrap(*x));
             let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
             self.permute_all(&perm);
+            self.wall_index = crate::walls::index(&self.kind);
             self.times.sort += t0.elapsed().as_secs_f64();
             neighbours::build::<D>(
                 &self.grid,
@@ -687,6 +692,7 @@ impl<D: Dim> Sim<D> {
             &bc,
             &self.nb,
             &self.kind,
+            &self.wall_index,
             &self.wall_vel,
             &mut self.vel,
             &mut self.rho,
@@ -701,7 +707,7 @@ impl<D: Dim> Sim<D> {
             return;
         }
         crate::walls::settle::<D>(
-            &self.kind,
+            &self.wall_index,
             &self.wall_vel,
             &mut self.vel,
             &mut self.acc,
@@ -711,7 +717,8 @@ impl<D: Dim> Sim<D> {
         let n = self.n();
         for r in &mut self.rates {
             let c = r.len() / n.max(1);
-            for i in (0..n).filter(|&i| self.kind[i] == crate::walls::WALL) {
+            for &i in &self.wall_index {
+                let i = i as usize;
                 r[i * c..(i + 1) * c].iter_mut().for_each(|x| *x = 0.0);
             }
         }
@@ -970,8 +977,8 @@ impl<D: Dim> Sim<D> {
         let r = self.closure_phase(self.step_info(phase::STEP, dt));
         self.swap_step_scratch();
         r?;
-        for i in (0..self.kind.len()).filter(|&i| self.kind[i] == crate::walls::WALL) {
-            self.step_scratch.0[i] = D::V::ZERO;
+        for &i in &self.wall_index {
+            self.step_scratch.0[i as usize] = D::V::ZERO;
         }
         self.vel
             .par_iter_mut()
@@ -1086,14 +1093,13 @@ impl<D: Dim> Sim<D> {
         let w = self.layout.walls?;
         let (ax, lo) = (w.spec.axis, w.offset);
         let hi = lo + self.layout.fluid_box[ax];
-        let out: Vec<usize> = (0..self.n())
-            .filter(|&i| {
-                let y = self.grid.wrap(self.pos[i]).get(ax);
-                self.is_fluid(i) && !(lo..=hi).contains(&y)
-            })
-            .take(8)
-            .collect();
-        let &first = out.first()?;
+        let outside = |i: usize| {
+            let y = self.grid.wrap(self.pos[i]).get(ax);
+            self.is_fluid(i) && !(lo..=hi).contains(&y)
+        };
+        // Every step: a parallel search for the first, then the next few in order.
+        let first = (0..self.n()).into_par_iter().find_first(|&i| outside(i))?;
+        let out: Vec<usize> = (first..self.n()).filter(|&i| outside(i)).take(8).collect();
         Some(Instability {
             check: "fluid particle crossed a wall".into(),
             field: "position".into(),
@@ -1231,6 +1237,7 @@ impl<D: Dim> Sim<D> {
                 }
             };
             self.wall_vel = vecs("wall_vel")?;
+            self.wall_index = crate::walls::index(&self.kind);
         }
         for k in 0..self.fields.len() {
             self.fields[k] = fl(&format!("field{k}"), self.fields[k].len())?;

@@ -39,25 +39,35 @@ pub struct WallBc<D: Dim> {
     pub axis: usize,
 }
 
-/// Sets the pressure, density and ghost velocity of every wall particle from its fluid
-/// neighbours (the module's equations). `wall_vel` holds the prescribed velocities.
+/// The indices of the wall particles (kept by `Sim` between list builds).
+pub fn index(kind: &[u8]) -> Vec<u32> {
+    (0..kind.len())
+        .filter(|&i| kind[i] == WALL)
+        .map(|i| i as u32)
+        .collect()
+}
+
+/// Sets the pressure, density and ghost velocity of every wall particle (`walls`, from
+/// [`index`]) from its fluid neighbours (the module's equations). `wall_vel` holds the
+/// prescribed velocities.
 #[allow(clippy::too_many_arguments)]
 pub fn update<D: Dim>(
     pr: &Params,
     bc: &WallBc<D>,
     nb: &Neighbours,
     kind: &[u8],
+    walls: &[u32],
     wall_vel: &[D::V],
     vel: &mut [D::V],
     rho: &mut [f64],
     p: &mut [f64],
 ) {
     let s = D::D + 3;
-    let walls: Vec<usize> = (0..kind.len()).filter(|&i| kind[i] == WALL).collect();
     let (vel_r, rho_r, p_r) = (&*vel, &*rho, &*p);
     let out: Vec<(f64, f64, D::V)> = walls
         .par_iter()
         .map(|&w| {
+            let w = w as usize;
             let (mut sw, mut sp, mut sr, mut su) = (0.0, 0.0, D::V::ZERO, D::V::ZERO);
             for k in nb.start[w] as usize..nb.start[w + 1] as usize {
                 let j = nb.j[k] as usize;
@@ -88,6 +98,7 @@ pub fn update<D: Dim>(
         })
         .collect();
     for (&w, (pw, rw, uw)) in walls.iter().zip(out) {
+        let w = w as usize;
         p[w] = pw;
         rho[w] = rw;
         vel[w] = uw;
@@ -96,14 +107,14 @@ pub fn update<D: Dim>(
 
 /// After an evaluation: wall particles get their prescribed velocity back and zero rates.
 pub fn settle<D: Dim>(
-    kind: &[u8],
+    walls: &[u32],
     wall_vel: &[D::V],
     vel: &mut [D::V],
     acc: &mut [D::V],
     drho: &mut [f64],
     shift: &mut [D::V],
 ) {
-    for i in (0..kind.len()).filter(|&i| kind[i] == WALL) {
+    for i in walls.iter().map(|&i| i as usize) {
         vel[i] = wall_vel[i];
         acc[i] = D::V::ZERO;
         drho[i] = 0.0;

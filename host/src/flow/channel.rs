@@ -273,6 +273,22 @@ pub fn mixing_length_profile(re_tau: f64) -> Vec<(f64, f64)> {
     out
 }
 
+/// [`mixing_length_profile`] of the last Re_τ asked for, computed once: the initial field asks
+/// for it at every particle.
+fn profile_at(re_tau: f64) -> std::sync::Arc<Vec<(f64, f64)>> {
+    use std::sync::{Arc, Mutex};
+    static LAST: Mutex<Option<(u64, Arc<Vec<(f64, f64)>>)>> = Mutex::new(None);
+    let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());
+    match &*last {
+        Some((key, t)) if *key == re_tau.to_bits() => t.clone(),
+        _ => {
+            let t = Arc::new(mixing_length_profile(re_tau));
+            *last = Some((re_tau.to_bits(), t.clone()));
+            t
+        }
+    }
+}
+
 fn interp(table: &[(f64, f64)], x: f64) -> f64 {
     let h = table[1].0;
     let k = ((x / h) as usize).min(table.len() - 2);
@@ -316,21 +332,21 @@ impl Flow for Channel2d {
         true
     }
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64) {
-        let table = mixing_length_profile(case.flow.reynolds);
+        let table = profile_at(case.flow.reynolds);
         let u = interp(&table, Self::wall_units(case, x[1])) * case.flow.velocity;
         ([u, 0.0, 0.0], 0.0)
     }
     fn reference_profile(&self, case: &Case) -> Option<(&'static str, Vec<(f64, f64)>)> {
-        let t = mixing_length_profile(case.flow.reynolds);
+        let t = profile_at(case.flow.reynolds);
         let step = (t.len() / 400).max(1);
         Some((
             "mixing length, exact (kappa 0.41, A+ 26)",
-            t.into_iter().skip(1).step_by(step).collect(),
+            t.iter().copied().skip(1).step_by(step).collect(),
         ))
     }
     fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
         let re = case.flow.reynolds;
-        let table = mixing_length_profile(re);
+        let table = profile_at(re);
         let ut = case.flow.velocity;
         let (mut n1, mut d1, mut n2, mut d2) = (0.0, 0.0, 0.0, 0.0);
         for (x, v) in end.pos.iter().zip(end.vel) {
