@@ -149,7 +149,7 @@ fn reference_files_match_their_checksums() {
     let mut listed = Vec::new();
     for line in sums.lines().filter(|l| !l.trim().is_empty()) {
         let (sum, file) = line.split_once("  ").unwrap();
-        let got = tsph::checkpoint::file_sha256(&dir.join(file)).unwrap();
+        let got = tsph::io::checkpoint::file_sha256(&dir.join(file)).unwrap();
         assert_eq!(got, sum, "reference/{file} differs from its checksum");
         listed.push(file.to_string());
     }

@@ -149,7 +149,7 @@ fn msph_start(mass: &str) -> (f64, f64) {
     let t = column(&d.join("energy.csv"), "t");
     let eps = column(&d.join("energy.csv"), "dissipation");
     let ec = column(&d.join("energy.csv"), "compressional_energy");
-    let reference = tsph::reference::Curve::read(
+    let reference = tsph::analysis::reference::Curve::read(
         &root().join("reference/tgv3d/pseudospectral_Re400_N128.csv"),
         0,
         2,

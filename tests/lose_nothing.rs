@@ -4,7 +4,7 @@ use crate::util::*;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
-use tsph::checkpoint;
+use tsph::io::checkpoint;
 
 fn bin_run(args: &[&str]) -> std::process::Output {
     tsph_run(args, &[])

@@ -14,7 +14,7 @@
 use crate::util::*;
 
 /// E_DNS(t) = E(0) − ∫ε_DNS dt (trapezoid on the reference points, ε(0) = 0.75/Re).
-fn dns_energy(curve: &tsph::reference::Curve, t: f64) -> f64 {
+fn dns_energy(curve: &tsph::analysis::reference::Curve, t: f64) -> f64 {
     let mut pts: Vec<(f64, f64)> = vec![(0.0, 0.0075)];
     pts.extend(curve.t.iter().copied().zip(curve.y.iter().copied()));
     let mut e = 0.125;
@@ -62,7 +62,7 @@ fn run_at(
 /// transient); the summary's reference errors agree; momentum at round-off.
 #[test]
 fn tgv3d_re100_converges_to_the_dns() {
-    let curve = tsph::reference::Curve::read(
+    let curve = tsph::analysis::reference::Curve::read(
         &root().join("reference/tgv3d/brachet1983_Re100_dissipation_digitized.csv"),
         0,
         1,

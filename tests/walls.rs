@@ -236,11 +236,11 @@ fn restart_with_walls_is_exact() {
     assert_eq!(eb, es);
     let prof = |d: &Path| std::fs::read_to_string(d.join("profiles.csv")).unwrap();
     assert_eq!(prof(&b), prof(&s), "profiles differ after a restart");
-    let arrays = |d: &Path| tsph::checkpoint::read(d).unwrap().1;
-    let bits = |a: &tsph::checkpoint::Array| -> Vec<u64> {
+    let arrays = |d: &Path| tsph::io::checkpoint::read(d).unwrap().1;
+    let bits = |a: &tsph::io::checkpoint::Array| -> Vec<u64> {
         match a {
-            tsph::checkpoint::Array::F64(v) => v.iter().map(|x| x.to_bits()).collect(),
-            tsph::checkpoint::Array::U64(v) => v.clone(),
+            tsph::io::checkpoint::Array::F64(v) => v.iter().map(|x| x.to_bits()).collect(),
+            tsph::io::checkpoint::Array::U64(v) => v.clone(),
         }
     };
     let (xb, xs) = (arrays(&b), arrays(&s));

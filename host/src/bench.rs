@@ -57,7 +57,7 @@ fn load_with_requirements(text: &str, plugin: Option<&Plugin>) -> Result<case::L
         return Ok(lc);
     };
     let inst = p.create(&toml::Table::new(), &crate::sim::scene_of(&lc.case))?;
-    let sets = crate::compare::requirements_as_sets(&lc.case, &inst.spec.requires);
+    let sets = crate::report::compare::requirements_as_sets(&lc.case, &inst.spec.requires);
     case::load_str(text, Path::new("bench.toml"), &sets)
 }
 

@@ -111,7 +111,7 @@ pub struct SpectrumSel {
     /// Times (s) at which `spectrum_<t>.csv` is written (steps land on them).
     pub times: Vec<f64>,
     /// Interpolation to the grid.
-    pub interpolation: crate::spectrum::Interpolation,
+    pub interpolation: crate::analysis::spectrum::Interpolation,
     /// Grid points per edge (0: `resolution`).
     pub grid: u64,
     /// Slope fit range in integer wavenumbers (0: initial peak + 1 to grid/4).
@@ -124,7 +124,7 @@ impl Default for SpectrumSel {
     fn default() -> Self {
         SpectrumSel {
             times: Vec::new(),
-            interpolation: crate::spectrum::Interpolation::Mls,
+            interpolation: crate::analysis::spectrum::Interpolation::Mls,
             grid: 0,
             k_min: 0,
             k_max: 0,

@@ -1,27 +1,26 @@
 //! tsph host library: the run pipeline (case → particles → neighbours → phases → integrate →
 //! output). `main.rs` is only the CLI; tests drive this library in-process.
 
+pub mod analysis;
 pub mod bench;
 pub mod case;
-pub mod checkpoint;
 pub mod closures;
-pub mod compare;
 mod driver;
 pub mod flow;
+pub mod io;
 pub mod kernel;
 pub mod neighbours;
-pub mod output;
 pub mod physics;
-pub mod plot;
-pub mod reference;
+pub mod report;
 pub mod scheme;
 pub mod sim;
-pub mod spectrum;
-pub mod statistics;
 pub mod walls;
 
+use analysis::{reference, statistics};
 use case::LoadedCase;
 use closures::{library_file, Plugin, SearchPath};
+use io::checkpoint;
+use report::compare;
 use serde_json::Value;
 use sim::Sim;
 use std::path::{Path, PathBuf};
@@ -314,16 +313,6 @@ fn restart_sets_allowed(sets: &[String]) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-/// Least-squares slope of `y` against `x`.
-pub fn slope(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let my = y.iter().sum::<f64>() / n;
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
-    sxy / sxx
 }
 
 #[cfg(test)]

@@ -33,8 +33,8 @@ struct BatchArgs {
 }
 
 impl BatchArgs {
-    fn batch(&self) -> tsph::compare::Batch {
-        tsph::compare::Batch {
+    fn batch(&self) -> tsph::report::compare::Batch {
+        tsph::report::compare::Batch {
             force: self.force,
             resume: self.resume,
             tolerance: self.tolerance,
@@ -173,7 +173,14 @@ fn main() -> ExitCode {
             out,
             batch,
         } => report(
-            tsph::compare::compare(&case, &closures, &sets, &plugin_dirs, &out, &batch.batch()),
+            tsph::report::compare::compare(
+                &case,
+                &closures,
+                &sets,
+                &plugin_dirs,
+                &out,
+                &batch.batch(),
+            ),
             &out,
             "compare.md",
         ),
@@ -185,7 +192,14 @@ fn main() -> ExitCode {
             out,
             batch,
         } => report(
-            tsph::compare::sweep(&case, &closures, &sets, &plugin_dirs, &out, &batch.batch()),
+            tsph::report::compare::sweep(
+                &case,
+                &closures,
+                &sets,
+                &plugin_dirs,
+                &out,
+                &batch.batch(),
+            ),
             &out,
             "sweep.md",
         ),
@@ -361,7 +375,7 @@ fn cmd_bench(
             if let Some(path) = json {
                 let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "rows": rows});
                 let text = serde_json::to_string_pretty(&v).unwrap_or_default();
-                if let Err(e) = tsph::output::write_atomic(&path, text.as_bytes()) {
+                if let Err(e) = tsph::io::write_atomic(&path, text.as_bytes()) {
                     return fail(&e, 1);
                 }
             }
@@ -372,7 +386,7 @@ fn cmd_bench(
 }
 
 fn report(
-    r: Result<Vec<tsph::compare::Row>, String>,
+    r: Result<Vec<tsph::report::compare::Row>, String>,
     out: &std::path::Path,
     table: &str,
 ) -> ExitCode {

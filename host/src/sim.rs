@@ -4,9 +4,9 @@
 //! right-hand side to the next is the scheme's (`crate::scheme`; today kick–drift–kick).
 
 use crate::case::Case;
-use crate::checkpoint::Array;
 use crate::closures::{ChunkBufs, Instance, PhaseIn};
 use crate::flow;
+use crate::io::checkpoint::Array;
 use crate::kernel::Kernel;
 use crate::neighbours::{self, Grid, Neighbours, CHUNK};
 use crate::physics::{self, Derived, DerivedNeeds, ForceIn, Params};

@@ -3,8 +3,8 @@
 //! k = 2π·modes/L, b = −2k²ν; E = U²/4 e^{2bt}.
 
 use super::{viscosity, Flow, State};
+use crate::analysis::slope;
 use crate::case::Case;
-use crate::slope;
 use serde_json::{json, Map, Value};
 use std::f64::consts::PI;
 

@@ -10,7 +10,7 @@
 //! once per sample, so the average is mass-weighted for equal masses). Wall units use the u_τ the
 //! body force implies, u_τ² = g_x H/2 (the force balance of a channel of height H), with ν.
 
-use crate::plot::{xy_plot, Series, Style};
+use crate::report::plot::{xy_plot, Series, Style};
 use crate::sim::Sim;
 use std::path::Path;
 use tsph_sdk::{Dim, Vector};
@@ -189,7 +189,7 @@ impl Profiles {
             s.push_str(&line.join(","));
             s.push('\n');
         }
-        crate::output::write_atomic(&dir.join("profiles.csv"), s.as_bytes())?;
+        crate::io::write_atomic(&dir.join("profiles.csv"), s.as_bytes())?;
         let lower: Vec<(f64, f64)> = rows
             .iter()
             .filter(|r| r[0] <= 0.5 * height)

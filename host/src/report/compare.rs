@@ -2,8 +2,9 @@
 //! values): run each variant in turn, collect cost and accuracy, write tables and PNG plots.
 //! A variant that fails or goes unstable gets its row with the reason; the others carry on.
 
-use crate::plot::{xy_plot, Series, Style};
-use crate::{case, output, run, sim, RunError, RunOptions};
+use crate::io as output;
+use crate::report::plot::{xy_plot, Series, Style};
+use crate::{case, run, sim, RunError, RunOptions};
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -494,15 +495,15 @@ fn dissipation_plot(
         // The exact dissipation −dE_exact/dt, where the case has an exact solution.
         let exact = read_cols(&r.out.join("energy.csv"), "t", "kinetic_energy_exact");
         if exact.len() > 2 && exact.iter().all(|p| p.1.is_finite()) {
-            let mut d: Vec<output::Diag> = exact
+            let mut d: Vec<crate::analysis::diagnostics::Diag> = exact
                 .iter()
-                .map(|p| output::Diag {
+                .map(|p| crate::analysis::diagnostics::Diag {
                     t: p.0,
                     kinetic_energy: p.1,
                     ..Default::default()
                 })
                 .collect();
-            output::dissipation_series(&mut d);
+            crate::analysis::diagnostics::dissipation_series(&mut d);
             series.push(Series {
                 label: "exact".into(),
                 xy: d.iter().map(|r| (r.t, r.dissipation)).collect(),
@@ -511,7 +512,7 @@ fn dissipation_plot(
         }
     }
     if let Some((path, tc, yc)) = &reference {
-        if let Ok(c) = crate::reference::Curve::read(path, *tc, *yc) {
+        if let Ok(c) = crate::analysis::reference::Curve::read(path, *tc, *yc) {
             let t_end = ok.iter().filter_map(|r| r.num("t_end")).fold(0.0, f64::max);
             series.push(Series {
                 label: "DNS reference".into(),

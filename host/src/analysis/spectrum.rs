@@ -267,7 +267,7 @@ pub fn slope(e: &[f64], k_min: usize, k_max: usize) -> Option<f64> {
     }
     let x: Vec<f64> = pts.iter().map(|p| p.0).collect();
     let y: Vec<f64> = pts.iter().map(|p| p.1).collect();
-    Some(crate::slope(&x, &y))
+    Some(crate::analysis::slope(&x, &y))
 }
 
 #[cfg(test)]
@@ -338,7 +338,7 @@ mod tests {
                 x.push((k as f64).ln());
                 y.push(e[k].ln());
             }
-            let s = crate::slope(&x, &y);
+            let s = crate::analysis::slope(&x, &y);
             assert!(
                 (s + 2.0 * gamma).abs() < 0.15,
                 "{dim}D slope {s}, expected {}",

@@ -3,11 +3,15 @@
 //! output-folder policy and the summary. The physics of a step is the scheme's (`Sim`); what
 //! a flow's errors are is the flow's (`flow/`).
 
+use crate::analysis::diagnostics::{diagnostics, Diag};
+use crate::analysis::{reference, spectrum};
 use crate::case::LoadedCase;
 use crate::closures::{self, Plugin};
-use crate::output::{self, diagnostics, Diag, EnergyCsv, Snapshots};
+use crate::io::energy::EnergyCsv;
+use crate::io::vtk::Snapshots;
+use crate::io::{self as output, checkpoint};
 use crate::sim::{self, Sim};
-use crate::{checkpoint, flow, reference, spectrum, RunError, RunOptions};
+use crate::{flow, RunError, RunOptions};
 use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;
@@ -139,7 +143,7 @@ struct Driver<'a, D: Dim> {
     stop_flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
     last_ckpt: Instant,
     /// Profile accumulators (`[statistics]`).
-    profiles: Option<crate::statistics::Profiles>,
+    profiles: Option<crate::analysis::statistics::Profiles>,
 }
 
 /// The whole pipeline of one run (new or restarted): set up, step to `t_end`, summarise.
@@ -188,7 +192,11 @@ impl<'a, D: Dim> Driver<'a, D> {
                 .layout
                 .walls
                 .map_or(1, |w| sim.layout.lattice[w.spec.axis]);
-            crate::statistics::Profiles::new(if s.bins > 0 { s.bins as usize } else { across })
+            crate::analysis::statistics::Profiles::new(if s.bins > 0 {
+                s.bins as usize
+            } else {
+                across
+            })
         });
         if let Some(r) = restart {
             (st, rows) = restore(&mut sim, r).map_err(RunError::Input)?;
@@ -200,7 +208,8 @@ impl<'a, D: Dim> Driver<'a, D> {
                             .into(),
                     ));
                 };
-                *p = crate::statistics::Profiles::from_array(p.bins, v).map_err(RunError::Input)?;
+                *p = crate::analysis::statistics::Profiles::from_array(p.bins, v)
+                    .map_err(RunError::Input)?;
             }
         }
         let out = opts.out.as_path();
@@ -561,10 +570,12 @@ impl<'a, D: Dim> Driver<'a, D> {
         let mut dns = Value::Null;
         if let Some(file) = &sel.reference {
             let path = self.lc.dir.join(file);
-            match crate::statistics::read_profile(&path, sel.reference_columns) {
+            match crate::analysis::statistics::read_profile(&path, sel.reference_columns) {
                 Ok(t) => {
-                    let (l2, n) =
-                        crate::statistics::reference_error(&p.rows(height, u_tau, nu), &t);
+                    let (l2, n) = crate::analysis::statistics::reference_error(
+                        &p.rows(height, u_tau, nu),
+                        &t,
+                    );
                     dns = json!({"file": path.display().to_string(), "u_plus_l2": l2, "bins": n});
                     refs.push((file.clone(), t));
                 }
