@@ -73,6 +73,18 @@ fn case_file_errors_name_the_place() {
         1,
     );
     assert!(e.contains("sph.c0"), "{e}");
+    // A scheme no folder of host/src/scheme implements is refused with the known ones.
+    let e = fails(
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--set",
+            "sph.scheme=\"isph\"",
+            "--quiet",
+        ],
+        1,
+    );
+    assert!(e.contains("sph.scheme") && e.contains("wcsph_kdk"), "{e}");
 }
 
 #[test]

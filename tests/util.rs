@@ -134,7 +134,9 @@ pub fn run_case(
         linked,
         closure_override: None,
     };
-    tsph::run(case, &opts).map_err(|e| e.to_string())
+    tsph::run(case, &opts)
+        .map(|s| s.to_json())
+        .map_err(|e| e.to_string())
 }
 
 /// Splits one CSV record (RFC 4180: quoted fields, doubled inner quotes).

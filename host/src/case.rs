@@ -280,6 +280,8 @@ pub enum SummationMass {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sph {
+    /// The time-integration scheme by name (`crate::scheme::SCHEMES`).
+    pub scheme: String,
     /// Kernel family.
     pub kernel: KernelKind,
     /// h / Δx.
@@ -310,6 +312,7 @@ pub struct Sph {
 impl Default for Sph {
     fn default() -> Self {
         Sph {
+            scheme: "wcsph_kdk".into(),
             kernel: KernelKind::Quintic,
             h_over_dx: 1.0,
             c0: 10.0,
@@ -671,6 +674,7 @@ fn validate(c: &Case) -> Result<(), String> {
     }
     validate_box(c)?;
     validate_spectrum(c)?;
+    crate::scheme::check_name(&c.sph.scheme)?;
     if let Some(cl) = &c.closure {
         match (&cl.name, &cl.library) {
             (None, None) => return Err("table `closure` needs `name` or `library`".into()),

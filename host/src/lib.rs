@@ -20,8 +20,8 @@ use analysis::{reference, statistics};
 use case::LoadedCase;
 use closures::{library_file, Plugin, SearchPath};
 use io::checkpoint;
-use report::compare;
-use serde_json::Value;
+use report::sweep::expand_set;
+
 use sim::Sim;
 use std::path::{Path, PathBuf};
 use tsph_sdk::abi::ClosureLib_Ref;
@@ -148,7 +148,7 @@ fn closure_variant(
     } else {
         toml::Table::new()
     };
-    for kv in compare::expand_set(&format!("v={sets}"))?
+    for kv in expand_set(&format!("v={sets}"))?
         .iter()
         .filter_map(|s| s.strip_prefix("v="))
         .filter(|s| !s.is_empty())
@@ -221,7 +221,7 @@ fn check_dim<D: Dim>(lc: &LoadedCase, plugin: Option<&Plugin>) -> Result<String,
 }
 
 /// Runs a case to `t_end`, writing outputs to `opts.out`. Returns `summary.json`'s content.
-pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
+pub fn run(case_path: &Path, opts: &RunOptions) -> Result<io::summary::Summary, RunError> {
     let (lc, plugin) = prepare(case_path, opts).map_err(RunError::Input)?;
     // The whole time loop runs on a pool worker: every parallel loop is then a fork-join inside
     // the pool, not a hand-off from a foreign thread (which cost ~20% at 2500 particles).
@@ -237,7 +237,7 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> Result<Value, RunError> {
 /// Continues the run whose output folder is `from` (its latest checkpoint) into `opts.out`;
 /// `opts.sets` apply on top of the checkpointed case (typically `t_end`). A closure library whose
 /// SHA-256 differs from the checkpointed one is a warning; a different SDK version is refused.
-pub fn restart(from: &Path, opts: &RunOptions) -> Result<Value, RunError> {
+pub fn restart(from: &Path, opts: &RunOptions) -> Result<io::summary::Summary, RunError> {
     restart_sets_allowed(&opts.sets).map_err(RunError::Input)?;
     let (header, arrays) = checkpoint::read(from).map_err(RunError::Input)?;
     let st: driver::LoopState = serde_json::from_value(header.state.clone())
@@ -337,7 +337,7 @@ mod tests {
         assert!(other.params.is_empty());
         assert!(closure_variant(None, "sps:model").is_err());
         assert_eq!(
-            compare::variant_dir("sps:model=wale,delta=\"dx\""),
+            report::compare::variant_dir("sps:model=wale,delta=\"dx\""),
             "sps_model_wale_delta__dx_"
         );
     }

@@ -192,14 +192,7 @@ fn main() -> ExitCode {
             out,
             batch,
         } => report(
-            tsph::report::compare::sweep(
-                &case,
-                &closures,
-                &sets,
-                &plugin_dirs,
-                &out,
-                &batch.batch(),
-            ),
+            tsph::report::sweep::sweep(&case, &closures, &sets, &plugin_dirs, &out, &batch.batch()),
             &out,
             "sweep.md",
         ),
@@ -269,18 +262,18 @@ fn cmd_run(
     };
     match result {
         Ok(s) => {
-            let e = &s["errors"];
+            let e = s.to_json()["errors"].clone();
             eprintln!(
                 "{}: {} particles, {} steps, {:.2} s, {:.3e} particle-steps/s{} -> {}",
-                s["case"].as_str().unwrap_or(""),
-                s["particles"],
-                s["steps"],
-                s["wall_seconds"].as_f64().unwrap_or(0.0),
-                s["particle_steps_per_second"].as_f64().unwrap_or(0.0),
-                if e.as_object().is_some_and(|o| !o.is_empty()) {
-                    format!(", errors {e}")
-                } else {
+                s.case,
+                s.particles,
+                s.steps,
+                s.wall_seconds,
+                s.particle_steps_per_second,
+                if s.errors.is_empty() {
                     String::new()
+                } else {
+                    format!(", errors {e}")
                 },
                 out.display()
             );

@@ -1,8 +1,9 @@
 //! The diagnostics of one state: the row of `energy.csv` ([`Diag`]) and the dissipation
 //! series of a finished table.
 
+use crate::physics::{self, Derived, DerivedNeeds};
 use crate::sim::Sim;
-use tsph_sdk::{Dim, Vector};
+use tsph_sdk::{Dim, Matrix, Vector};
 
 /// One row of `energy.csv`.
 #[derive(Clone, Debug, Default)]
@@ -145,5 +146,41 @@ pub fn dissipation_series(rows: &mut [Diag]) {
             (k - 1, k + 1)
         };
         rows[k].dissipation = -(e[b].1 - e[a].1) / (e[b].0 - e[a].0);
+    }
+}
+
+impl<D: Dim> Sim<D> {
+    /// Enstrophy `(1/|Ω|) Σ V ½|ω|²` and model dissipation `(1/|Ω|) Σ V 2 ν_t S:S` (NaN without
+    /// an eddy viscosity), from a plain velocity gradient of the current velocities.
+    pub fn enstrophy_and_model_dissipation(&self) -> (f64, f64) {
+        let mut d = Derived::<D>::default();
+        let need = DerivedNeeds {
+            grad_v: true,
+            ..Default::default()
+        };
+        physics::derived::<D>(
+            &self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d,
+        );
+        let (mut z, mut em) = (0.0, 0.0);
+        for i in (0..self.n()).filter(|&i| self.is_fluid(i)) {
+            let g = d.grad_v[i];
+            let vol = self.mass[i] / self.rho[i];
+            // |ω|² = 2 R:R with R the antisymmetric part.
+            let r = (g - g.tr()) * 0.5;
+            z += vol * r.ddot(&r);
+            if !self.nu_t.is_empty() {
+                let s = g.sym();
+                em += vol * 2.0 * self.nu_t[i] * s.ddot(&s);
+            }
+        }
+        let v = self.box_volume();
+        (
+            z / v,
+            if self.nu_t.is_empty() {
+                f64::NAN
+            } else {
+                em / v
+            },
+        )
     }
 }

@@ -5,6 +5,7 @@
 pub mod diagnostics;
 pub mod reference;
 pub mod spectrum;
+pub mod stability;
 pub mod statistics;
 
 /// Least-squares slope of `y` against `x`.

@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use tsph_sdk::abi::{ChunkIn, ChunkOut, ClosureBox, ClosureLib_Ref, StepInfo};
 use tsph_sdk::{FieldMode, Info, Scene, Spec};
 
+mod phases;
+
 /// Where plugins are searched, in order.
 #[derive(Clone, Debug, Default)]
 pub struct SearchPath {

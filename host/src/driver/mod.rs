@@ -4,18 +4,21 @@
 //! a flow's errors are is the flow's (`flow/`).
 
 use crate::analysis::diagnostics::{diagnostics, Diag};
-use crate::analysis::{reference, spectrum};
+use crate::analysis::spectrum;
 use crate::case::LoadedCase;
-use crate::closures::{self, Plugin};
+use crate::closures::Plugin;
 use crate::io::energy::EnergyCsv;
+use crate::io::summary::{Provenance, SpectrumEntry, Status, Summary};
 use crate::io::vtk::Snapshots;
 use crate::io::{self as output, checkpoint};
 use crate::sim::{self, Sim};
 use crate::{flow, RunError, RunOptions};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::path::Path;
 use std::time::Instant;
-use tsph_sdk::{Dim, Vector};
+use tsph_sdk::Dim;
+
+mod summary;
 
 fn prepare_out(out: &Path, force: bool) -> Result<(), String> {
     if out.exists() {
@@ -59,24 +62,6 @@ fn exact_energy(case: &crate::case::Case, t: f64) -> Option<f64> {
     flow::of(case).exact_energy(case, t)
 }
 
-/// Provenance of this build and run: versions, commit, case hash, closure library hash.
-fn provenance(lc: &LoadedCase, closure: Option<&closures::Instance>) -> Value {
-    json!({
-        "tsph_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": env!("TSPH_GIT_COMMIT"),
-        "rustc": env!("TSPH_RUSTC_VERSION"),
-        "sdk_abi_version": tsph_sdk::SDK_VERSION,
-        "case_file": lc.path.display().to_string(),
-        "case_sha256": checkpoint::file_sha256(&lc.path),
-        "closure": closure.map(|c| json!({
-            "name": c.info.name, "version": c.info.version, "sdk_version": c.info.sdk_version,
-            "library": c.path.as_ref().map(|p| p.display().to_string()),
-            "sha256": c.path.as_ref().and_then(|p| checkpoint::file_sha256(p)),
-            "params": toml::from_str::<toml::Table>(&c.effective_params).ok(),
-        })),
-    })
-}
-
 /// Counters of the time loop (saved in checkpoints).
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct LoopState {
@@ -93,13 +78,13 @@ pub(crate) struct LoopState {
     /// Saved as the array `rows` (JSON has no NaN).
     #[serde(skip)]
     rows: Vec<[f64; Diag::ROW]>,
-    spectra: Vec<Value>,
+    spectra: Vec<SpectrumEntry>,
     pub(crate) case_dir: String,
 }
 
 /// How the time loop ended early.
 struct Stop {
-    status: &'static str,
+    status: Status,
     message: String,
     instability: Option<sim::Instability>,
 }
@@ -107,9 +92,9 @@ struct Stop {
 impl Stop {
     fn failed(message: String) -> Stop {
         let status = if message.starts_with("unstable") {
-            "unstable"
+            Status::Unstable
         } else {
-            "failed"
+            Status::Failed
         };
         Stop {
             status,
@@ -137,7 +122,7 @@ struct Driver<'a, D: Dim> {
     rows: Vec<Diag>,
     energy: EnergyCsv,
     snaps: Snapshots,
-    prov: Value,
+    prov: Provenance,
     spec_times: Vec<f64>,
     closure_name: String,
     stop_flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
@@ -152,7 +137,7 @@ pub(crate) fn run_dim<D: Dim>(
     plugin: Option<Plugin>,
     opts: &RunOptions,
     restart: Option<Restart>,
-) -> Result<Value, RunError> {
+) -> Result<Summary, RunError> {
     let mut d = Driver::<D>::new(lc, plugin, opts, restart.as_ref())?;
     let wall0 = Instant::now();
     let failure = (|| -> Result<(), Stop> {
@@ -214,7 +199,7 @@ impl<'a, D: Dim> Driver<'a, D> {
         }
         let out = opts.out.as_path();
         prepare_out(out, opts.force).map_err(RunError::Input)?;
-        let prov = provenance(lc, sim.closure.as_ref());
+        let prov = summary::provenance(lc, sim.closure.as_ref());
         let monitors = sim.closure.as_ref().map_or(Vec::new(), |c| {
             c.spec.monitors.iter().map(|m| m.name.clone()).collect()
         });
@@ -229,7 +214,7 @@ impl<'a, D: Dim> Driver<'a, D> {
                 env!("CARGO_PKG_VERSION"),
                 env!("TSPH_GIT_COMMIT"),
                 lc.path.display(),
-                prov["case_sha256"].as_str().unwrap_or("?")
+                prov.case_sha256.as_deref().unwrap_or("?")
             ),
         );
         let stop_flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -275,9 +260,9 @@ impl<'a, D: Dim> Driver<'a, D> {
         st.pair_interactions = sim.pair_interactions;
         st.rows = self.rows.iter().map(Diag::to_row).collect();
         let header = checkpoint::Header {
-            provenance: self.prov.clone(),
+            provenance: serde_json::to_value(&self.prov).unwrap_or(Value::Null),
             case_toml: self.lc.effective_toml.clone(),
-            closure: self.prov["closure"].clone(),
+            closure: serde_json::to_value(&self.prov.closure).unwrap_or(Value::Null),
             dim: D::D as u32,
             n: sim.n() as u64,
             step: sim.step,
@@ -311,7 +296,7 @@ impl<'a, D: Dim> Driver<'a, D> {
         let with_t = sim.step != 0;
         if let Some(bad) = sim.check_state() {
             return Err(Stop {
-                status: "unstable",
+                status: Status::Unstable,
                 message: format!("unstable at {}: {}", self.at(with_t), bad.detail),
                 instability: Some(bad),
             });
@@ -480,7 +465,7 @@ impl<'a, D: Dim> Driver<'a, D> {
             if self.stop_flag.load(std::sync::atomic::Ordering::Relaxed) {
                 self.save()?;
                 return Err(Stop {
-                    status: "interrupted",
+                    status: Status::Interrupted,
                     message: format!("interrupted at step {}, t = {:.6}; checkpoint written (resume with --restart)", self.sim.step, self.sim.t),
                     instability: None,
                 });
@@ -503,230 +488,6 @@ impl<'a, D: Dim> Driver<'a, D> {
         self.save()?;
         Ok(())
     }
-
-    /// Closes the outputs and writes `summary.json` (last, atomically).
-    fn finish(
-        mut self,
-        failure: Result<(), Stop>,
-        wall: f64,
-        restart: Option<&Restart>,
-    ) -> Result<Value, RunError> {
-        self.energy.sync();
-        if let Err(e) = self.energy.finish(&mut self.rows) {
-            eprintln!("tsph: warning: {e}");
-        }
-        // On a blow-up: a snapshot of the offending particles and their neighbours.
-        let mut unstable_file = None;
-        if let Err(Stop {
-            instability: Some(bad),
-            ..
-        }) = &failure
-        {
-            let idx = self.sim.with_neighbours(&bad.indices);
-            if self
-                .snaps
-                .write_subset(&self.sim, &idx, "unstable_particles.vtu")
-                .is_ok()
-            {
-                unstable_file = Some("unstable_particles.vtu");
-            }
-        }
-        let complete = failure.is_ok() && self.sim.t >= self.lc.case.t_end * (1.0 - 1e-12);
-        let statistics = if complete {
-            self.write_profiles()
-        } else {
-            Value::Null
-        };
-        let mut summary = self.summary(&failure, wall, unstable_file, restart);
-        // The profile's error against its reference is an error of the run like the flow's.
-        if let Some(l2) = statistics["reference"]["u_plus_l2"].as_f64() {
-            summary["errors"]["u_plus_reference"] = json!(l2);
-        }
-        summary["statistics"] = statistics;
-        let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
-        output::write_atomic(&self.out.join("summary.json"), text.as_bytes())
-            .map_err(RunError::Run)?;
-        match failure {
-            Ok(()) => Ok(summary),
-            Err(e) => Err(RunError::Run(e.message)),
-        }
-    }
-
-    /// `profiles.csv`/`.png` of a complete run with `[statistics]`, and the summary's block:
-    /// samples, bins, the u_τ of the force balance and Re_τ (null without statistics).
-    fn write_profiles(&self) -> Value {
-        let (Some(p), Some(w)) = (&self.profiles, self.sim.layout.walls) else {
-            return Value::Null;
-        };
-        let (sim, case) = (&self.sim, &self.lc.case);
-        let height = sim.layout.fluid_box[w.spec.axis];
-        let u_tau = (sim.body_force.get(0).abs() * 0.5 * height).sqrt();
-        let nu = sim.pr.nu;
-        let mut refs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-        if let Some((label, t)) = flow::of(case).reference_profile(case) {
-            refs.push((label.into(), t));
-        }
-        let sel = case.statistics.as_ref().unwrap();
-        let mut dns = Value::Null;
-        if let Some(file) = &sel.reference {
-            let path = self.lc.dir.join(file);
-            match crate::analysis::statistics::read_profile(&path, sel.reference_columns) {
-                Ok(t) => {
-                    let (l2, n) = crate::analysis::statistics::reference_error(
-                        &p.rows(height, u_tau, nu),
-                        &t,
-                    );
-                    dns = json!({"file": path.display().to_string(), "u_plus_l2": l2, "bins": n});
-                    refs.push((file.clone(), t));
-                }
-                Err(e) => dns = json!({ "unreadable": e }),
-            }
-        }
-        let written = p.write(self.out, height, u_tau, nu, &refs);
-        if let Err(e) = &written {
-            eprintln!("tsph: warning: profiles: {e}");
-        }
-        json!({
-            "samples": p.samples,
-            "bins": p.bins,
-            "u_tau_force": u_tau,
-            "re_tau": if nu > 0.0 { u_tau * 0.5 * height / nu } else { f64::NAN },
-            "profiles": written.is_ok().then_some("profiles.csv"),
-            "reference": dns,
-        })
-    }
-
-    /// The flow's errors and the reference errors of a complete run.
-    fn errors(&self) -> serde_json::Map<String, Value> {
-        let (sim, case, rows) = (&self.sim, &self.lc.case, &self.rows);
-        let e_rows: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.kinetic_energy)).collect();
-        let (pos, vel) = sim.state3();
-        let end = flow::State {
-            t: sim.t,
-            pos: &pos,
-            vel: &vel,
-        };
-        let mut errors = flow::of(case).errors(case, &e_rows, &end);
-        if let Some(r) = &case.reference {
-            let path = self.lc.dir.join(&r.dissipation);
-            match reference::Curve::read(&path, r.time_column, r.dissipation_column) {
-                Ok(curve) => {
-                    let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
-                    let e: Vec<f64> = rows.iter().map(|r| r.dissipation).collect();
-                    if let Some((l2, pk, pt)) = reference::dissipation_errors(&t, &e, &curve) {
-                        errors.insert("dissipation_l2".into(), json!(l2));
-                        errors.insert("dissipation_peak".into(), json!(pk));
-                        errors.insert("dissipation_peak_time".into(), json!(pt));
-                    }
-                }
-                // Checked before the run; a file removed during the run is reported, not hidden.
-                Err(e) => {
-                    errors.insert("reference_unreadable".into(), json!(e));
-                }
-            }
-        }
-        errors
-    }
-
-    /// `summary.json`'s content.
-    fn summary(
-        &self,
-        failure: &Result<(), Stop>,
-        wall: f64,
-        unstable_file: Option<&str>,
-        restart: Option<&Restart>,
-    ) -> Value {
-        let (sim, case, lc, out, st) = (&self.sim, &self.lc.case, self.lc, self.out, &self.st);
-        let n = sim.n() as f64;
-        let steps = sim.step as f64;
-        let complete = failure.is_ok() && sim.t >= case.t_end * (1.0 - 1e-12);
-        let errors = if complete {
-            self.errors()
-        } else {
-            serde_json::Map::new()
-        };
-        let status = match failure {
-            Ok(()) if complete => "complete",
-            Ok(()) => "incomplete",
-            Err(s) => s.status,
-        };
-        let instability = match failure {
-            Err(Stop {
-                instability: Some(b),
-                message,
-                ..
-            }) => Some(json!({
-                "step": sim.step, "t": sim.t, "check": b.check, "field": b.field, "particles": b.particles,
-                "closure": sim.closure.as_ref().map(|c| c.info.name.clone()), "message": message,
-                "snapshot": unstable_file, "last_checkpoint": out.join(checkpoint::FILE).exists().then_some(checkpoint::FILE),
-            })),
-            _ => None,
-        };
-        json!({
-            "case": case.name,
-            "case_file": lc.path.display().to_string(),
-            "status": status,
-            "error": failure.as_ref().err().map(|s| s.message.clone()),
-            "instability": instability,
-            "closure": self.prov["closure"].clone(),
-            "dimension": D::D,
-            "particles": sim.n(),
-            // Wall particles are listed and sorted but get no force pass; throughput counts all.
-            "fluid_particles": sim.n_fluid(),
-            "steps": sim.step,
-            "t_end": sim.t,
-            "restarted_from": restart.map(|(h, _)| json!({"step": h.step, "t": h.t})),
-            "wall_seconds": wall,
-            "threads": rayon::current_num_threads(),
-            "particle_steps_per_second": if wall > 0.0 { n * steps / wall } else { 0.0 },
-            "pair_interactions_per_second": if wall > 0.0 { sim.pair_interactions as f64 / wall } else { 0.0 },
-            "pairs_per_step": sim.nb.pairs(),
-            "pair_passes_per_step": sim.pair_passes,
-            "neighbour_rebuilds": sim.rebuilds,
-            "phase_seconds": sim.times,
-            "errors": errors,
-            "conservation": conservation(&self.rows, sim.fluid_mass(), case.flow.velocity),
-            "closure_monitors": monitors_summary(sim, &self.rows),
-            "walls": walls_summary(sim),
-            "spectrum": st.spectra.last(),
-            "spectra": st.spectra,
-            "reference": case.reference.as_ref().map(|r| lc.dir.join(&r.dissipation).display().to_string()),
-            "checkpoint": out.join(checkpoint::FILE).exists().then_some(checkpoint::FILE),
-            "provenance": self.prov,
-            "effective_case": toml::from_str::<toml::Table>(&lc.effective_toml).ok(),
-        })
-    }
-}
-
-/// The walls' block of `summary.json` (null without walls): layers, particles, the fluid
-/// particles found outside the walls, the walls' force on the fluid, the mean wall shear stress
-/// τ_w (along x, per unit wall area and density: the kinematic stress u_τ²) and u_τ with a
-/// body force along x, and the momentum balance `F_walls,x / (g_x M) + 1` (0 once steady).
-fn walls_summary<D: Dim>(sim: &Sim<D>) -> Value {
-    let Some(w) = sim.layout.walls else {
-        return Value::Null;
-    };
-    let f = sim.wall_force();
-    let area: f64 = (0..D::D)
-        .filter(|&d| d != w.spec.axis)
-        .map(|d| sim.layout.fluid_box[d])
-        .product();
-    let tau = -f[0] / (2.0 * area * sim.pr.rho0);
-    let gx = sim.body_force.get(0);
-    let m = sim.fluid_mass();
-    json!({
-        "layers": w.layers,
-        "wall_particles": sim.n() - sim.n_fluid(),
-        "slip": w.slip,
-        "crossed": sim.crossed_walls(),
-        "fluid_mass": m,
-        "force": f,
-        // A driven channel's walls carry equal stresses; with moving walls (Couette) the net
-        // force says nothing about either wall, so the stress is left out.
-        "shear_stress": (gx != 0.0).then_some(tau),
-        "u_tau": (gx != 0.0).then_some(tau.abs().sqrt()),
-        "force_balance": (gx != 0.0).then_some(f[0] / (gx * m) + 1.0),
-    })
 }
 
 /// Restores the state and loop counters of a checkpoint into a freshly built `sim`.
@@ -784,65 +545,13 @@ fn restore<D: Dim>(
     Ok((st, rows))
 }
 
-/// Conservation figures of the energy rows: the largest drift of total momentum from its initial
-/// value, relative to M U (M the total mass, U the flow's velocity scale). Round-off for a
-/// scheme whose pair terms are antisymmetric; a closure that acts on particles alone (GLM) shows
-/// its drift here.
-fn conservation(rows: &[Diag], total_mass: f64, u: f64) -> Value {
-    let Some(first) = rows.first() else {
-        return json!({});
-    };
-    let drift = rows
-        .iter()
-        .map(|r| {
-            (0..3)
-                .map(|d| (r.momentum[d] - first.momentum[d]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .fold(0.0, f64::max);
-    let e0 = first.total_energy();
-    let e_drift = rows
-        .iter()
-        .map(|r| (r.total_energy() - e0).abs())
-        .fold(0.0, f64::max)
-        / e0;
-    json!({
-        "momentum_drift": drift / (total_mass * u),
-        // Kinetic + EOS + model energy, the invariant of an inviscid run (null from rest).
-        "total_energy_drift": if e0 > 0.0 { Some(e_drift) } else { None },
-    })
-}
-
-/// The closure's monitors (`Spec::monitors`): last and largest value over the energy rows.
-fn monitors_summary<D: Dim>(sim: &Sim<D>, rows: &[Diag]) -> Value {
-    let Some(c) = &sim.closure else {
-        return json!({});
-    };
-    let mut m = serde_json::Map::new();
-    for (k, mon) in c.spec.monitors.iter().enumerate() {
-        let v: Vec<f64> = rows
-            .iter()
-            .filter_map(|r| r.monitors.get(k).copied())
-            .collect();
-        m.insert(
-            mon.name.clone(),
-            json!({
-                "last": v.last(),
-                "max": v.iter().copied().fold(f64::NAN, f64::max),
-            }),
-        );
-    }
-    Value::Object(m)
-}
-
 /// Array names are few and static in practice; checkpoint::encode wants `&str`.
 fn leak(s: String) -> &'static str {
     Box::leak(s.into_boxed_str())
 }
 
 /// Computes and writes `spectrum_<t>.csv` of the current state; returns its summary entry.
-fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
+fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<SpectrumEntry, String> {
     let sel = &sim.case.spectrum;
     let ng = if sel.grid > 0 {
         sel.grid
@@ -874,9 +583,15 @@ fn write_spectrum<D: Dim>(sim: &Sim<D>, out: &Path) -> Result<Value, String> {
     }
     let name = format!("spectrum_{:.4}.csv", sim.t);
     output::write_atomic(&out.join(&name), csv.as_bytes())?;
-    Ok(
-        json!({"t": sim.t, "file": name, "slope": slope, "k_min": k_min, "k_max": k_max, "grid": ng, "interpolation": sel.interpolation}),
-    )
+    Ok(SpectrumEntry {
+        t: sim.t,
+        file: name,
+        slope,
+        k_min,
+        k_max,
+        grid: ng,
+        interpolation: sel.interpolation,
+    })
 }
 
 /// A progress bar that appears only once a run has taken more than two seconds, and only on a

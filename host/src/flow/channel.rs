@@ -17,7 +17,7 @@
 
 use super::{viscosity, Flow, State, WallSpec};
 use crate::case::Case;
-use serde_json::{json, Map, Value};
+use crate::io::summary::Errors;
 use std::f64::consts::PI;
 
 /// Start-up plane Poiseuille flow in `D` dimensions (3D: periodic in x and z, the same 1D
@@ -88,19 +88,14 @@ fn channel_box(case: &Case) -> [f64; 3] {
     [nx * dx, case.flow.length, z]
 }
 
-fn channel_errors(
-    case: &Case,
-    rows: &[(f64, f64)],
-    end: &State<'_>,
-    poiseuille: bool,
-) -> Map<String, Value> {
-    let mut errors = Map::new();
+fn channel_errors(case: &Case, rows: &[(f64, f64)], end: &State<'_>, poiseuille: bool) -> Errors {
+    let mut errors = Errors::new();
     let Some(&(t_end, e_end)) = rows.last() else {
         return errors;
     };
     let exact = series_energy(case, t_end, poiseuille);
     if exact > 0.0 {
-        errors.insert("kinetic_energy".into(), json!(e_end / exact - 1.0));
+        errors.insert("kinetic_energy".into(), e_end / exact - 1.0);
     }
     let worst = rows
         .iter()
@@ -108,7 +103,7 @@ fn channel_errors(
         .map(|r| (r.1 / series_energy(case, r.0, poiseuille) - 1.0).abs())
         .fold(f64::NAN, f64::max);
     if worst.is_finite() {
-        errors.insert("energy_max".into(), json!(worst));
+        errors.insert("energy_max".into(), worst);
     }
     let (mut num, mut den) = (0.0, 0.0);
     for (x, v) in end.pos.iter().zip(end.vel) {
@@ -117,7 +112,7 @@ fn channel_errors(
         den += u * u;
     }
     if den > 0.0 {
-        errors.insert("velocity_l2".into(), json!((num / den).sqrt()));
+        errors.insert("velocity_l2".into(), (num / den).sqrt());
     }
     errors
 }
@@ -156,7 +151,7 @@ impl<const D: u32> Flow for Poiseuille<D> {
     fn exact_energy(&self, case: &Case, t: f64) -> Option<f64> {
         Some(series_energy(case, t, true))
     }
-    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
+    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Errors {
         channel_errors(case, rows, end, true)
     }
     fn spectrum_peak(&self, _case: &Case) -> usize {
@@ -186,7 +181,7 @@ impl Flow for Couette2d {
     fn exact_energy(&self, case: &Case, t: f64) -> Option<f64> {
         Some(series_energy(case, t, false))
     }
-    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
+    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Errors {
         channel_errors(case, rows, end, false)
     }
     fn spectrum_peak(&self, _case: &Case) -> usize {
@@ -344,7 +339,7 @@ impl Flow for Channel2d {
             t.iter().copied().skip(1).step_by(step).collect(),
         ))
     }
-    fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
+    fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Errors {
         let re = case.flow.reynolds;
         let table = profile_at(re);
         let ut = case.flow.velocity;
@@ -361,12 +356,12 @@ impl Flow for Channel2d {
                 d2 += log * log;
             }
         }
-        let mut e = Map::new();
+        let mut e = Errors::new();
         if d1 > 0.0 {
-            e.insert("u_plus".into(), json!((n1 / d1).sqrt()));
+            e.insert("u_plus".into(), (n1 / d1).sqrt());
         }
         if d2 > 0.0 {
-            e.insert("log_law".into(), json!((n2 / d2).sqrt()));
+            e.insert("log_law".into(), (n2 / d2).sqrt());
         }
         e
     }

@@ -5,7 +5,7 @@
 //! in [`of`].
 
 use crate::case::{Case, FlowKind};
-use serde_json::{Map, Value};
+use crate::io::summary::Errors;
 
 mod channel;
 mod tgv2d;
@@ -141,8 +141,8 @@ pub trait Flow: Sync {
     }
     /// The flow's own error measures of a complete run (`summary.json` `errors`), from the
     /// energy rows `(t, E)` and the final state.
-    fn errors(&self, _case: &Case, _rows: &[(f64, f64)], _end: &State<'_>) -> Map<String, Value> {
-        Map::new()
+    fn errors(&self, _case: &Case, _rows: &[(f64, f64)], _end: &State<'_>) -> Errors {
+        Errors::new()
     }
     /// A reference mean-velocity profile U⁺(y⁺) for `profiles.png`, with its label.
     fn reference_profile(&self, _case: &Case) -> Option<(&'static str, Vec<(f64, f64)>)> {

@@ -5,7 +5,7 @@
 use super::{viscosity, Flow, State};
 use crate::analysis::slope;
 use crate::case::Case;
-use serde_json::{json, Map, Value};
+use crate::io::summary::Errors;
 use std::f64::consts::PI;
 
 /// The 2D Taylor–Green flow.
@@ -52,8 +52,8 @@ impl Flow for TaylorGreen2d {
     /// `decay_rate`: relative error of the fitted λ = −d ln E/dt (PySPH's convention,
     /// PEERS.md; positive: decays too fast; absent at Re = ∞). `kinetic_energy`: E/E_exact − 1
     /// at t_end. `velocity_l2`: relative L2 error of the velocity field at t_end.
-    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Map<String, Value> {
-        let mut errors = Map::new();
+    fn errors(&self, case: &Case, rows: &[(f64, f64)], end: &State<'_>) -> Errors {
+        let mut errors = Errors::new();
         if rows.len() < 3 {
             return errors;
         }
@@ -61,14 +61,11 @@ impl Flow for TaylorGreen2d {
         let ln_e: Vec<f64> = rows.iter().map(|r| r.1.ln()).collect();
         let exact_rate = 2.0 * Self::wavenumber_and_rate(case).1;
         if exact_rate != 0.0 {
-            errors.insert(
-                "decay_rate".into(),
-                json!(slope(&t, &ln_e) / exact_rate - 1.0),
-            );
+            errors.insert("decay_rate".into(), slope(&t, &ln_e) / exact_rate - 1.0);
         }
         let (t_end, e_end) = *rows.last().unwrap();
         if let Some(exact) = self.exact_energy(case, t_end).filter(|e| *e > 0.0) {
-            errors.insert("kinetic_energy".into(), json!(e_end / exact - 1.0));
+            errors.insert("kinetic_energy".into(), e_end / exact - 1.0);
         }
         let (mut num, mut den) = (0.0, 0.0);
         for (x, v) in end.pos.iter().zip(end.vel) {
@@ -76,7 +73,7 @@ impl Flow for TaylorGreen2d {
             num += (v[0] - a).powi(2) + (v[1] - b).powi(2);
             den += a * a + b * b;
         }
-        errors.insert("velocity_l2".into(), json!((num / den).sqrt()));
+        errors.insert("velocity_l2".into(), (num / den).sqrt());
         errors
     }
     /// |n| = modes·√2.

@@ -7,6 +7,7 @@
 
 pub mod checkpoint;
 pub mod energy;
+pub mod state;
 pub mod summary;
 pub mod vtk;
 

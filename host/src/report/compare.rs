@@ -1,12 +1,13 @@
-//! `tsph compare` (one case, several closures) and `tsph sweep` (the product of listed `--set`
-//! values): run each variant in turn, collect cost and accuracy, write tables and PNG plots.
-//! A variant that fails or goes unstable gets its row with the reason; the others carry on.
+//! `tsph compare` (one case, several closures): run each variant in turn, collect cost and
+//! accuracy from its typed summary, write tables and PNG plots. A variant that fails or goes
+//! unstable gets its row with the reason; the others carry on. The variant machinery here
+//! (options, requirements, `--resume`) is shared with `tsph sweep` ([`super::sweep`]).
 
-use crate::io as output;
-use crate::report::plot::{xy_plot, Series, Style};
+use super::figures::plots;
+use super::table::write_tables;
+use crate::io::summary::Summary;
 use crate::{case, run, sim, RunError, RunOptions};
 use serde_json::Value;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// How `compare` and `sweep` treat an output folder that already holds runs, and when a
@@ -17,7 +18,7 @@ pub struct Batch {
     pub force: bool,
     /// Reuse variants whose folder holds a complete run of the same effective case.
     pub resume: bool,
-    /// A complete run whose |error| exceeds this (in any of `ACCURACY_KEYS`) is marked `wrong`.
+    /// A complete run whose |error| exceeds this (in any of [`super::table::ACCURACY_ERRORS`]) is marked `wrong`.
     pub tolerance: f64,
 }
 
@@ -30,17 +31,6 @@ impl Default for Batch {
         }
     }
 }
-
-/// Errors the accuracy verdict reads: relative errors of the state (not `decay_rate`, whose
-/// exact value tends to 0 as Re → ∞, so its relative error grows without the flow being wrong).
-/// `u_plus` is the channel's error against its reference profile (its `log_law` error is the
-/// closure model's distance from the log law, not the solver's, and is left out).
-pub const ACCURACY_KEYS: [&str; 4] = [
-    "errors.kinetic_energy",
-    "errors.velocity_l2",
-    "errors.dissipation_l2",
-    "errors.u_plus",
-];
 
 /// One finished (or failed) variant.
 #[derive(Clone, Debug)]
@@ -58,50 +48,14 @@ pub struct Row {
     /// Why it failed.
     pub reason: Option<String>,
     /// summary.json, if written.
-    pub summary: Option<Value>,
+    pub summary: Option<Summary>,
     /// Output folder.
     pub out: PathBuf,
 }
 
-impl Row {
-    fn num(&self, key: &str) -> Option<f64> {
-        let s = self.summary.as_ref()?;
-        let v = key.split('.').try_fold(s, |v, k| v.get(k))?;
-        v.as_f64()
-    }
-
-    /// Stability and accuracy in one word: `accurate`, `wrong (<key> = …)`, or the status of a
-    /// run that did not complete. Stable but wrong is its own class.
-    pub fn verdict(&self, tolerance: f64) -> String {
-        if self.status != "complete" {
-            return self.status.clone();
-        }
-        let worst = ACCURACY_KEYS
-            .iter()
-            .filter_map(|k| self.num(k).map(|v| (k, v)))
-            .filter(|(_, v)| !(v.abs() <= tolerance))
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
-        match worst {
-            Some((k, v)) => format!("wrong ({} = {v:+.3})", k.trim_start_matches("errors.")),
-            None if ACCURACY_KEYS.iter().any(|k| self.num(k).is_some()) => "accurate".into(),
-            None => "no reference".into(),
-        }
-    }
-}
-
-/// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180: inner quotes
-/// doubled).
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 /// Refuses an output folder that holds earlier runs unless `--force` or `--resume` says what to
 /// do with them.
-fn prepare_batch_out(out: &Path, stem: &str, batch: &Batch) -> Result<(), String> {
+pub(super) fn prepare_batch_out(out: &Path, stem: &str, batch: &Batch) -> Result<(), String> {
     let used = out.join(format!("{stem}.csv")).exists()
         || std::fs::read_dir(out)
             .map(|d| d.flatten().any(|e| e.path().join("summary.json").exists()))
@@ -186,7 +140,7 @@ fn effective_case(case_path: &Path, opts: &RunOptions) -> Option<Value> {
 }
 
 /// Runs one variant into `out`.
-pub fn run_variant(
+pub(super) fn run_variant(
     case_path: &Path,
     label: &str,
     closure: Option<&str>,
@@ -205,28 +159,22 @@ pub fn run_variant(
         }
     );
     let result = run(case_path, &opts);
-    let summary = std::fs::read_to_string(out.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok());
+    // What the run left on disk, as any later reader sees it.
+    let summary = Summary::read(&out.join("summary.json")).ok();
     let (status, reason) = match &result {
-        Ok(s) => (s["status"].as_str().unwrap_or("complete").to_string(), None),
+        Ok(s) => (s.status.as_str().to_string(), None),
         Err(RunError::Input(e)) => ("refused".to_string(), Some(e.clone())),
         Err(RunError::Run(e)) => (
             summary
                 .as_ref()
-                .and_then(|s| s["status"].as_str())
-                .unwrap_or("failed")
+                .map_or("failed", |s| s.status.as_str())
                 .to_string(),
             Some(e.clone()),
         ),
     };
     let closure_name = closure
         .map(|c| c.to_string())
-        .or_else(|| {
-            summary
-                .as_ref()
-                .and_then(|s| s["closure"]["name"].as_str().map(|s| s.to_string()))
-        })
+        .or_else(|| summary.as_ref().map(|s| s.closure_name().to_string()))
         .unwrap_or_else(|| "none".into());
     Row {
         label: label.to_string(),
@@ -244,369 +192,9 @@ pub fn run_variant(
     }
 }
 
-/// Columns of the tables: (header, summary key, better = lower |x| (true) or higher (false)).
-fn columns(rows: &[Row]) -> Vec<(String, String, bool)> {
-    let mut cols = vec![
-        ("wall_s".to_string(), "wall_seconds".to_string(), true),
-        ("steps".to_string(), "steps".to_string(), true),
-        (
-            "particle_steps_per_s".to_string(),
-            "particle_steps_per_second".to_string(),
-            false,
-        ),
-    ];
-    let mut keys: Vec<String> = Vec::new();
-    for r in rows {
-        if let Some(e) = r.summary.as_ref().and_then(|s| s["errors"].as_object()) {
-            for k in e.keys() {
-                if !keys.contains(k) {
-                    keys.push(k.clone());
-                }
-            }
-        }
-    }
-    for k in keys {
-        cols.push((format!("error_{k}"), format!("errors.{k}"), true));
-    }
-    if rows
-        .iter()
-        .any(|r| r.num("conservation.momentum_drift").is_some())
-    {
-        cols.push((
-            "momentum_drift".to_string(),
-            "conservation.momentum_drift".to_string(),
-            true,
-        ));
-    }
-    if rows.iter().any(|r| r.num("spectrum.slope").is_some()) {
-        cols.push((
-            "spectrum_slope".to_string(),
-            "spectrum.slope".to_string(),
-            true,
-        ));
-    }
-    cols
-}
-
-/// Writes `<stem>.csv` and `<stem>.md`, marking the best figure of each column (bold in the
-/// Markdown, listed in the CSV's `best_in`). For the spectrum slope "best" means closest to
-/// `target_slope`.
-pub fn write_tables(
-    dir: &Path,
-    stem: &str,
-    title: &str,
-    rows: &[Row],
-    target_slope: f64,
-    batch: &Batch,
-) -> Result<(), String> {
-    let cols = columns(rows);
-    let tolerance = batch.tolerance;
-    let score = |c: &(String, String, bool), r: &Row| -> Option<f64> {
-        let v = r.num(&c.1)?;
-        if !v.is_finite() || r.status != "complete" {
-            return None;
-        }
-        Some(if c.0 == "spectrum_slope" {
-            (v - target_slope).abs()
-        } else if c.2 {
-            v.abs()
-        } else {
-            -v
-        })
-    };
-    let best: Vec<Option<usize>> = cols
-        .iter()
-        .map(|c| {
-            (0..rows.len())
-                .filter_map(|i| score(c, &rows[i]).map(|s| (i, s)))
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|x| x.0)
-        })
-        .collect();
-    let mut csv = String::from("label,closure,status,verdict");
-    let mut md = format!("# {title}\n\n| variant | closure | status | verdict |");
-    for c in &cols {
-        csv.push(',');
-        csv.push_str(&c.0);
-        let _ = write!(md, " {} |", c.0);
-    }
-    csv.push_str(",adjusted,best_in,reason\n");
-    md.push_str(" notes |\n|");
-    for _ in 0..cols.len() + 5 {
-        md.push_str("---|");
-    }
-    md.push('\n');
-    for (i, r) in rows.iter().enumerate() {
-        let verdict = r.verdict(tolerance);
-        let _ = write!(
-            csv,
-            "{},{},{},{}",
-            csv_field(&r.label),
-            csv_field(&r.closure),
-            csv_field(&r.status),
-            csv_field(&verdict)
-        );
-        let _ = write!(
-            md,
-            "| {} | {} | {} | {verdict} |",
-            r.label, r.closure, r.status
-        );
-        let mut best_in = Vec::new();
-        for (k, c) in cols.iter().enumerate() {
-            let v = r.num(&c.1);
-            let text = match v {
-                Some(x) if c.0 == "steps" => format!("{x:.0}"),
-                Some(x) if c.0 == "wall_s" => format!("{x:.2}"),
-                Some(x) if c.0 == "particle_steps_per_s" || c.0 == "momentum_drift" => {
-                    format!("{x:.3e}")
-                }
-                Some(x) => format!("{x:+.4}"),
-                None => String::new(),
-            };
-            let _ = write!(csv, ",{}", v.map(|x| format!("{x:e}")).unwrap_or_default());
-            if best[k] == Some(i) {
-                best_in.push(c.0.clone());
-                let _ = write!(md, " **{text}** |");
-            } else {
-                let _ = write!(md, " {text} |");
-            }
-        }
-        let reason = r.reason.clone().unwrap_or_default().replace('\n', " ");
-        let _ = writeln!(
-            csv,
-            ",{},{},{}",
-            csv_field(&r.adjusted.join(" ")),
-            csv_field(&best_in.join(" ")),
-            csv_field(&reason)
-        );
-        let mut notes = Vec::new();
-        if !r.adjusted.is_empty() {
-            notes.push(format!("adjusted {}", r.adjusted.join(", ")));
-        }
-        if !reason.is_empty() {
-            notes.push(reason.replace('|', "/"));
-        }
-        let _ = writeln!(md, " {} |", notes.join("; "));
-    }
-    md.push_str("\nBold: best of the column among complete runs (lowest |error|, lowest cost, highest throughput; spectrum slope closest to the ");
-    let _ = writeln!(
-        md,
-        "inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2|, |dissipation_l2| and |u_plus| (those the case has) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
-    );
-    output::write_atomic(&dir.join(format!("{stem}.csv")), csv.as_bytes())?;
-    output::write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())
-}
-
-fn read_cols(path: &Path, x: &str, y: &str) -> Vec<(f64, f64)> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Vec::new();
-    };
-    let mut lines = text.lines();
-    let Some(h) = lines.next() else {
-        return Vec::new();
-    };
-    let h: Vec<&str> = h.split(',').collect();
-    let (Some(ix), Some(iy)) = (
-        h.iter().position(|c| *c == x),
-        h.iter().position(|c| *c == y),
-    ) else {
-        return Vec::new();
-    };
-    lines
-        .filter_map(|l| {
-            let v: Vec<&str> = l.split(',').collect();
-            Some((v.get(ix)?.parse().ok()?, v.get(iy)?.parse().ok()?))
-        })
-        .collect()
-}
-
-/// The compare plots: E(t) with the exact curve, ε(t) with the reference, E(k) with the guide line.
-pub fn plots(
-    dir: &Path,
-    rows: &[Row],
-    dim: usize,
-    reference: Option<(PathBuf, usize, usize)>,
-) -> Vec<String> {
-    let ok: Vec<&Row> = rows
-        .iter()
-        .filter(|r| r.out.join("energy.csv").exists() && r.summary.is_some())
-        .collect();
-    [
-        energy_plot(dir, &ok),
-        dissipation_plot(dir, &ok, reference),
-        spectrum_plot(dir, &ok, dim),
-    ]
-    .into_iter()
-    .flatten()
-    .collect()
-}
-
-/// `energy.png`: E(t) of each run with the exact curve.
-fn energy_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
-    let mut series: Vec<Series> = ok
-        .iter()
-        .map(|r| Series {
-            label: r.label.clone(),
-            xy: read_cols(&r.out.join("energy.csv"), "t", "kinetic_energy"),
-            style: Style::Line,
-        })
-        .collect();
-    if let Some(r) = ok.first() {
-        let exact = read_cols(&r.out.join("energy.csv"), "t", "kinetic_energy_exact");
-        if exact.iter().any(|p| p.1.is_finite()) {
-            series.push(Series {
-                label: "exact".into(),
-                xy: exact,
-                style: Style::Reference,
-            });
-        }
-    }
-    if xy_plot(
-        &dir.join("energy.png"),
-        "Kinetic energy",
-        "t",
-        "E = <|u|^2>/2",
-        &series,
-        false,
-        true,
-    )
-    .is_ok()
-    {
-        return Some("%s".into());
-    }
-    None
-}
-
-/// `dissipation.png`: ε(t) of each run with the exact or reference curve.
-fn dissipation_plot(
-    dir: &Path,
-    ok: &[&Row],
-    reference: Option<(PathBuf, usize, usize)>,
-) -> Option<String> {
-    let mut series: Vec<Series> = ok
-        .iter()
-        .map(|r| Series {
-            label: r.label.clone(),
-            xy: read_cols(&r.out.join("energy.csv"), "t", "dissipation"),
-            style: Style::Line,
-        })
-        .collect();
-    if let Some(r) = ok.first() {
-        // The exact dissipation −dE_exact/dt, where the case has an exact solution.
-        let exact = read_cols(&r.out.join("energy.csv"), "t", "kinetic_energy_exact");
-        if exact.len() > 2 && exact.iter().all(|p| p.1.is_finite()) {
-            let mut d: Vec<crate::analysis::diagnostics::Diag> = exact
-                .iter()
-                .map(|p| crate::analysis::diagnostics::Diag {
-                    t: p.0,
-                    kinetic_energy: p.1,
-                    ..Default::default()
-                })
-                .collect();
-            crate::analysis::diagnostics::dissipation_series(&mut d);
-            series.push(Series {
-                label: "exact".into(),
-                xy: d.iter().map(|r| (r.t, r.dissipation)).collect(),
-                style: Style::Reference,
-            });
-        }
-    }
-    if let Some((path, tc, yc)) = &reference {
-        if let Ok(c) = crate::analysis::reference::Curve::read(path, *tc, *yc) {
-            let t_end = ok.iter().filter_map(|r| r.num("t_end")).fold(0.0, f64::max);
-            series.push(Series {
-                label: "DNS reference".into(),
-                xy: c
-                    .t
-                    .iter()
-                    .zip(&c.y)
-                    .filter(|p| *p.0 <= t_end.max(1e-9))
-                    .map(|(a, b)| (*a, *b))
-                    .collect(),
-                style: Style::Reference,
-            });
-        }
-    }
-    if xy_plot(
-        &dir.join("dissipation.png"),
-        "Dissipation rate",
-        "t",
-        "epsilon = -dE/dt",
-        &series,
-        false,
-        false,
-    )
-    .is_ok()
-    {
-        return Some("%s".into());
-    }
-    None
-}
-
-/// `spectrum.png`: the last spectrum of each run with the k⁻³ or k⁻⁵ᐟ³ guide.
-fn spectrum_plot(dir: &Path, ok: &[&Row], dim: usize) -> Option<String> {
-    let mut series = Vec::new();
-    let mut anchor: Option<(f64, f64)> = None;
-    for r in ok {
-        let Some(file) = r
-            .summary
-            .as_ref()
-            .and_then(|s| s["spectrum"]["file"].as_str())
-        else {
-            continue;
-        };
-        let xy: Vec<(f64, f64)> = read_cols(&r.out.join(file), "k", "energy")
-            .into_iter()
-            .filter(|p| p.0 >= 1.0)
-            .collect();
-        if anchor.is_none() {
-            anchor = xy.iter().find(|p| p.0 >= 3.0).copied();
-        }
-        series.push(Series {
-            label: r.label.clone(),
-            xy,
-            style: Style::Line,
-        });
-    }
-    if let Some((k0, e0)) = anchor {
-        let (slope, name) = if dim == 2 {
-            (-3.0, "k^-3")
-        } else {
-            (-5.0 / 3.0, "k^-5/3")
-        };
-        let kmax = series
-            .iter()
-            .flat_map(|s| s.xy.iter().map(|p| p.0))
-            .fold(k0, f64::max);
-        let guide: Vec<(f64, f64)> = (0..=20)
-            .map(|i| k0 * (kmax / k0).powf(i as f64 / 20.0))
-            .map(|k| (k, e0 * (k / k0).powf(slope)))
-            .collect();
-        series.push(Series {
-            label: name.into(),
-            xy: guide,
-            style: Style::Reference,
-        });
-        if xy_plot(
-            &dir.join("spectrum.png"),
-            "Energy spectrum",
-            "k",
-            "E(k)",
-            &series,
-            true,
-            true,
-        )
-        .is_ok()
-        {
-            return Some("%s".into());
-        }
-    }
-    None
-}
-
 /// A complete earlier run of a variant in `dir` whose effective case (every key, overrides and
 /// closure parameters included) equals the one this variant would run (for `--resume`).
-fn finished(
+pub(super) fn finished(
     label: &str,
     case_path: &Path,
     closure: Option<&str>,
@@ -614,13 +202,12 @@ fn finished(
     plugin_dirs: &[PathBuf],
     dir: &Path,
 ) -> Option<Row> {
-    let s: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
-    if s["status"] != "complete" {
+    let s = Summary::read(&dir.join("summary.json")).ok()?;
+    if !s.complete() {
         return None;
     }
     let (opts, _) = variant_opts(case_path, closure, sets, plugin_dirs, dir, true);
-    if effective_case(case_path, &opts)? != s["effective_case"] {
+    if effective_case(case_path, &opts)? != s.effective_case {
         eprintln!(
             "tsph: {label}: the run in {} was made with another case or other settings; running it again",
             dir.display()
@@ -629,7 +216,7 @@ fn finished(
     }
     Some(Row {
         label: label.to_string(),
-        closure: s["closure"]["name"].as_str().unwrap_or("none").to_string(),
+        closure: s.closure_name().to_string(),
         sets: Vec::new(),
         adjusted: Vec::new(),
         status: "complete".into(),
@@ -683,7 +270,7 @@ pub fn compare(
         &title,
         &rows,
         if dim == 2 { -3.0 } else { -5.0 / 3.0 },
-        batch,
+        batch.tolerance,
     )?;
     let reference = lc.case.reference.as_ref().map(|r| {
         (
@@ -713,7 +300,7 @@ pub fn variant_dir(label: &str) -> String {
 }
 
 /// An error (exit code ≠ 0) when no variant completed; the tables are written first.
-fn all_failed(rows: &[Row], out: &Path) -> Result<(), String> {
+pub(super) fn all_failed(rows: &[Row], out: &Path) -> Result<(), String> {
     if !rows.is_empty() && rows.iter().all(|r| r.status != "complete") {
         return Err(format!(
             "no variant completed (tables with the reasons in {})",
@@ -721,186 +308,4 @@ fn all_failed(rows: &[Row], out: &Path) -> Result<(), String> {
         ));
     }
     Ok(())
-}
-
-/// Splits `key=a,b,c` into one `key=v` per value (commas inside brackets or quotes stay).
-pub fn expand_set(set: &str) -> Result<Vec<String>, String> {
-    let (key, vals) = set
-        .split_once('=')
-        .ok_or_else(|| format!("--set `{set}`: expected KEY=VALUE[,VALUE...]"))?;
-    let mut out = Vec::new();
-    let (mut depth, mut quoted, mut cur) = (0i32, false, String::new());
-    for ch in vals.chars() {
-        match ch {
-            '"' => quoted = !quoted,
-            '[' | '{' if !quoted => depth += 1,
-            ']' | '}' if !quoted => depth -= 1,
-            ',' if depth == 0 && !quoted => {
-                out.push(format!("{key}={}", cur.trim()));
-                cur.clear();
-                continue;
-            }
-            _ => {}
-        }
-        cur.push(ch);
-    }
-    out.push(format!("{key}={}", cur.trim()));
-    Ok(out)
-}
-
-/// `tsph sweep`: the product of the listed values (and closures), one row each, a table and an
-/// error-versus-cost plot with the Pareto front marked.
-pub fn sweep(
-    case_path: &Path,
-    closures: &[String],
-    sets: &[String],
-    plugin_dirs: &[PathBuf],
-    out: &Path,
-    batch: &Batch,
-) -> Result<Vec<Row>, String> {
-    let lc = case::load(case_path, &[])?;
-    prepare_batch_out(out, "sweep", batch)?;
-    let mut all_sets: Vec<String> = lc
-        .case
-        .sweep
-        .as_ref()
-        .map(|s| s.set.clone())
-        .unwrap_or_default();
-    all_sets.extend(sets.iter().cloned());
-    let mut combos: Vec<Vec<String>> = vec![Vec::new()];
-    for s in &all_sets {
-        let vals = expand_set(s)?;
-        combos = combos
-            .into_iter()
-            .flat_map(|c| {
-                vals.iter()
-                    .map(move |v| [c.clone(), vec![v.clone()]].concat())
-            })
-            .collect();
-    }
-    let closures: Vec<Option<String>> = if closures.is_empty() {
-        vec![None]
-    } else {
-        closures.iter().map(|c| Some(c.clone())).collect()
-    };
-    let mut rows = Vec::new();
-    let mut k = 0;
-    for cl in &closures {
-        for combo in &combos {
-            let mut label = combo.join(" ");
-            if let Some(c) = cl {
-                label = format!("{c} {label}");
-            }
-            let label = label.trim().to_string();
-            let dir = out.join(format!("run{k:03}"));
-            k += 1;
-            if batch.resume {
-                let reuse = finished(&label, case_path, cl.as_deref(), combo, plugin_dirs, &dir);
-                if let Some(mut row) = reuse {
-                    eprintln!(
-                        "tsph: {label}: reusing the complete run in {}",
-                        dir.display()
-                    );
-                    row.sets = combo.clone();
-                    rows.push(row);
-                    continue;
-                }
-            }
-            rows.push(run_variant(
-                case_path,
-                &label,
-                cl.as_deref(),
-                combo,
-                plugin_dirs,
-                &dir,
-                true,
-            ));
-        }
-    }
-    let dim = lc.case.dimension as usize;
-    write_tables(
-        out,
-        "sweep",
-        &format!("tsph sweep: {}", lc.case.name),
-        &rows,
-        if dim == 2 { -3.0 } else { -5.0 / 3.0 },
-        batch,
-    )?;
-    // Error against cost: the first of these errors that complete runs have (the velocity-field
-    // error is a property of the whole field; the energy errors are single numbers that can
-    // cross zero as settings change).
-    let key = [
-        "errors.velocity_l2",
-        "errors.u_plus",
-        "errors.dissipation_l2",
-        "errors.decay_rate",
-        "errors.kinetic_energy",
-    ]
-    .into_iter()
-    .find(|k| {
-        rows.iter()
-            .any(|r| r.status == "complete" && r.num(k).is_some())
-    });
-    if let Some(key) = key {
-        let pts: Vec<(usize, f64, f64)> = rows
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| r.status == "complete")
-            .filter_map(|(i, r)| Some((i, r.num("wall_seconds")?, r.num(key)?.abs())))
-            .collect();
-        let front: Vec<(f64, f64)> = pts
-            .iter()
-            .filter(|p| {
-                !pts.iter()
-                    .any(|q| q.1 <= p.1 && q.2 <= p.2 && (q.1 < p.1 || q.2 < p.2))
-            })
-            .map(|p| (p.1, p.2))
-            .collect();
-        let mut series: Vec<Series> = pts
-            .iter()
-            .map(|p| Series {
-                label: rows[p.0].label.clone(),
-                xy: vec![(p.1, p.2)],
-                style: Style::Points,
-            })
-            .collect();
-        series.push(Series {
-            label: "Pareto front".into(),
-            xy: front,
-            style: Style::Highlight,
-        });
-        let ylabel = format!("|{}|", key.trim_start_matches("errors."));
-        let _ = xy_plot(
-            &out.join("pareto.png"),
-            "Error against cost",
-            "wall time (s)",
-            &ylabel,
-            &series,
-            true,
-            true,
-        );
-    }
-    all_failed(&rows, out)?;
-    Ok(rows)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sweep_values_split_outside_brackets() {
-        assert_eq!(
-            expand_set("resolution=25,50").unwrap(),
-            vec!["resolution=25", "resolution=50"]
-        );
-        assert_eq!(
-            expand_set("spectrum.times=[1,2],[3]").unwrap(),
-            vec!["spectrum.times=[1,2]", "spectrum.times=[3]"]
-        );
-        assert_eq!(
-            expand_set("flow.reynolds=inf").unwrap(),
-            vec!["flow.reynolds=inf"]
-        );
-    }
 }

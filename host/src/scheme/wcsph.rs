@@ -25,6 +25,12 @@ impl<D: Dim> Scheme<D> for WcsphKdk {
         "wcsph_kdk"
     }
 
+    /// The acoustic limit `CFL h/(c0 + |u|_max)` beside the shared ones.
+    fn dt(&self, sim: &Sim<D>) -> f64 {
+        let (dt, vmax) = super::shared_limits(sim);
+        dt.min(sim.case.time.cfl * sim.pr.h / (sim.pr.c0 + vmax))
+    }
+
     fn step(&self, sim: &mut Sim<D>, dt: f64) -> Result<(), String> {
         let t0 = Instant::now();
         let half = 0.5 * dt;

@@ -1,0 +1,294 @@
+//! The closure's phases as the host runs them on a [`Sim`]: init and `pre` before the host's
+//! pair loop, the pair stages, `post` and the dt bound after it, the post-integration `step`
+//! hook, and the closure's energy and monitors for the diagnostics. Each phase is one pass over
+//! chunks of [`CHUNK`] particles on the host's pool, one boundary crossing per chunk.
+
+use super::{ChunkBufs, Instance, PhaseIn};
+use crate::neighbours::CHUNK;
+use crate::sim::{phase_name, Sim};
+use abi_stable::std_types::RSlice;
+use rayon::prelude::*;
+use std::time::Instant;
+use tsph_sdk::abi::StepInfo;
+use tsph_sdk::{phase, Dim, Vector};
+
+impl<D: Dim> Sim<D> {
+    /// The closure's init phase (first evaluation only) and its `pre` phase.
+    pub(crate) fn closure_before_forces(&mut self, info: StepInfo) -> Result<(), String> {
+        if self.step == 0
+            && !self.initialised
+            && self
+                .closure
+                .as_ref()
+                .is_some_and(|c| c.has_phase(phase::INIT))
+        {
+            self.closure_phase(StepInfo {
+                phase: phase::INIT,
+                ..info
+            })?;
+        }
+        self.initialised = true;
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::PRE))
+        {
+            let t = Instant::now();
+            self.closure_phase(StepInfo {
+                phase: phase::PRE,
+                ..info
+            })?;
+            self.times.closure_pre += t.elapsed().as_secs_f64();
+        }
+        Ok(())
+    }
+
+    /// The closure's pair stages, `post` and time-step bound; returns the pair passes run.
+    pub(crate) fn closure_after_forces(&mut self, info: StepInfo) -> Result<u64, String> {
+        let mut passes = 0;
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::PAIR))
+        {
+            let t = Instant::now();
+            let stages = self.closure.as_ref().map_or(1, |c| c.spec.pair_stages);
+            for stage in 0..stages {
+                self.closure_phase(StepInfo {
+                    phase: phase::PAIR,
+                    stage,
+                    ..info
+                })?;
+                passes += 1;
+            }
+            self.times.closure_pair += t.elapsed().as_secs_f64();
+        }
+        let t3 = Instant::now();
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::POST))
+        {
+            self.closure_phase(StepInfo {
+                phase: phase::POST,
+                ..info
+            })?;
+        }
+        self.closure_dt = f64::INFINITY;
+        if self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::DT))
+        {
+            self.closure_dt = self.closure_phase(StepInfo {
+                phase: phase::DT,
+                ..info
+            })?;
+        }
+        self.times.closure_post += t3.elapsed().as_secs_f64();
+        Ok(passes)
+    }
+
+    /// Runs one closure phase over all chunks on the host's pool. Returns the min dt bound.
+    pub(crate) fn closure_phase(&mut self, info: StepInfo) -> Result<f64, String> {
+        let Some(inst) = self.closure.take() else {
+            return Ok(f64::INFINITY);
+        };
+        let r = self.closure_phase_with(&inst, info);
+        self.closure = Some(inst);
+        r.map_err(|e| {
+            format!(
+                "closure `{}` failed in phase {} at step {}: {e}",
+                self.closure.as_ref().unwrap().info.name,
+                phase_name(info.phase),
+                self.step
+            )
+        })
+    }
+
+    pub(crate) fn closure_phase_with(
+        &mut self,
+        inst: &Instance,
+        info: StepInfo,
+    ) -> Result<f64, String> {
+        let n = self.n();
+        // Recomputed from the current fields before every phase: a function of the state, so
+        // restarts stay exact.
+        let reductions = inst.reductions(&self.fields);
+        let dim = D::D;
+        let nc = inst.ncomp(dim);
+        let host_acc: Vec<D::V> = if info.phase == phase::POST || info.phase == phase::DT {
+            self.acc.clone()
+        } else {
+            Vec::new()
+        };
+        // Outputs of computed fields start from their current value and replace it after the
+        // phase; integrated fields accumulate into their rates.
+        // In the step and init phases every field's value is offered and replaced.
+        let values = info.phase == phase::STEP || info.phase == phase::INIT;
+        let mut computed_out: Vec<Option<Vec<f64>>> = (0..nc.len())
+            .map(|k| {
+                if inst.integrated(k) && !values {
+                    None
+                } else {
+                    Some(self.fields[k].clone())
+                }
+            })
+            .collect();
+        let mut nu_t_out = self.nu_t.clone();
+        let dt_min;
+        {
+            let inp = PhaseIn {
+                info,
+                id: &self.id,
+                pos: bytemuck::cast_slice(&self.pos),
+                vel: bytemuck::cast_slice(&self.vel),
+                rho: &self.rho,
+                p: &self.p,
+                mass: &self.mass,
+                nu_t: &self.nu_t,
+                acc: bytemuck::cast_slice(&host_acc),
+                nbr_start: &self.nb.start,
+                nbr_j: &self.nb.j,
+                nbr_geom: &self.nb.geom,
+                grad_v: bytemuck::cast_slice(&self.derived.grad_v),
+                smoothed_v: bytemuck::cast_slice(&self.derived.smoothed_v),
+                grad_smoothed_v: bytemuck::cast_slice(&self.derived.grad_smoothed_v),
+                grad_rho: bytemuck::cast_slice(&self.derived.grad_rho),
+                fields: self.fields.iter().map(|f| f.as_slice()).collect(),
+                reductions: &reductions,
+                kind: &self.kind,
+                wall: &self.wall_distance,
+            };
+            let fields_in: Vec<RSlice<'_, f64>> =
+                inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
+            let nchunks = n.div_ceil(CHUNK);
+            let mut acc_it =
+                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.acc).chunks_mut(CHUNK * dim);
+            let mut drho_it = self.drho.chunks_mut(CHUNK);
+            let mut shift_it =
+                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.shift).chunks_mut(CHUNK * dim);
+            let mut nut_it = nu_t_out.chunks_mut(CHUNK);
+            let mut field_its: Vec<_> = computed_out
+                .iter_mut()
+                .zip(self.rates.iter_mut())
+                .zip(&nc)
+                .map(|((co, rate), &c)| match co {
+                    Some(v) => v.chunks_mut(CHUNK * c),
+                    None => rate.chunks_mut(CHUNK * c),
+                })
+                .collect();
+            let mut work = Vec::with_capacity(nchunks);
+            for c in 0..nchunks {
+                work.push(ChunkBufs {
+                    start: c * CHUNK,
+                    acc: acc_it.next().unwrap(),
+                    drho: drho_it.next().unwrap(),
+                    shift: shift_it.next().unwrap(),
+                    nu_t: nut_it.next().unwrap_or(&mut []),
+                    fields: field_its
+                        .iter_mut()
+                        .map(|it| it.next().unwrap_or(&mut []))
+                        .collect(),
+                });
+            }
+            let results: Vec<Result<f64, String>> = work
+                .into_par_iter()
+                .map(|b| inst.call(&inp, &fields_in, b))
+                .collect();
+            let mut m = f64::INFINITY;
+            for r in results {
+                m = m.min(r?);
+            }
+            dt_min = m;
+        }
+        for (k, co) in computed_out.into_iter().enumerate() {
+            if let Some(v) = co {
+                self.fields[k] = v;
+            }
+        }
+        self.nu_t = nu_t_out;
+        Ok(dt_min)
+    }
+
+    /// The post-integration hook (`phase::STEP`): the closure's velocity increments are added
+    /// once and its fields' values replaced. The host's acceleration, density rate and shift
+    /// of the last evaluation are kept aside (the next step's first kick needs them).
+    pub fn closure_step(&mut self, dt: f64) -> Result<(), String> {
+        if !self
+            .closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(phase::STEP))
+        {
+            return Ok(());
+        }
+        let t = Instant::now();
+        // The step phase writes into scratch buffers swapped in for acc, drho and shift
+        // (allocated once, zeroed each step), so the last evaluation's rates stay intact.
+        let n = self.n();
+        let (acc_s, drho_s, shift_s) = &mut self.step_scratch;
+        if acc_s.len() != n {
+            *acc_s = vec![D::V::ZERO; n];
+            *drho_s = vec![0.0; n];
+            *shift_s = vec![D::V::ZERO; n];
+        }
+        acc_s.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        drho_s.par_iter_mut().for_each(|a| *a = 0.0);
+        shift_s.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        self.swap_step_scratch();
+        let r = self.closure_phase(self.step_info(phase::STEP, dt));
+        self.swap_step_scratch();
+        r?;
+        for &i in &self.wall_index {
+            self.step_scratch.0[i as usize] = D::V::ZERO;
+        }
+        self.vel
+            .par_iter_mut()
+            .zip(self.step_scratch.0.par_iter())
+            .for_each(|(v, d)| *v += *d);
+        self.times.closure_post += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    pub(crate) fn swap_step_scratch(&mut self) {
+        std::mem::swap(&mut self.acc, &mut self.step_scratch.0);
+        std::mem::swap(&mut self.drho, &mut self.step_scratch.1);
+        std::mem::swap(&mut self.shift, &mut self.step_scratch.2);
+    }
+
+    /// The step values a closure phase sees.
+    pub(crate) fn step_info(&self, phase: u32, dt: f64) -> StepInfo {
+        StepInfo {
+            phase,
+            dim: D::D as u32,
+            step: self.step,
+            t: self.t,
+            dt,
+            seed: self.case.seed,
+            n: self.n() as u64,
+            stage: 0,
+        }
+    }
+
+    /// The closure's energy `Σ m e` over fluid particles (`Spec::energy_field`; 0 without one)
+    /// and its monitored reductions of the current field values (`Spec::monitors`).
+    pub fn closure_energy_and_monitors(&self) -> (f64, Vec<f64>) {
+        let Some(inst) = &self.closure else {
+            return (0.0, Vec::new());
+        };
+        let e = inst.spec.energy_field.map_or(0.0, |k| {
+            (0..self.n())
+                .filter(|&i| self.is_fluid(i))
+                .map(|i| self.mass[i] * self.fields[k][i])
+                .sum()
+        });
+        let red = inst.reductions(&self.fields);
+        let mon = inst
+            .spec
+            .monitors
+            .iter()
+            .map(|m| red[m.reduction])
+            .collect();
+        (e, mon)
+    }
+}
