@@ -1,0 +1,136 @@
+//! Cell-linked neighbour search in a periodic box.
+//!
+//! Each step the particles are counting-sorted by cell (so neighbours are close in memory), then a
+//! CSR list is built with the pair geometry the kernels need: `x_ij` (minimum image), `r`, `W`,
+//! `F`. Every pass of the step (density, derived fields, forces, closure phases) reuses it, so the
+//! kernel is evaluated once per pair per step.
+
+//!
+//! `grid.rs`: the periodic cell grid, the counting sort by cell and the stencils; `verlet.rs`:
+//! the list build (half stencil, mirrored); `geometry.rs`: the per-step pair geometry.
+
+mod geometry;
+mod grid;
+mod verlet;
+
+pub use geometry::update_geometry;
+pub use grid::{sort_by_cell, stencils, Grid, StencilCell};
+pub use verlet::build;
+
+/// Particles per parallel work item.
+pub const CHUNK: usize = 256;
+
+/// The CSR neighbour list of one step, with per-pair geometry.
+#[derive(Clone, Debug, Default)]
+pub struct Neighbours {
+    /// Offsets, `n + 1`.
+    pub start: Vec<u32>,
+    /// Neighbour indices (self excluded), in cell order.
+    pub j: Vec<u32>,
+    /// Per pair `dim + 3` values: `x_ij`, `r`, `W`, `F` (W = F = 0 for pairs in the skin).
+    pub geom: Vec<f64>,
+    /// Per pair: periodic image code of j as seen from i.
+    pub shift: Vec<u8>,
+    /// First particle of each cell, `ncells + 1` (after sorting).
+    pub cell_start: Vec<u32>,
+    /// Per-chunk build buffers, kept between steps.
+    pub bufs: Vec<ChunkBuf>,
+    /// Scratch: lower-entry counts.
+    pub(super) lower: Vec<u32>,
+    /// Scratch: fill cursors.
+    pub(super) cursor: Vec<u32>,
+}
+
+/// One chunk's part of the list while it is being built.
+#[derive(Clone, Debug, Default)]
+pub struct ChunkBuf {
+    pub(super) counts: Vec<u32>,
+    pub(super) j: Vec<u32>,
+    pub(super) shift: Vec<u8>,
+}
+
+impl Neighbours {
+    /// Number of listed pairs (each unordered pair counted twice; includes the skin).
+    pub fn pairs(&self) -> usize {
+        self.j.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{Kernel, KernelKind};
+    use glam::{DVec2, DVec3};
+    use rand::{Rng, SeedableRng};
+    use tsph_sdk::{Dim, Vector};
+    use tsph_sdk::{D2, D3};
+
+    fn brute<V: Vector>(grid: &Grid, pos: &[V], support: f64) -> Vec<Vec<u32>> {
+        pos.iter()
+            .enumerate()
+            .map(|(i, &xi)| {
+                let mut v: Vec<u32> = (0..pos.len())
+                    .filter(|&j| j != i && grid.min_image(xi - pos[j]).norm() < support)
+                    .map(|j| j as u32)
+                    .collect();
+                v.sort();
+                v
+            })
+            .collect()
+    }
+
+    fn check<D: Dim>(dim: usize, n: usize, size: [f64; 3]) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let grid = Grid::new(dim, size, 0.33).unwrap();
+        let kernel = Kernel::new(KernelKind::WendlandC2, dim, 0.15);
+        let pos: Vec<D::V> = (0..n)
+            .map(|_| {
+                let mut v = D::V::ZERO;
+                for d in 0..dim {
+                    v.set(d, rng.random::<f64>() * size[d]);
+                }
+                v
+            })
+            .collect();
+        let (perm, cell_start) = sort_by_cell::<D>(&grid, &pos);
+        let sorted: Vec<D::V> = perm.iter().map(|&p| pos[p as usize]).collect();
+        let mut nb = Neighbours::default();
+        build::<D>(
+            &grid,
+            &stencils(&grid),
+            kernel.support * 1.1,
+            &sorted,
+            cell_start,
+            &mut nb,
+        );
+        update_geometry::<D>(&grid, &kernel, &sorted, &mut nb);
+        let bf = brute(&grid, &sorted, kernel.support);
+        let mut wraps = 0;
+        for i in 0..n {
+            // Pairs in the skin carry W = 0; the others must be exactly the brute-force set.
+            let mut got: Vec<u32> = (nb.start[i] as usize..nb.start[i + 1] as usize)
+                .filter(|&k| nb.geom[k * (D::D + 3) + D::D] < kernel.support)
+                .map(|k| nb.j[k])
+                .collect();
+            got.sort();
+            assert_eq!(got, bf[i], "particle {i}");
+            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                let g = &nb.geom[k * (D::D + 3)..];
+                let j = nb.j[k] as usize;
+                let raw = (sorted[i] - sorted[j]).norm();
+                if (raw - g[D::D]).abs() > 1e-12 {
+                    wraps += 1;
+                }
+                assert!((kernel.eval(g[D::D]).0 - g[D::D + 1]).abs() < 1e-14);
+            }
+        }
+        assert!(wraps > 0, "test must exercise the periodic wrap");
+    }
+
+    #[test]
+    fn neighbour_list_equals_brute_force_with_periodic_wrap() {
+        check::<D2>(2, 1500, [1.0, 1.3, 0.0]);
+        check::<D3>(3, 1500, [1.0, 1.0, 1.2]);
+        let _ = (DVec2::ZERO, DVec3::ZERO);
+    }
+}
