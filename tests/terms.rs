@@ -66,7 +66,9 @@ fn run(sim: &Sim<D2>, pr: &Params, f: &Fields) -> (Vec<DVec2>, Vec<f64>, Vec<DVe
         body_force: DVec2::ZERO,
     };
     let (mut acc, mut drho, mut shift) = (vec![DVec2::ZERO; n], vec![0.0; n], vec![DVec2::ZERO; n]);
-    forces::<D2>(pr, &sim.nb, &inp, &mut acc, &mut drho, &mut shift);
+    tsph::with_geom!(&sim.nb, &sim.grid, &sim.kernel, &sim.pos, |g| {
+        forces::<D2, _>(pr, g, &inp, &mut acc, &mut drho, &mut shift)
+    });
     (acc, drho, shift)
 }
 

@@ -176,3 +176,41 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
         "kinetic change {k1:.2e}, {k2:.2e}"
     );
 }
+
+/// `sph.pair_geometry = "stored"` and `"computed"` are the same arithmetic in another order of
+/// memory traffic: the energy tables must agree byte for byte in 2D and 3D, with the default
+/// scheme's δ-SPH, shifting and derived-field pass all reading the geometry. Catches: a pass
+/// reading a stale or mirrored geometry, or a computed path that rounds differently (r² from
+/// the squared root, the skin test, the image shift).
+#[test]
+fn stored_and_computed_pair_geometry_give_the_same_bits() {
+    for (case, sets) in [
+        ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
+        ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
+    ] {
+        let mut tables = Vec::new();
+        for mode in ["stored", "computed"] {
+            let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
+            let geometry = format!("sph.pair_geometry=\"{mode}\"");
+            run_case(
+                &root().join(case),
+                &out,
+                &[
+                    sets[0],
+                    sets[1],
+                    "output.snapshots=false",
+                    "spectrum.times=[]",
+                    &geometry,
+                ],
+                None,
+            )
+            .unwrap();
+            tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+        }
+        assert!(tables[0].lines().count() > 3, "{case}: too few rows");
+        assert_eq!(
+            tables[0], tables[1],
+            "{case}: stored and computed geometry differ"
+        );
+    }
+}

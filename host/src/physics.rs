@@ -3,7 +3,7 @@
 //! Every loop is gather form over the CSR list: particle i is written by one task only.
 
 use crate::case::ViscosityForm;
-use crate::neighbours::{Neighbours, CHUNK};
+use crate::neighbours::{PairGeom, CHUNK};
 use rayon::prelude::*;
 use tsph_sdk::{DensityMode, Dim, Matrix, Vector};
 
@@ -86,27 +86,20 @@ impl Params {
     }
 }
 
-#[inline(always)]
-fn geom<D: Dim>(nb: &Neighbours, k: usize) -> (usize, D::V, f64, f64, f64) {
-    let s = D::D + 3;
-    let g = &nb.geom[k * s..k * s + s];
-    (
-        nb.j[k] as usize,
-        D::V::from_slice_(g),
-        g[D::D],
-        g[D::D + 1],
-        g[D::D + 2],
-    )
-}
-
 /// Summation density `ρ_i = Σ_j m_j W_ij + m_i W(0)`.
-pub fn summation_density<D: Dim>(pr: &Params, nb: &Neighbours, mass: &[f64], rho: &mut [f64]) {
+pub fn summation_density<D: Dim, G: PairGeom<D>>(
+    pr: &Params,
+    g: &G,
+    mass: &[f64],
+    rho: &mut [f64],
+) {
+    let nb = g.list();
     rho.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
         for (l, r) in out.iter_mut().enumerate() {
             let i = c * CHUNK + l;
             let mut s = mass[i] * pr.w0;
             for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, _, _, w, _) = geom::<D>(nb, k);
+                let (j, _, _, w, _) = g.pair(i, k);
                 s += mass[j] * w;
             }
             *r = s;
@@ -172,26 +165,28 @@ fn correction<D: Dim>(m: D::M) -> D::M {
 
 /// `Σ_j V_j (u_j − u_i) ⊗ ∇W` for any per-particle vector field `u`.
 #[inline(always)]
-fn gradient<D: Dim>(nb: &Neighbours, i: usize, u: &[D::V], vol: &[f64]) -> D::M {
+fn gradient<D: Dim, G: PairGeom<D>>(geo: &G, i: usize, u: &[D::V], vol: &[f64]) -> D::M {
+    let nb = geo.list();
     let mut g = D::M::ZERO_M;
     let ui = u[i];
     for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-        let (j, dx, _, _, f) = geom::<D>(nb, k);
+        let (j, dx, _, _, f) = geo.pair(i, k);
         g += (u[j] - ui).outer(dx * (f * vol[j]));
     }
     g
 }
 
 /// Computes the requested derived fields.
-pub fn derived<D: Dim>(
+pub fn derived<D: Dim, G: PairGeom<D>>(
     pr: &Params,
-    nb: &Neighbours,
+    geo: &G,
     vel: &[D::V],
     rho: &[f64],
     mass: &[f64],
     need: DerivedNeeds,
     out: &mut Derived<D>,
 ) {
+    let nb = geo.list();
     let n = vel.len();
     let vol: Vec<f64> = mass
         .par_iter()
@@ -242,7 +237,7 @@ pub fn derived<D: Dim>(
             let mut sv = vi * (vol[i] * pr.w0);
             let mut shepard = vol[i] * pr.w0;
             for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let (j, dx, _, w, f) = geom::<D>(nb, k);
+                let (j, dx, _, w, f) = geo.pair(i, k);
                 let vgw = dx * (f * vol[j]);
                 if need.corrected {
                     // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
@@ -292,7 +287,7 @@ pub fn derived<D: Dim>(
             .par_iter_mut()
             .enumerate()
             .for_each(|(i, g)| {
-                let raw = gradient::<D>(nb, i, sv, &vol);
+                let raw = gradient::<D, G>(geo, i, sv, &vol);
                 *g = if need.corrected_v {
                     raw.matmul(&m_inv[i])
                 } else {
@@ -440,14 +435,15 @@ pub fn cap_length<V: Vector>(v: V, cap: f64) -> V {
 }
 
 /// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`.
-pub fn forces<D: Dim>(
+pub fn forces<D: Dim, G: PairGeom<D>>(
     pr: &Params,
-    nb: &Neighbours,
+    geo: &G,
     inp: &ForceIn<'_, D>,
     acc: &mut [D::V],
     drho: &mut [f64],
     shift: &mut [D::V],
 ) {
+    let nb = geo.list();
     let eta2 = pr.eta2;
     let continuity = pr.density == DensityMode::Continuity && pr.continuity_on;
     let diffusion = pr.density == DensityMode::Continuity;
@@ -489,7 +485,7 @@ pub fn forces<D: Dim>(
                 let mut sh = D::V::ZERO;
                 let mut dr = 0.0;
                 for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                    let (j, dx, r, w, f) = geom::<D>(nb, k);
+                    let (j, dx, r, w, f) = geo.pair(i, k);
                     let mj = inp.mass[j];
                     let rhoj = inp.rho[j];
                     let dv = vi - inp.vel[j];

@@ -10,6 +10,7 @@ use crate::flow;
 use crate::kernel::Kernel;
 use crate::neighbours::{self, Grid, Neighbours};
 use crate::physics::{self, Derived, DerivedNeeds, ForceIn, Params};
+use crate::with_geom;
 
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -22,7 +23,10 @@ use tsph_sdk::{phase, DensityMode, Dim, Gradient, Scene, Vector};
 pub struct PhaseTimes {
     /// Sorting particles by cell (included in `neighbours`).
     pub sort: f64,
-    /// Sorting and neighbour lists.
+    /// Verlet list builds (included in `neighbours`).
+    #[serde(default)]
+    pub list_build: f64,
+    /// Sorting, neighbour lists and the per-step pair geometry.
     pub neighbours: f64,
     /// Summation density and EOS.
     pub density: f64,
@@ -90,6 +94,13 @@ pub struct Sim<D: Dim> {
     pub rates: Vec<Vec<f64>>,
     /// Neighbour list of the current positions.
     pub nb: Neighbours,
+    /// Store the pair geometry once per step (a closure reads it through its chunk view, and
+    /// the wall condition reads it) rather than computing it in each host pass
+    /// ([`neighbours::PairGeom`]).
+    pub store_geometry: bool,
+    /// `sph.pair_geometry = "auto"`: store it while the array is below
+    /// [`neighbours::STORE_LIMIT_BYTES`].
+    auto_geometry: bool,
     /// Positions at the last list build (Verlet reference).
     pub pos_ref: Vec<D::V>,
     /// Verlet skin (m).
@@ -340,6 +351,9 @@ impl<D: Dim> Sim<D> {
             fields_half: Vec::new(),
             rates: Vec::new(),
             nb: Neighbours::default(),
+            store_geometry: lay.walls.is_some()
+                || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
+            auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
             pos_ref: Vec::new(),
             skin,
             rebuilds: 0,
@@ -379,13 +393,18 @@ impl<D: Dim> Sim<D> {
         let n = self.n();
         let target = self.rho.clone();
         let mut sums = vec![0.0; n];
-        physics::summation_density::<D>(&self.pr, &self.nb, &vec![1.0; n], &mut sums);
+        let ones = vec![1.0; n];
+        with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+            physics::summation_density::<D, _>(&self.pr, g, &ones, &mut sums)
+        });
         for ((m, r), s) in self.mass.iter_mut().zip(&target).zip(&sums) {
             *m = r / s;
         }
         let mut rho = vec![0.0; n];
         for _ in 0..50 {
-            physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut rho);
+            with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+                physics::summation_density::<D, _>(&self.pr, g, &self.mass, &mut rho)
+            });
             let mut worst: f64 = 0.0;
             for i in 0..n {
                 let r = target[i] - rho[i];
@@ -444,6 +463,8 @@ impl<D: Dim> Sim<D> {
     /// Attaches a closure: checks its requirements, allocates its fields and adds its needs.
     pub fn attach(&mut self, inst: Instance) -> Result<(), String> {
         inst.check_requirements(&self.scene)?;
+        // The closure's chunk view carries the stored geometry.
+        self.store_geometry = true;
         let n = self.n();
         let spec = &inst.spec;
         if spec.eddy_viscosity {
@@ -546,7 +567,8 @@ impl<D: Dim> Sim<D> {
             let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos);
             self.permute_all(&perm);
             self.wall_index = crate::walls::index(&self.kind);
-            self.times.sort += t0.elapsed().as_secs_f64();
+            let t1 = Instant::now();
+            self.times.sort += (t1 - t0).as_secs_f64();
             neighbours::build::<D>(
                 &self.grid,
                 &self.stencil,
@@ -557,9 +579,27 @@ impl<D: Dim> Sim<D> {
             );
             self.pos_ref.clone_from(&self.pos);
             self.rebuilds += 1;
+            self.times.list_build += t1.elapsed().as_secs_f64();
         }
-        neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
+        if self.stores_geometry() {
+            neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
+        } else {
+            self.nb.geom.clear();
+        }
         self.times.neighbours += t0.elapsed().as_secs_f64();
+    }
+
+    /// Whether this step's pair geometry is stored (see `store_geometry`). Under `auto` it is
+    /// computed only where that measured faster (docs/results/geometry): when the force loop is
+    /// the one host pass that reads it and the array exceeds [`neighbours::STORE_LIMIT_BYTES`].
+    /// With a second pass (δ-SPH's ∇ρ, a closure's derived fields, summation density) the
+    /// stored array wins or ties at every size measured.
+    pub fn stores_geometry(&self) -> bool {
+        let one_pass = !(self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v)
+            && self.pr.density != DensityMode::Summation;
+        self.store_geometry
+            || (self.auto_geometry
+                && (!one_pass || self.nb.pairs() * (D::D + 3) * 8 <= neighbours::STORE_LIMIT_BYTES))
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
@@ -570,7 +610,9 @@ impl<D: Dim> Sim<D> {
             if self.step == 0 && !self.initialised {
                 self.equilibrate_masses();
             }
-            physics::summation_density::<D>(&self.pr, &self.nb, &self.mass, &mut self.rho);
+            with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+                physics::summation_density::<D, _>(&self.pr, g, &self.mass, &mut self.rho)
+            });
         }
         let pr = &self.pr;
         self.p
@@ -582,15 +624,17 @@ impl<D: Dim> Sim<D> {
         self.times.density += (t1 - t0).as_secs_f64();
         let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
         if self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v {
-            physics::derived::<D>(
-                &self.pr,
-                &self.nb,
-                &self.vel,
-                &self.rho,
-                &self.mass,
-                self.needs,
-                &mut self.derived,
-            );
+            with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+                physics::derived::<D, _>(
+                    &self.pr,
+                    g,
+                    &self.vel,
+                    &self.rho,
+                    &self.mass,
+                    self.needs,
+                    &mut self.derived,
+                )
+            });
             passes += 1 + self.needs.grad_smoothed_v as u64;
         }
         self.times.derived_fields += t1.elapsed().as_secs_f64();
@@ -619,14 +663,16 @@ impl<D: Dim> Sim<D> {
                 kind: &self.kind,
                 body_force: self.body_force,
             };
-            physics::forces::<D>(
-                &self.pr,
-                &self.nb,
-                &fin,
-                &mut self.acc,
-                &mut self.drho,
-                &mut self.shift,
-            );
+            with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+                physics::forces::<D, _>(
+                    &self.pr,
+                    g,
+                    &fin,
+                    &mut self.acc,
+                    &mut self.drho,
+                    &mut self.shift,
+                )
+            });
         }
         self.times.forces += t2.elapsed().as_secs_f64();
         passes += self.closure_after_forces(info)?;

@@ -158,9 +158,9 @@ impl<D: Dim> Sim<D> {
             grad_v: true,
             ..Default::default()
         };
-        physics::derived::<D>(
-            &self.pr, &self.nb, &self.vel, &self.rho, &self.mass, need, &mut d,
-        );
+        crate::with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+            physics::derived::<D, _>(&self.pr, g, &self.vel, &self.rho, &self.mass, need, &mut d)
+        });
         let (mut z, mut em) = (0.0, 0.0);
         for i in (0..self.n()).filter(|&i| self.is_fluid(i)) {
             let g = d.grad_v[i];

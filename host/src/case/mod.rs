@@ -282,6 +282,20 @@ pub enum SummationMass {
     Uniform,
 }
 
+/// Where the host's pair passes get the pair geometry (`x_ij`, r, W, F); results are the same
+/// bits either way, only the speed differs.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PairGeometry {
+    /// `stored` while the array fits in cache (`neighbours::STORE_LIMIT_BYTES`) or a closure or
+    /// the walls read it; `computed` beyond.
+    Auto,
+    /// Computed once per step and stored (`dim + 3` f64 per listed pair).
+    Stored,
+    /// Computed by each pass from the positions (no per-pair array).
+    Computed,
+}
+
 /// Discretisation settings.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -290,6 +304,8 @@ pub struct Sph {
     pub scheme: String,
     /// Kernel family.
     pub kernel: KernelKind,
+    /// Stored or computed pair geometry (a speed trade only).
+    pub pair_geometry: PairGeometry,
     /// h / Δx.
     pub h_over_dx: f64,
     /// Artificial speed of sound c0 (m/s).
@@ -320,6 +336,7 @@ impl Default for Sph {
         Sph {
             scheme: "wcsph_kdk".into(),
             kernel: KernelKind::Quintic,
+            pair_geometry: PairGeometry::Auto,
             h_over_dx: 1.0,
             c0: 10.0,
             density: DensityMode::Continuity,

@@ -115,7 +115,9 @@ impl<D: Dim> Sim<D> {
             cell_start,
             &mut self.nb,
         );
-        neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
+        if self.stores_geometry() {
+            neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
+        }
         Ok(())
     }
 }

@@ -15,7 +15,16 @@ mod verlet;
 
 pub use geometry::update_geometry;
 pub use grid::{sort_by_cell, stencils, Grid, StencilCell};
+
+use crate::kernel::Kernel;
+use tsph_sdk::{Dim, Vector};
 pub use verlet::build;
+
+/// Under `sph.pair_geometry = "auto"`, the largest stored pair-geometry array when the force
+/// loop is its only reader (bytes); beyond it that pass computes the geometry. Measured in
+/// docs/results/geometry: plain WCSPH gains there from 51 MiB (2D 200²) and in 3D at 32³; with
+/// two readers (the default scheme's ∇ρ pass) storing wins or ties at every size.
+pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
@@ -50,10 +59,109 @@ pub struct ChunkBuf {
 }
 
 impl Neighbours {
+    /// Whether [`update_geometry`] has stored this step's geometry (else passes compute it).
+    pub fn has_geometry(&self) -> bool {
+        !self.geom.is_empty() || self.j.is_empty()
+    }
+
     /// Number of listed pairs (each unordered pair counted twice; includes the skin).
     pub fn pairs(&self) -> usize {
         self.j.len()
     }
+}
+
+/// Where a pass gets the geometry `(j, x_ij, r, W, F)` of entry `k` of particle `i`'s list:
+/// stored by [`update_geometry`] ([`Neighbours`] itself), or computed from the positions as
+/// the pass goes ([`Live`]). Both give the same bits; `Live` trades a kernel evaluation per pass
+/// for the memory traffic of the stored array (`dim + 3` f64 per pair, written once and read by
+/// every pass: in 3D this traffic, not arithmetic, bounds the step).
+pub trait PairGeom<D: Dim>: Sync {
+    /// The list.
+    fn list(&self) -> &Neighbours;
+    /// Entry `k` of particle `i`'s list.
+    fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64);
+}
+
+impl<D: Dim> PairGeom<D> for Neighbours {
+    #[inline(always)]
+    fn list(&self) -> &Neighbours {
+        self
+    }
+    #[inline(always)]
+    fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
+        let s = D::D + 3;
+        let g = &self.geom[k * s..k * s + s];
+        (
+            self.j[k] as usize,
+            D::V::from_slice_(g),
+            g[D::D],
+            g[D::D + 1],
+            g[D::D + 2],
+        )
+    }
+}
+
+/// The geometry computed from the current positions, pass by pass.
+pub struct Live<'a, D: Dim> {
+    nb: &'a Neighbours,
+    pos: &'a [D::V],
+    kernel: &'a Kernel,
+    table: [D::V; 27],
+    r2max: f64,
+}
+
+impl<'a, D: Dim> Live<'a, D> {
+    /// The view of `nb` at positions `pos`.
+    pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &'a Kernel, pos: &'a [D::V]) -> Self {
+        let mut table = [D::V::ZERO; 27];
+        for (c, t) in table.iter_mut().enumerate().take(3usize.pow(D::D as u32)) {
+            *t = grid::shift_of::<D>(grid, c as u8);
+        }
+        Live {
+            nb,
+            pos,
+            kernel,
+            table,
+            r2max: kernel.support * kernel.support,
+        }
+    }
+}
+
+impl<D: Dim> PairGeom<D> for Live<'_, D> {
+    #[inline(always)]
+    fn list(&self) -> &Neighbours {
+        self.nb
+    }
+    #[inline(always)]
+    fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
+        // The same operations as `update_geometry`, so the same bits.
+        let j = self.nb.j[k] as usize;
+        let d = self.pos[i] - self.pos[j] - self.table[self.nb.shift[k] as usize];
+        let r2 = d.norm2();
+        let r = r2.sqrt();
+        let (w, f) = if r2 < self.r2max {
+            self.kernel.eval(r)
+        } else {
+            (0.0, 0.0)
+        };
+        (j, d, r, w, f)
+    }
+}
+
+/// Runs `$body` with `$g` bound to the pass geometry: the stored array when `$nb` holds it,
+/// else a [`Live`] view at `$pos` (each arm is compiled for its own type).
+#[macro_export]
+macro_rules! with_geom {
+    ($nb:expr, $grid:expr, $kernel:expr, $pos:expr, |$g:ident| $body:expr) => {
+        if $nb.has_geometry() {
+            let $g = $nb;
+            $body
+        } else {
+            let live = $crate::neighbours::Live::new($nb, $grid, $kernel, $pos);
+            let $g = &live;
+            $body
+        }
+    };
 }
 
 #[cfg(test)]
