@@ -6,7 +6,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures), then the README block
+#                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -106,8 +106,8 @@ if [ -z "${SKIP_3D:-}" ]; then
   step lagrangian-3d $T compare cases/tgv3d-re400.toml --closure sph_epsilon --closure sph_alpha --closure sph_epsilon:continuity=momentum $NOSNAP --out $R/lagrangian-3d/re400 --force
   step lagrangian-3d $T compare cases/tgv3d.toml --closure sph_epsilon --closure sph_alpha $NOSNAP --out $R/lagrangian-3d/re1600 --force
 fi
-# Stored against computed pair geometry on the default cases (same bits, different speed): what
-# sets neighbours::STORE_LIMIT_BYTES. Short runs; the particle-steps/s column is the figure.
+# Stored against computed pair geometry on the shipped and the plain scheme (same bits, different
+# speed): what sets the `auto` rule (Sim::stores_geometry). Short runs; particle-steps/s is the figure.
 fresh geometry
 step geometry $T sweep cases/tgv2d.toml --set resolution=50,100,200 --set sph.pair_geometry=stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d --force
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=stored,computed --set t_end=0.5 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d --force
@@ -126,6 +126,9 @@ bench_closures() {
   done
 }
 step bench-closures bench_closures
+# PySPH 1.0b2 beside tsph on the same case and machine (installs PySPH into
+# benchmarks/pysph/.venv the first time, about 4 min; then about 3 min of runs).
+step peer env OUT=$R/peer TSPH_BIN=$T benchmarks/pysph/run.sh
 # Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
 # energy/spectrum files, drop the bulky state.
 find $R -name 'checkpoint.tsph' -delete -o -name '*.vtu' -delete -o -name '*.pvd' -delete

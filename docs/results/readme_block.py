@@ -300,14 +300,61 @@ def bench():
         return ""
     b = json.load(open(p))
     m = b["machine"]
-    body = [[r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
-             sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}']
-            for r in b["rows"]]
+    body = []
+    for r in b["rows"]:
+        c = r.get("ns_per_pair")
+        cost = ([f'{c["neighbours"]:.1f}', f'{c["derived"]:.1f}', f'{c["forces"]:.1f}'] if c
+                else ["–", "–", "–"])
+        geometry = "stored" if r.get("stored_geometry", True) else "computed"
+        body.append([r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
+                     sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}', geometry]
+                    + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
     return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']} --scale {b['scale']:g}`, median of "
             f"{b['repeat']} timings; {m['cpu']}, {m['logical_cpus']} logical CPUs, tsph "
-            f"{m['git_commit']}; plain WCSPH, one pair pass per step):\n\n" + table(
+            f"{m['git_commit']}; \"plain\": WCSPH with one pair pass per step, \"default case\": the shipped "
+            "cases' δ-SPH + shifting, two passes; ns per listed pair and step, wall time of all threads; "
+            "B/particle: what the state's arrays hold, `Sim::array_bytes`):\n\n" + table(
                 ["case", "threads", "particles", "particle-steps/s", "pair interactions/s",
-                 "neighbours/particle (incl. skin)"], body))
+                 "neighbours/particle (incl. skin)", "pair geometry", "ns/pair: list + geometry",
+                 "ns/pair: derived", "ns/pair: forces", "B/particle"], body))
+
+
+def geometry():
+    """Stored against computed pair geometry (same bits): what sets the `auto` rule."""
+    body = []
+    for case, what in (("tgv2d", "2D default"), ("tgv2d-plain", "2D plain"),
+                       ("tgv3d", "3D default"), ("tgv3d-plain", "3D plain")):
+        rs = rows(f"geometry/{case}/sweep.csv")
+        if not rs:
+            return ""
+        by = {}
+        for r in rs:
+            kv = dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
+            by.setdefault(kv["resolution"], {})[kv["sph.pair_geometry"]] = num(r, "particle_steps_per_s")
+        for res, v in by.items():
+            st, co = v.get("stored"), v.get("computed")
+            body.append([what, res, sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
+    return ("Pair geometry stored or computed per pass (`geometry/*/sweep.csv`, short runs, 2 threads; the "
+            "results are the same bits): particle-steps/s\n\n" + table(
+                ["case", "resolution", "stored", "computed", "computed ÷ stored"], body))
+
+
+def peer():
+    p = os.path.join(HERE, "peer/peer.json")
+    if not os.path.exists(p):
+        return ""
+    d = json.load(open(p))
+    body = []
+    for r in d["rows"]:
+        ratio = f'{r["tsph_speed_ratio"]:.1f}×' if "tsph_speed_ratio" in r else "–"
+        body.append([r["code"], r["scheme"], str(r["threads"]), str(r["steps"]), f'{r["seconds"]:.1f}',
+                     sci(r["particle_steps_per_second"]), ratio, pct(r["kinetic_energy_error"]),
+                     pct(r["decay_rate_error"])])
+    return (f"tsph beside PySPH 1.0b2 on the same 2D Taylor–Green case, run in one go by "
+            f"`benchmarks/pysph/run.sh` (`peer/peer.json`; {d['case']}; {d['machine']['cpu']}, "
+            f"{d['machine']['logical_cpus']} logical CPUs):\n\n" + table(
+                ["code", "scheme", "threads", "steps", "wall s", "particle-steps/s", "tsph ÷ this",
+                 "E(t_f) error", "decay-rate error"], body))
 
 
 def bench_closures():
@@ -473,7 +520,9 @@ def block():
         channel(),
         channel_glm(),
         lagrangian(),
+        peer(),
         bench(),
+        geometry(),
         bench_closures(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"

@@ -31,16 +31,37 @@ pub struct BenchRow {
     pub passes: u64,
     /// Share of time in neighbour search.
     pub neighbour_share: f64,
+    /// Wall time per listed pair and step of each pass (ns, all threads together): the list
+    /// and its geometry, the derived fields, the host's force loop, the closure's pair stages.
+    pub ns_per_pair: PassCost,
+    /// Bytes per particle the state's arrays hold ([`Sim::array_bytes`]; the run's peak
+    /// resident memory is in its `summary.json`).
+    pub bytes_per_particle: f64,
+    /// Whether the pair geometry was stored (`sph.pair_geometry`).
+    pub stored_geometry: bool,
 }
 
-fn case_text(dim: u32, res: u64, closure: Option<&str>) -> String {
+/// ns per listed pair and step, by pass.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct PassCost {
+    pub neighbours: f64,
+    pub derived: f64,
+    pub forces: f64,
+    pub closure: f64,
+}
+
+/// The bench case: plain WCSPH (the defaults of the case format), or with `default_scheme` the
+/// shipped cases' scheme (δ-SPH 0.1, shifting 0.5, a 0.1 Δx start perturbation:
+/// `cases/tgv2d.toml`, `cases/tgv3d.toml`).
+fn case_text(dim: u32, res: u64, closure: Option<&str>, default_scheme: bool) -> String {
     let flow = if dim == 2 {
         "[flow]\nkind = \"taylor_green_2d\"\nreynolds = 100.0\n"
     } else {
         "[flow]\nkind = \"taylor_green_3d\"\nreynolds = 1600.0\n"
     };
     let mut s = format!(
-        "dimension = {dim}\nresolution = {res}\nt_end = 1.0\n{flow}[output]\nsnapshots = false\n"
+        "dimension = {dim}\nresolution = {res}\nt_end = 1.0\nseed = 1\n{flow}{}[output]\nsnapshots = false\n",
+        if default_scheme { "perturbation = 0.1\n[sph]\ndelta_sph = 0.1\nshifting = 0.5\n" } else { "" }
     );
     if let Some(c) = closure {
         // The plugin's own defaults: bench works for any closure, not only mixing-length ones.
@@ -99,6 +120,8 @@ fn measure<D: Dim>(
         }
         let s = t0.elapsed().as_secs_f64();
         let n = sim.n();
+        let per_pair = 1e9 / (steps as f64 * sim.nb.pairs().max(1) as f64);
+        let t = &sim.times;
         Ok(BenchRow {
             case: label.into(),
             threads,
@@ -110,6 +133,14 @@ fn measure<D: Dim>(
             neighbours_per_particle: sim.nb.pairs() as f64 / n as f64,
             passes: sim.pair_passes,
             neighbour_share: sim.times.neighbours / s,
+            ns_per_pair: PassCost {
+                neighbours: t.neighbours * per_pair,
+                derived: t.derived_fields * per_pair,
+                forces: t.forces * per_pair,
+                closure: t.closure_pair * per_pair,
+            },
+            bytes_per_particle: sim.array_bytes() as f64 / n as f64,
+            stored_geometry: sim.stores_geometry(),
         })
     })
 }
@@ -144,16 +175,18 @@ pub fn run(
     mut report: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, String> {
     let name = plugin.map(|p| p.info.name.as_str());
-    let cfgs: [(&str, u32, u64, u64); 4] = [
-        ("tgv2d 50^2 (PySPH case)", 2, 50, 400),
-        ("tgv2d 100^2", 2, 100, 100),
-        ("tgv2d 200^2", 2, 200, 25),
-        ("tgv3d 32^3", 3, 32, 8),
+    let cfgs: [(&str, u32, u64, u64, bool); 6] = [
+        ("tgv2d 50^2 plain", 2, 50, 400, false),
+        ("tgv2d 50^2 default case", 2, 50, 400, true),
+        ("tgv2d 100^2 plain", 2, 100, 100, false),
+        ("tgv2d 200^2 plain", 2, 200, 25, false),
+        ("tgv3d 32^3 plain", 3, 32, 8, false),
+        ("tgv3d 32^3 default case", 3, 32, 8, true),
     ];
     let mut rows = Vec::new();
-    for (label, dim, res, steps) in cfgs {
+    for (label, dim, res, steps, default_scheme) in cfgs {
         let steps = ((steps as f64 * scale).round() as u64).max(1);
-        let text = case_text(dim, res, name);
+        let text = case_text(dim, res, name, default_scheme);
         for threads in [1, 2] {
             let mut runs = Vec::new();
             for _ in 0..repeat.max(1) {

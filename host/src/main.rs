@@ -336,7 +336,7 @@ fn cmd_bench(
         None => None,
     };
     println!(
-        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}",
+        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}  {:>31} {:>7}",
         "case",
         "thr",
         "particles",
@@ -346,11 +346,14 @@ fn cmd_bench(
         "pair-int/s",
         "nbrs",
         "passes",
-        "nbr%"
+        "nbr%",
+        "ns/pair: nbrs derived force cl.",
+        "B/part"
     );
     let r = tsph::bench::run(scale, repeat, plugin.as_ref(), |r| {
+        let c = &r.ns_per_pair;
         println!(
-            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%",
+            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
             r.case,
             r.threads,
             r.particles,
@@ -360,7 +363,13 @@ fn cmd_bench(
             r.pair_interactions_per_second,
             r.neighbours_per_particle,
             r.passes,
-            100.0 * r.neighbour_share
+            100.0 * r.neighbour_share,
+            c.neighbours,
+            c.derived,
+            c.forces,
+            c.closure,
+            r.bytes_per_particle,
+            if r.stored_geometry { "" } else { " (geometry computed)" }
         );
     });
     match r {

@@ -589,17 +589,67 @@ impl<D: Dim> Sim<D> {
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
 
+    /// Bytes the state's arrays use (lengths: particles, fields, the list and its geometry,
+    /// the list build's buffers), what `tsph bench` reports per particle. The process's peak
+    /// resident memory (`summary.json`) adds the binary, the plugin and the allocator's slack.
+    pub fn array_bytes(&self) -> usize {
+        fn b<T>(v: &Vec<T>) -> usize {
+            v.len() * std::mem::size_of::<T>()
+        }
+        let vectors = [
+            &self.pos,
+            &self.vel,
+            &self.vel_half,
+            &self.acc,
+            &self.shift,
+            &self.pos_ref,
+        ];
+        let scalars = [
+            &self.rho,
+            &self.rho_half,
+            &self.p,
+            &self.mass,
+            &self.drho,
+            &self.nu_t,
+        ];
+        let fields: usize = [&self.fields, &self.fields_half, &self.rates]
+            .iter()
+            .flat_map(|f| f.iter())
+            .map(b)
+            .sum();
+        let d = &self.derived;
+        let derived =
+            b(&d.grad_v) + b(&d.smoothed_v) + b(&d.grad_smoothed_v) + b(&d.grad_rho) + b(&d.m_inv);
+        let nb = &self.nb;
+        let list = b(&nb.start)
+            + b(&nb.j)
+            + b(&nb.geom)
+            + b(&nb.shift)
+            + b(&nb.cell_start)
+            + nb.buffer_bytes();
+        vectors.iter().map(|v| b(v)).sum::<usize>()
+            + scalars.iter().map(|v| b(v)).sum::<usize>()
+            + b(&self.id)
+            + b(&self.kind)
+            + fields
+            + derived
+            + list
+    }
+
     /// Whether this step's pair geometry is stored (see `store_geometry`). Under `auto` it is
     /// computed only where that measured faster (docs/results/geometry): when the force loop is
     /// the one host pass that reads it and the array exceeds [`neighbours::STORE_LIMIT_BYTES`].
     /// With a second pass (δ-SPH's ∇ρ, a closure's derived fields, summation density) the
-    /// stored array wins or ties at every size measured.
+    /// stored array wins or ties at every size measured, up to [`neighbours::STORE_MAX_BYTES`]
+    /// where memory decides.
     pub fn stores_geometry(&self) -> bool {
         let one_pass = !(self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v)
             && self.pr.density != DensityMode::Summation;
+        let bytes = self.nb.pairs() * (D::D + 3) * 8;
         self.store_geometry
             || (self.auto_geometry
-                && (!one_pass || self.nb.pairs() * (D::D + 3) * 8 <= neighbours::STORE_LIMIT_BYTES))
+                && bytes <= neighbours::STORE_MAX_BYTES
+                && (!one_pass || bytes <= neighbours::STORE_LIMIT_BYTES))
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).

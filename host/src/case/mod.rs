@@ -453,7 +453,8 @@ pub struct LoadedCase {
     pub effective_toml: String,
 }
 
-/// Largest particle count accepted (memory grows ~1.5 kB per particle in 3D).
+/// Largest particle count accepted (beyond 4 GiB of pair geometry it is computed, not stored:
+/// the state then holds about 1.4 kB per particle in 3D and 0.45 kB in 2D, `tsph bench`).
 pub const MAX_PARTICLES: u64 = 50_000_000;
 
 #[cfg(test)]

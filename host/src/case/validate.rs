@@ -162,7 +162,8 @@ fn validate_shape(c: &Case) -> Result<(), String> {
     }
     let n = (res as f64).powi(c.dimension as i32);
     if n > MAX_PARTICLES as f64 {
-        let bytes = n * if c.dimension == 3 { 1500.0 } else { 700.0 };
+        // The state's arrays with the pair geometry computed (`tsph bench`, B/particle).
+        let bytes = n * if c.dimension == 3 { 1400.0 } else { 450.0 };
         return Err(format!(
             "key `resolution` = {res} gives {n:.3e} particles, which would need about {:.0} GiB; the limit is {MAX_PARTICLES} particles",
             bytes / (1u64 << 30) as f64

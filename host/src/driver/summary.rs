@@ -208,6 +208,7 @@ impl<D: Dim> Driver<'_, D> {
             _ => None,
         };
         let per_second = |x: f64| if wall > 0.0 { x / wall } else { 0.0 };
+        let peak = crate::io::process_memory("VmHWM:");
         Summary {
             case: case.name.clone(),
             case_file: lc.path.display().to_string(),
@@ -231,6 +232,8 @@ impl<D: Dim> Driver<'_, D> {
             pairs_per_step: sim.nb.pairs(),
             pair_passes_per_step: sim.pair_passes,
             neighbour_rebuilds: sim.rebuilds,
+            peak_rss_bytes: peak,
+            peak_rss_bytes_per_particle: peak.map(|b| b as f64 / n),
             phase_seconds: sim.times.clone(),
             errors,
             reference_unreadable,

@@ -29,3 +29,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     })();
     r.map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
+
+/// A memory figure of this process from `/proc/self/status` in bytes (`VmHWM`: peak resident
+/// set; `VmRSS`: current), where the platform has it.
+pub fn process_memory(key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

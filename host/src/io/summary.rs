@@ -72,6 +72,11 @@ pub struct Summary {
     pub pairs_per_step: usize,
     pub pair_passes_per_step: u64,
     pub neighbour_rebuilds: u64,
+    /// Peak resident memory of the process (Linux `VmHWM`), and per particle.
+    #[serde(default)]
+    pub peak_rss_bytes: Option<u64>,
+    #[serde(default)]
+    pub peak_rss_bytes_per_particle: Option<f64>,
     pub phase_seconds: PhaseTimes,
     /// The flow's errors and those against the case's reference (complete runs only).
     #[serde(with = "nan_as_null")]

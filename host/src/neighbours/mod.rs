@@ -26,6 +26,12 @@ pub use verlet::build;
 /// two readers (the default scheme's ∇ρ pass) storing wins or ties at every size.
 pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 
+/// Under `auto`, the largest stored pair-geometry array whatever the passes (bytes): 48 B per
+/// listed pair in 3D (~155 pairs per particle with the default skin) is 7.4 kB per particle;
+/// `tsph bench` measures the state at 8.9 kB per particle stored and 1.4 kB computed
+/// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 14 GB computed.
+pub const STORE_MAX_BYTES: usize = 4 << 30;
+
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
 
@@ -59,6 +65,16 @@ pub struct ChunkBuf {
 }
 
 impl Neighbours {
+    /// Bytes held by the list build's per-chunk buffers and scratch (kept between builds).
+    pub fn buffer_bytes(&self) -> usize {
+        let bufs: usize = self
+            .bufs
+            .iter()
+            .map(|b| b.counts.len() * 4 + b.j.len() * 4 + b.shift.len())
+            .sum();
+        bufs + (self.lower.len() + self.cursor.len()) * 4
+    }
+
     /// Whether [`update_geometry`] has stored this step's geometry (else passes compute it).
     pub fn has_geometry(&self) -> bool {
         !self.geom.is_empty() || self.j.is_empty()

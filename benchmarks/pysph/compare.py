@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""Reads what benchmarks/pysph/run.sh left in OUT and writes OUT/peer.json and OUT/peer.md.
+
+    compare.py OUT SCHEME [SCHEME ...]
+
+For each PySPH scheme: solver wall time (its `.info` file's `cpu_time`, else the log's "Run
+took", else the process wall time), particle-steps/s = 2500 × steps / that time with steps =
+ceil(t_f / dt), dt = 0.25 h/(c0 + U) as the example sets it (h = Δx = 1/50, c0 = 10, U = 1:
+4400 steps), and from its `results.npz` the kinetic energy against the exact one: the error at
+t_f and the decay rate (a least-squares fit of ln E against t over all dumps, relative to the
+exact rate 2b = −16π²/Re). tsph's figures come from its summary.json, whose `kinetic_energy`
+and `decay_rate` errors are the same two measures.
+"""
+import json
+import math
+import os
+import platform
+import re
+import sys
+
+import numpy as np
+
+N, TF, RE = 2500, 2.0, 100.0
+DT = 0.25 * (1.0 / 50) / (10.0 + 1.0)
+STEPS = math.ceil(TF / DT - 1e-9)
+
+
+def solve_seconds(d, scheme):
+    info = os.path.join(d, "taylor_green.info")
+    if os.path.exists(info):
+        with open(info) as f:
+            t = json.load(f).get("cpu_time")
+        if t:
+            return float(t), "info cpu_time"
+    log = d + ".log"
+    if os.path.exists(log):
+        m = re.findall(r"Run took:?\s*([0-9.]+)", open(log).read())
+        if m:
+            return float(m[-1]), "log"
+    t0, t1 = map(float, open(d + ".wall").read().split())
+    return t1 - t0, "process wall"
+
+
+def energy_errors(d):
+    r = np.load(os.path.join(d, "results.npz"))
+    t, ke, ke_ex = r["t"], r["ke"], r["ke_ex"]
+    rate = np.polyfit(t, np.log(ke), 1)[0]
+    return float(ke[-1] / ke_ex[-1] - 1.0), float(rate / (-16 * math.pi**2 / RE) - 1.0)
+
+
+def machine():
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "logical_cpus": os.cpu_count(), "os": platform.platform()}
+
+
+def main():
+    out, schemes = sys.argv[1], sys.argv[2:]
+    with open(os.path.join(out, "tsph", "summary.json")) as f:
+        s = json.load(f)
+    tsph = {
+        "code": "tsph",
+        "scheme": "wcsph_kdk (δ-SPH, shifting; cases/tgv2d.toml)",
+        "threads": s["threads"],
+        "particles": s["particles"],
+        "steps": s["steps"],
+        "seconds": s["wall_seconds"],
+        "particle_steps_per_second": s["particle_steps_per_second"],
+        "kinetic_energy_error": s["errors"]["kinetic_energy"],
+        "decay_rate_error": s["errors"]["decay_rate"],
+    }
+    rows = [tsph]
+    for sc in schemes:
+        d = os.path.join(out, f"pysph-{sc}")
+        secs, src = solve_seconds(d, sc)
+        try:
+            ke, rate = energy_errors(d)
+        except (OSError, KeyError) as e:
+            ke, rate = float("nan"), float("nan")
+            print(f"compare.py: pysph {sc}: no energy history ({e})", file=sys.stderr)
+        rows.append({
+            "code": "PySPH 1.0b2",
+            "scheme": sc,
+            "threads": int(os.environ.get("THREADS", "2")),
+            "particles": N,
+            "steps": STEPS,
+            "seconds": secs,
+            "seconds_from": src,
+            "particle_steps_per_second": N * STEPS / secs,
+            "kinetic_energy_error": ke,
+            "decay_rate_error": rate,
+        })
+    fastest = max(rows[1:], key=lambda r: r["particle_steps_per_second"]) if schemes else None
+    for r in rows[1:]:
+        r["tsph_speed_ratio"] = tsph["particle_steps_per_second"] / r["particle_steps_per_second"]
+    doc = {"machine": machine(), "case": "2D Taylor–Green, Re 100, 50², t_f 2, perturbation 0.1",
+           "rows": rows, "fastest_peer": fastest and fastest["scheme"]}
+    with open(os.path.join(out, "peer.json"), "w") as f:
+        json.dump(doc, f, indent=1)
+    md = ["| code | scheme | threads | steps | solve s | particle-steps/s | tsph ÷ this | E(t_f)/E_exact − 1 | decay-rate error |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ratio = f"{r['tsph_speed_ratio']:.1f}×" if "tsph_speed_ratio" in r else "1"
+        md.append(f"| {r['code']} | {r['scheme']} | {r['threads']} | {r['steps']} | {r['seconds']:.2f} | "
+                  f"{r['particle_steps_per_second']:.3g} | {ratio} | {r['kinetic_energy_error']:+.3f} | "
+                  f"{r['decay_rate_error']:+.3f} |")
+    md.append("")
+    md.append(f"Machine: {doc['machine']['cpu']}, {doc['machine']['logical_cpus']} logical CPUs. "
+              "Written by benchmarks/pysph/compare.py from the runs of benchmarks/pysph/run.sh.")
+    text = "\n".join(md) + "\n"
+    with open(os.path.join(out, "peer.md"), "w") as f:
+        f.write(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
