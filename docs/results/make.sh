@@ -116,6 +116,9 @@ step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair
 fresh bench
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
+  $T bench --scaling --repeat 3 --json $R/bench/scaling.json | tee $R/bench/scaling.txt
+  # The plugin boundary: eddy_viscosity from its .so against the same crate linked in-process.
+  cargo bench -p tsph-tests --bench boundary
 }
 step bench bench
 # The closures' cost against the same plain case (scale 1, median of 3), in one run.

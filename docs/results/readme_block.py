@@ -319,6 +319,34 @@ def bench():
                  "ns/pair: derived", "ns/pair: forces", "B/particle"], body))
 
 
+def scaling():
+    p = os.path.join(HERE, "bench/scaling.json")
+    if not os.path.exists(p):
+        return ""
+    b = json.load(open(p))
+    body, first = [], {}
+    for r in b["rows"]:
+        dim = r["case"][:5]
+        ns = 1e9 / r["particle_steps_per_second"]
+        first.setdefault(dim, ns)
+        body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"]), f"{ns:.0f}",
+                     f"{ns / first[dim]:.2f}", "stored" if r.get("stored_geometry", True) else "computed",
+                     f'{r["bytes_per_particle"]:.0f}'])
+    text = ("Cost per particle-step against N (`bench/scaling.json`: `tsph bench --scaling --repeat "
+            f"{b['repeat']}`, plain WCSPH, 2 threads):\n\n" + table(
+                ["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
+                 "pair geometry", "B/particle"], body))
+    q = os.path.join(HERE, "bench/boundary.json")
+    if os.path.exists(q):
+        d = json.load(open(q))
+        c, w = d["closure_phase_seconds"], d["wall_seconds"]
+        text += (f"\n\nThe plugin boundary (`bench/boundary.json`: `cargo bench -p tsph-tests --bench boundary`, "
+                 f"eddy_viscosity on {d['case']}, median of {d['repeat']}): the closure's phases took "
+                 f"{c['plugin']:.3f} s from the `.so` and {c['linked']:.3f} s linked in-process "
+                 f"({c['ratio']:.3f}×); whole runs {w['plugin']:.2f} s and {w['linked']:.2f} s ({w['ratio']:.3f}×).")
+    return text
+
+
 def geometry():
     """Stored against computed pair geometry (same bits): what sets the `auto` rule."""
     body = []
@@ -522,6 +550,7 @@ def block():
         lagrangian(),
         peer(),
         bench(),
+        scaling(),
         geometry(),
         bench_closures(),
     ]

@@ -168,14 +168,19 @@ pub fn machine() -> serde_json::Value {
 
 /// Runs the benchmark set; `scale` multiplies the step counts, and each configuration is timed
 /// `repeat` times and reported by its median (one timing on a shared machine is noise).
+///
+/// With `scaling`, the set is plain WCSPH at about 10⁴, 10⁵ and 10⁶ particles in 2D and 3D on
+/// two threads instead (at least 12 timed steps each, so that list rebuilds are in the
+/// figure): the cost per particle-step should not depend on N.
 pub fn run(
     scale: f64,
     repeat: usize,
     plugin: Option<&Plugin>,
+    scaling: bool,
     mut report: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, String> {
     let name = plugin.map(|p| p.info.name.as_str());
-    let cfgs: [(&str, u32, u64, u64, bool); 6] = [
+    let standard: &[(&str, u32, u64, u64, bool)] = &[
         ("tgv2d 50^2 plain", 2, 50, 400, false),
         ("tgv2d 50^2 default case", 2, 50, 400, true),
         ("tgv2d 100^2 plain", 2, 100, 100, false),
@@ -183,11 +188,24 @@ pub fn run(
         ("tgv3d 32^3 plain", 3, 32, 8, false),
         ("tgv3d 32^3 default case", 3, 32, 8, true),
     ];
+    let sizes: &[(&str, u32, u64, u64, bool)] = &[
+        ("tgv2d 100^2 plain", 2, 100, 200, false),
+        ("tgv2d 316^2 plain", 2, 316, 24, false),
+        ("tgv2d 1000^2 plain", 2, 1000, 12, false),
+        ("tgv3d 22^3 plain", 3, 22, 100, false),
+        ("tgv3d 46^3 plain", 3, 46, 12, false),
+        ("tgv3d 100^3 plain", 3, 100, 12, false),
+    ];
+    let (cfgs, thread_counts): (_, &[usize]) = if scaling {
+        (sizes, &[2])
+    } else {
+        (standard, &[1, 2])
+    };
     let mut rows = Vec::new();
-    for (label, dim, res, steps, default_scheme) in cfgs {
+    for &(label, dim, res, steps, default_scheme) in cfgs {
         let steps = ((steps as f64 * scale).round() as u64).max(1);
         let text = case_text(dim, res, name, default_scheme);
-        for threads in [1, 2] {
+        for &threads in thread_counts {
             let mut runs = Vec::new();
             for _ in 0..repeat.max(1) {
                 runs.push(if dim == 2 {

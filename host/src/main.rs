@@ -141,6 +141,10 @@ enum Cmd {
         /// Extra plugin folder.
         #[arg(long = "plugin-dir")]
         plugin_dirs: Vec<PathBuf>,
+        /// Plain WCSPH at about 10⁴, 10⁵ and 10⁶ particles (2D and 3D, two threads) instead:
+        /// the cost per particle-step against N.
+        #[arg(long)]
+        scaling: bool,
     },
 }
 
@@ -221,7 +225,8 @@ fn main() -> ExitCode {
             repeat,
             json,
             plugin_dirs,
-        } => cmd_bench(scale, closure, repeat, json, plugin_dirs),
+            scaling,
+        } => cmd_bench(scale, closure, repeat, json, plugin_dirs, scaling),
     }
 }
 
@@ -319,6 +324,7 @@ fn cmd_bench(
     repeat: usize,
     json: Option<PathBuf>,
     plugin_dirs: Vec<PathBuf>,
+    scaling: bool,
 ) -> ExitCode {
     let machine = tsph::bench::machine();
     println!("machine: {machine}; median of {repeat} timings each");
@@ -350,7 +356,7 @@ fn cmd_bench(
         "ns/pair: nbrs derived force cl.",
         "B/part"
     );
-    let r = tsph::bench::run(scale, repeat, plugin.as_ref(), |r| {
+    let r = tsph::bench::run(scale, repeat, plugin.as_ref(), scaling, |r| {
         let c = &r.ns_per_pair;
         println!(
             "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
@@ -375,7 +381,7 @@ fn cmd_bench(
     match r {
         Ok(rows) => {
             if let Some(path) = json {
-                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "rows": rows});
+                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "scaling": scaling, "rows": rows});
                 let text = serde_json::to_string_pretty(&v).unwrap_or_default();
                 if let Err(e) = tsph::io::write_atomic(&path, text.as_bytes()) {
                     return fail(&e, 1);
