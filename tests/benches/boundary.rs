@@ -9,7 +9,6 @@
 
 use std::path::{Path, PathBuf};
 
-
 fn run(root: &Path, out: &Path, linked: bool) -> (f64, f64) {
     let opts = tsph::RunOptions {
         out: out.to_path_buf(),
