@@ -113,7 +113,8 @@ step geometry $T sweep cases/tgv2d.toml --set resolution=50,100,200 --set sph.pa
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=stored,computed --set t_end=0.5 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d --force
 step geometry $T sweep cases/tgv2d-plain.toml --set resolution=50,100,200 --set sph.pair_geometry=stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d-plain --force
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=stored,computed --set t_end=0.5 --set sph.delta_sph=0 --set sph.shifting=0 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d-plain --force
-fresh bench
+# bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
+if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/boundary.json; fi
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
   $T bench --scaling --repeat 3 --json $R/bench/scaling.json | tee $R/bench/scaling.txt
@@ -128,6 +129,7 @@ bench_closures() {
     $T bench --repeat 3 --closure $c --json $R/bench/closure-$c.json | tee $R/bench/closure-$c.txt
   done
 }
+if want bench-closures; then mkdir -p $R/bench; rm -f $R/bench/closure-*; fi
 step bench-closures bench_closures
 # PySPH 1.0b2 beside tsph on the same case and machine (installs PySPH into
 # benchmarks/pysph/.venv the first time, about 4 min; then about 3 min of runs).
