@@ -336,6 +336,15 @@ def scaling():
             f"{b['repeat']}`, plain WCSPH, 2 threads):\n\n" + table(
                 ["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
                  "pair geometry", "B/particle"], body))
+    big = [r for r in b["rows"] if r["case"].startswith("tgv3d") and r["particles"] >= 10**6]
+    p3 = os.path.join(HERE, "bench/bench.json")
+    stored = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
+        if os.path.exists(p3) else []
+    if big and stored:
+        text += (f"\n\nAt these bytes per particle a 10⁷-particle 3D case holds "
+                 f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry computed and "
+                 f"{1e7 * stored[0]['bytes_per_particle'] / 1e9:.0f} GB stored (the 32³ default case's "
+                 f"{stored[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     q = os.path.join(HERE, "bench/boundary.json")
     if os.path.exists(q):
         d = json.load(open(q))

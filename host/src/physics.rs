@@ -125,6 +125,13 @@ pub struct DerivedNeeds {
     pub grad_rho: bool,
 }
 
+impl DerivedNeeds {
+    /// Whether the derived-field pass runs at all (∇⟨u⟩ implies ⟨u⟩).
+    pub fn any(&self) -> bool {
+        self.grad_v || self.grad_rho || self.smoothed_v
+    }
+}
+
 /// Derived per-particle fields (empty when not needed).
 #[derive(Clone, Debug)]
 pub struct Derived<D: Dim> {

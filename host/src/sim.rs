@@ -643,8 +643,7 @@ impl<D: Dim> Sim<D> {
     /// stored array wins or ties at every size measured, up to [`neighbours::STORE_MAX_BYTES`]
     /// where memory decides.
     pub fn stores_geometry(&self) -> bool {
-        let one_pass = !(self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v)
-            && self.pr.density != DensityMode::Summation;
+        let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
         let bytes = self.nb.pairs() * (D::D + 3) * 8;
         self.store_geometry
             || (self.auto_geometry
@@ -673,7 +672,7 @@ impl<D: Dim> Sim<D> {
         let t1 = Instant::now();
         self.times.density += (t1 - t0).as_secs_f64();
         let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
-        if self.needs.grad_v || self.needs.grad_rho || self.needs.smoothed_v {
+        if self.needs.any() {
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::derived::<D, _>(
                     &self.pr,

@@ -19,7 +19,7 @@
 //! one again and their rates are zero, so any scheme moves them rigidly with v_w.
 //! A wall with no fluid neighbour keeps p = p(ρ0), ρ0 and u_w = v_w.
 
-use crate::neighbours::Neighbours;
+use crate::neighbours::{Neighbours, PairGeom};
 use crate::physics::Params;
 use rayon::prelude::*;
 use tsph_sdk::{Dim, Vector};
@@ -62,7 +62,6 @@ pub fn update<D: Dim>(
     rho: &mut [f64],
     p: &mut [f64],
 ) {
-    let s = D::D + 3;
     let (vel_r, rho_r, p_r) = (&*vel, &*rho, &*p);
     let out: Vec<(f64, f64, D::V)> = walls
         .par_iter()
@@ -70,15 +69,14 @@ pub fn update<D: Dim>(
             let w = w as usize;
             let (mut sw, mut sp, mut sr, mut su) = (0.0, 0.0, D::V::ZERO, D::V::ZERO);
             for k in nb.start[w] as usize..nb.start[w + 1] as usize {
-                let j = nb.j[k] as usize;
-                let g = &nb.geom[k * s..k * s + s];
-                let wt = g[D::D + 1];
+                // Walls always store the geometry (`Sim::store_geometry`).
+                let (j, dx, _, wt, _) = PairGeom::<D>::pair(nb, w, k);
                 if kind[j] != FLUID || wt == 0.0 {
                     continue;
                 }
                 sw += wt;
                 sp += p_r[j] * wt;
-                sr += D::V::from_slice_(g) * (rho_r[j] * wt);
+                sr += dx * (rho_r[j] * wt);
                 su += vel_r[j] * wt;
             }
             let vw = wall_vel[w];

@@ -28,8 +28,8 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 
 /// Under `auto`, the largest stored pair-geometry array whatever the passes (bytes): 48 B per
 /// listed pair in 3D (~155 pairs per particle with the default skin) is 7.4 kB per particle;
-/// `tsph bench` measures the state at 8.9 kB per particle stored and 1.4 kB computed
-/// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 14 GB computed.
+/// `tsph bench` measures the state at 8.9 kB per particle stored and 1.3–1.4 kB computed
+/// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 13 GB computed.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
 
 /// Particles per parallel work item.
