@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-8x8-128, msph-start, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-sigma-3d, les-8x8-128, msph-start, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -48,6 +48,12 @@ step les $T compare cases/tgv2d-8x8.toml --closure none --closure msph --closure
 if [ -z "${SKIP_3D:-}" ]; then
   # σ is left out in 3D for time (each 32³ run takes 5–15 min here).
   step les $T compare cases/tgv3d-re400.toml --closure none --closure sps --closure sps:model=wale --closure delta_les --closure msph $NOSNAP --out $R/les/tgv3d-re400 --force
+fi
+# The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
+# in every 2D flow, so 3D is the only place it acts.
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh les-sigma-3d
+  step les-sigma-3d $T compare cases/tgv3d-re400.toml --closure sps:model=sigma $NOSNAP --out $R/les-sigma-3d --force
 fi
 # The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
 # about 1 h here and was not run; 256² would take about 5 h).

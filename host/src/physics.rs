@@ -93,12 +93,11 @@ pub fn summation_density<D: Dim, G: PairGeom<D>>(
     mass: &[f64],
     rho: &mut [f64],
 ) {
-    let nb = g.list();
     rho.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
         for (l, r) in out.iter_mut().enumerate() {
             let i = c * CHUNK + l;
             let mut s = mass[i] * pr.w0;
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+            for k in g.range(i) {
                 let (j, _, _, w, _) = g.pair(i, k);
                 s += mass[j] * w;
             }
@@ -173,10 +172,9 @@ fn correction<D: Dim>(m: D::M) -> D::M {
 /// `Σ_j V_j (u_j − u_i) ⊗ ∇W` for any per-particle vector field `u`.
 #[inline(always)]
 fn gradient<D: Dim, G: PairGeom<D>>(geo: &G, i: usize, u: &[D::V], vol: &[f64]) -> D::M {
-    let nb = geo.list();
     let mut g = D::M::ZERO_M;
     let ui = u[i];
-    for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+    for k in geo.range(i) {
         let (j, dx, _, _, f) = geo.pair(i, k);
         g += (u[j] - ui).outer(dx * (f * vol[j]));
     }
@@ -193,7 +191,6 @@ pub fn derived<D: Dim, G: PairGeom<D>>(
     need: DerivedNeeds,
     out: &mut Derived<D>,
 ) {
-    let nb = geo.list();
     let n = vel.len();
     let vol: Vec<f64> = mass
         .par_iter()
@@ -243,7 +240,7 @@ pub fn derived<D: Dim, G: PairGeom<D>>(
             let mut gr = D::V::ZERO;
             let mut sv = vi * (vol[i] * pr.w0);
             let mut shepard = vol[i] * pr.w0;
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+            for k in geo.range(i) {
                 let (j, dx, _, w, f) = geo.pair(i, k);
                 let vgw = dx * (f * vol[j]);
                 if need.corrected {
@@ -450,7 +447,6 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
     drho: &mut [f64],
     shift: &mut [D::V],
 ) {
-    let nb = geo.list();
     let eta2 = pr.eta2;
     let continuity = pr.density == DensityMode::Continuity && pr.continuity_on;
     let diffusion = pr.density == DensityMode::Continuity;
@@ -491,7 +487,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 let mut a = D::V::ZERO;
                 let mut sh = D::V::ZERO;
                 let mut dr = 0.0;
-                for k in nb.start[i] as usize..nb.start[i + 1] as usize {
+                for k in geo.range(i) {
                     let (j, dx, r, w, f) = geo.pair(i, k);
                     let mj = inp.mass[j];
                     let rhoj = inp.rho[j];

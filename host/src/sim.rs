@@ -584,7 +584,7 @@ impl<D: Dim> Sim<D> {
         if self.stores_geometry() {
             neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         } else {
-            self.nb.geom.clear();
+            self.nb.forget_geometry();
         }
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
@@ -644,7 +644,8 @@ impl<D: Dim> Sim<D> {
     /// where memory decides.
     pub fn stores_geometry(&self) -> bool {
         let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
-        let bytes = self.nb.pairs() * (D::D + 3) * 8;
+        // The geometry and the active list's indices, sized by the Verlet list.
+        let bytes = self.nb.pairs() * ((D::D + 3) * 8 + 4);
         self.store_geometry
             || (self.auto_geometry
                 && bytes <= neighbours::STORE_MAX_BYTES

@@ -68,7 +68,7 @@ pub fn update<D: Dim>(
         .map(|&w| {
             let w = w as usize;
             let (mut sw, mut sp, mut sr, mut su) = (0.0, 0.0, D::V::ZERO, D::V::ZERO);
-            for k in nb.start[w] as usize..nb.start[w + 1] as usize {
+            for k in PairGeom::<D>::range(nb, w) {
                 // Walls always store the geometry (`Sim::store_geometry`).
                 let (j, dx, _, wt, _) = PairGeom::<D>::pair(nb, w, k);
                 if kind[j] != FLUID || wt == 0.0 {

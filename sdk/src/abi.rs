@@ -66,9 +66,14 @@ pub struct ChunkIn<'a> {
     pub nu_t: RSlice<'a, f64>,
     /// Host acceleration (filled in the `post` and `dt` phases, empty otherwise), `n·dim`.
     pub acc: RSlice<'a, f64>,
-    /// CSR offsets into `nbr_j`, `n + 1`. The lists are Verlet lists: they may hold pairs in the
-    /// skin (r ≥ support) with W = F = 0, which contribute nothing to kernel-weighted sums.
+    /// First entry of each particle's neighbours in `nbr_j`, `n` (since SDK 0.5; before, CSR
+    /// offsets). A particle's neighbours are the entries `nbr_start[i]..nbr_end[i]`; the
+    /// lists of consecutive particles need not touch (the host leaves gaps where it dropped
+    /// pairs). The host passes the pairs within the kernel support; a closure must not rely on
+    /// it: a list may hold pairs with r ≥ support and W = F = 0, which add nothing to kernel sums.
     pub nbr_start: RSlice<'a, u32>,
+    /// One past the last entry of each particle's neighbours, `n` (since SDK 0.5).
+    pub nbr_end: RSlice<'a, u32>,
     /// Neighbour indices (self excluded).
     pub nbr_j: RSlice<'a, u32>,
     /// Per pair `dim + 3` values: `x_i − x_j` (minimum image), `r`, `W`, `F = (1/r) dW/dr`.

@@ -184,6 +184,7 @@ pub struct View<'a, D: Dim> {
     nu_t: &'a [f64],
     acc: &'a [D::V],
     nbr_start: &'a [u32],
+    nbr_end: &'a [u32],
     nbr_j: &'a [u32],
     nbr_geom: &'a [f64],
     grad_v: &'a [D::M],
@@ -214,6 +215,7 @@ impl<'a, D: Dim> View<'a, D> {
             nu_t: inp.nu_t.as_slice(),
             acc: cast(inp.acc.as_slice(), "acc")?,
             nbr_start: inp.nbr_start.as_slice(),
+            nbr_end: inp.nbr_end.as_slice(),
             nbr_j: inp.nbr_j.as_slice(),
             nbr_geom: inp.nbr_geom.as_slice(),
             grad_v: cast(inp.grad_v.as_slice(), "grad_v")?,
@@ -237,8 +239,11 @@ impl<'a, D: Dim> View<'a, D> {
             && v.rho.len() == n
             && v.p.len() == n
             && v.mass.len() == n
-            && v.nbr_start.len() == n + 1
+            && v.nbr_start.len() == n
+            && v.nbr_end.len() == n
             && v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3)
+            && v.nbr_start.iter().zip(v.nbr_end).all(|(&a, &b)| a <= b)
+            && v.nbr_end.iter().all(|&b| b as usize <= v.nbr_j.len())
             && v.fields.len() == ncomp.len()
             && v.fields.iter().all(|(s, c)| s.len() == n * c)
             && (v.kind.is_empty() || v.kind.len() == n)
@@ -422,10 +427,10 @@ impl<'a, D: Dim> Particle<'a, D> {
         let (s, c) = self.v.fields[k];
         sym_from(&s[self.i * c..(self.i + 1) * c], D::D)
     }
-    /// Number of listed neighbours (self excluded), including Verlet-skin pairs with W = 0.
+    /// Number of listed neighbours (self excluded); the host lists those within the support.
     #[inline(always)]
     pub fn neighbours(&self) -> usize {
-        (self.v.nbr_start[self.i + 1] - self.v.nbr_start[self.i]) as usize
+        (self.v.nbr_end[self.i] - self.v.nbr_start[self.i]) as usize
     }
     /// Step index.
     #[inline(always)]
@@ -743,7 +748,7 @@ impl<C: Closure> Adapter<C> {
             match phase {
                 phase::PRE => self.closure.pre(&pi, &mut o),
                 phase::PAIR => {
-                    let (a, b) = (view.nbr_start[i] as usize, view.nbr_start[i + 1] as usize);
+                    let (a, b) = (view.nbr_start[i] as usize, view.nbr_end[i] as usize);
                     let vi = view.vel[i];
                     for k in a..b {
                         let j = view.nbr_j[k] as usize;

@@ -152,12 +152,16 @@ pub fn run_phase_range<D: Dim>(
     })
 }
 
-/// The neighbour lists as the host's CSR arrays: offsets, indices, and per pair `x_ij, r, W, F`.
-fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec<f64>) {
-    let mut start = vec![0u32];
+/// The neighbour lists as the host's arrays: first entries, ends, indices, and per pair `x_ij,
+/// r, W, F`. Each list is followed by one unused entry, so that a closure reading
+/// `nbr_start[i + 1]` for the end of `i`'s list (the CSR of SDK ≤ 0.4) fails here as it would in
+/// the host, whose lists have gaps.
+fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<f64>) {
+    let (mut start, mut end) = (Vec::new(), Vec::new());
     let mut nbr_j = Vec::new();
     let mut geom = Vec::new();
     for l in nbr {
+        start.push(nbr_j.len() as u32);
         for &(j, dx, w, f) in l {
             nbr_j.push(j as u32);
             for c in 0..V::N {
@@ -167,9 +171,12 @@ fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec
             geom.push(w);
             geom.push(f);
         }
-        start.push(nbr_j.len() as u32);
+        end.push(nbr_j.len() as u32);
+        // The gap: a pair no list owns, with NaN geometry.
+        nbr_j.push(0);
+        geom.extend(std::iter::repeat_n(f64::NAN, V::N + 3));
     }
-    (start, nbr_j, geom)
+    (start, end, nbr_j, geom)
 }
 
 /// Builds the chunk arrays of `inp` as the host lays them out and hands them to `call`.
@@ -182,7 +189,7 @@ fn chunk_call<D: Dim>(
 ) -> Result<Outputs<D>, String> {
     let n = inp.id.len();
     let len = hi - lo;
-    let (start, nbr_j, geom) = csr(&inp.nbr);
+    let (start, end, nbr_j, geom) = csr(&inp.nbr);
     // The host passes flat f64 views of its vector and matrix arrays.
     let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
         bytemuck::cast_slice(&inp.pos),
@@ -233,6 +240,7 @@ fn chunk_call<D: Dim>(
         nu_t: RSlice::from_slice(&inp.nu_t),
         acc: RSlice::from_slice(acc_in),
         nbr_start: RSlice::from_slice(&start),
+        nbr_end: RSlice::from_slice(&end),
         nbr_j: RSlice::from_slice(&nbr_j),
         nbr_geom: RSlice::from_slice(&geom),
         grad_v: RSlice::from_slice(gv),

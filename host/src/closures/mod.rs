@@ -314,9 +314,11 @@ pub struct PhaseIn<'a> {
     pub nu_t: &'a [f64],
     /// Host acceleration (post/dt only).
     pub acc: &'a [f64],
-    /// CSR offsets.
+    /// First entry of each particle's active list.
     pub nbr_start: &'a [u32],
-    /// CSR indices.
+    /// One past its last entry.
+    pub nbr_end: &'a [u32],
+    /// Neighbour indices.
     pub nbr_j: &'a [u32],
     /// Pair geometry.
     pub nbr_geom: &'a [f64],
@@ -377,6 +379,7 @@ impl Instance {
             nu_t: RSlice::from_slice(inp.nu_t),
             acc: RSlice::from_slice(inp.acc),
             nbr_start: RSlice::from_slice(inp.nbr_start),
+            nbr_end: RSlice::from_slice(inp.nbr_end),
             nbr_j: RSlice::from_slice(inp.nbr_j),
             nbr_geom: RSlice::from_slice(inp.nbr_geom),
             grad_v: RSlice::from_slice(inp.grad_v),

@@ -1,4 +1,4 @@
-//! The per-step pair geometry of the listed pairs: `x_ij`, `r`, `W`, `F`.
+//! The per-step pair geometry of the pairs within the kernel support: `j`, `x_ij`, `r`, `W`, `F`.
 
 use super::grid::{shift_of, Grid};
 use super::{Neighbours, CHUNK};
@@ -6,48 +6,72 @@ use crate::kernel::Kernel;
 use rayon::prelude::*;
 use tsph_sdk::{Dim, Vector};
 
-/// Recomputes the pair geometry of every listed pair from the current positions: `x_ij` (the
-/// stored periodic image), `r`, and `W`, `F` (zero for pairs in the skin, r ≥ support).
+/// The periodic image offsets, indexed by the list's shift codes.
+pub(super) fn shift_table<D: Dim>(grid: &Grid) -> [D::V; 27] {
+    let mut table = [D::V::ZERO; 27];
+    for (c, t) in table.iter_mut().enumerate().take(3usize.pow(D::D as u32)) {
+        *t = shift_of::<D>(grid, c as u8);
+    }
+    table
+}
+
+/// Recomputes the geometry of every listed pair from the current positions and keeps those
+/// within the support (r < support) as the step's active list: for particle `i` the entries
+/// `astart[i]..aend[i]` of `aj` and of the geometry (`x_ij`, the stored periodic image, `r`,
+/// `W`, `F`), in the Verlet list's order, inside the Verlet list's own extent (each chunk of
+/// particles writes only its part of it, so the pass needs no count first; the skin leaves a
+/// gap after each chunk's last particle). The dropped pairs (the skin, a sixth to a quarter of
+/// the list) have W = F = 0, so every pass gives the same bits without them: each of their
+/// terms is a ±0 added to a sum that starts at +0.
 pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &mut Neighbours) {
     let n = pos.len();
     let stride = D::D + 3;
     let r2max = kernel.support * kernel.support;
-    let nchunks = n.div_ceil(CHUNK);
+    let table = shift_table::<D>(grid);
+    nb.astart.resize(n, 0);
+    nb.aend.resize(n, 0);
+    nb.aj.resize(nb.j.len(), 0);
     nb.geom.resize(nb.j.len() * stride, 0.0);
-    let table: Vec<D::V> = (0..(3u8.pow(D::D as u32)))
-        .map(|c| shift_of::<D>(grid, c))
-        .collect();
-    let mut work = Vec::with_capacity(nchunks);
-    let mut gs = &mut nb.geom[..];
-    for c in 0..nchunks {
-        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-        let len = (nb.start[b] - nb.start[a]) as usize;
-        let (g0, g1) = std::mem::take(&mut gs).split_at_mut(len * stride);
-        gs = g1;
-        work.push((a, b, g0));
-    }
     let (start, js, shifts) = (&nb.start, &nb.j, &nb.shift);
-    work.into_par_iter().for_each(|(a, b, g)| {
+    let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
+    let (mut j_rest, mut g_rest) = (&mut nb.aj[..], &mut nb.geom[..]);
+    let ranges = nb.astart.chunks_mut(CHUNK).zip(nb.aend.chunks_mut(CHUNK));
+    for (c, (s0, e0)) in ranges.enumerate() {
+        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        let len = (start[b] - start[a]) as usize;
+        let (j0, j1) = std::mem::take(&mut j_rest).split_at_mut(len);
+        let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * stride);
+        (j_rest, g_rest) = (j1, g1);
+        work.push((a, s0, e0, j0, g0));
+    }
+    work.into_par_iter().for_each(|(a, s0, e0, aj, g)| {
         let base = start[a] as usize;
-        for i in a..b {
+        let mut o = 0;
+        for l in 0..s0.len() {
+            let i = a + l;
             let xi = pos[i];
+            s0[l] = (base + o) as u32;
             for k in start[i] as usize..start[i + 1] as usize {
                 let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
                 let r2 = d.norm2();
-                let o = &mut g[(k - base) * stride..(k - base + 1) * stride];
-                for c in 0..D::D {
-                    o[c] = d.get(c);
+                if r2 >= r2max {
+                    continue;
                 }
+                // The same operations as `Live::pair`, so the same bits.
                 let r = r2.sqrt();
-                o[D::D] = r;
-                let (w, f) = if r2 < r2max {
-                    kernel.eval(r)
-                } else {
-                    (0.0, 0.0)
-                };
-                o[D::D + 1] = w;
-                o[D::D + 2] = f;
+                let (w, f) = kernel.eval(r);
+                aj[o] = js[k];
+                let out = &mut g[o * stride..(o + 1) * stride];
+                for c in 0..D::D {
+                    out[c] = d.get(c);
+                }
+                out[D::D] = r;
+                out[D::D + 1] = w;
+                out[D::D + 2] = f;
+                o += 1;
             }
+            e0[l] = (base + o) as u32;
         }
     });
+    nb.stored = true;
 }

@@ -1,9 +1,12 @@
 //! Cell-linked neighbour search in a periodic box.
 //!
-//! Each step the particles are counting-sorted by cell (so neighbours are close in memory), then a
-//! CSR list is built with the pair geometry the kernels need: `x_ij` (minimum image), `r`, `W`,
-//! `F`. Every pass of the step (density, derived fields, forces, closure phases) reuses it, so the
-//! kernel is evaluated once per pair per step.
+//! When some particle has moved half the Verlet skin the particles are counting-sorted by cell
+//! (so neighbours are close in memory) and a CSR Verlet list (radius support + skin) is built.
+//! Each step the pairs within the support are then kept with the geometry the kernels need:
+//! `x_ij` (minimum image), `r`, `W`, `F`. Every pass of the step (density, derived fields,
+//! forces, closure phases) reuses that active list, so the kernel is evaluated once per pair per
+//! step and no pass visits the skin; or, where the array would cost more than it saves, each
+//! pass computes the geometry of the Verlet list's pairs itself ([`Live`]).
 
 //!
 //! `grid.rs`: the periodic cell grid, the counting sort by cell and the stencils; `verlet.rs`:
@@ -35,17 +38,26 @@ pub const STORE_MAX_BYTES: usize = 4 << 30;
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
 
-/// The CSR neighbour list of one step, with per-pair geometry.
+/// The CSR Verlet list, and this step's active list (the pairs within the support) with their
+/// geometry.
 #[derive(Clone, Debug, Default)]
 pub struct Neighbours {
-    /// Offsets, `n + 1`.
+    /// Verlet list offsets, `n + 1`.
     pub start: Vec<u32>,
-    /// Neighbour indices (self excluded), in cell order.
+    /// Verlet list neighbour indices (self excluded, r < support + skin), in cell order.
     pub j: Vec<u32>,
-    /// Per pair `dim + 3` values: `x_ij`, `r`, `W`, `F` (W = F = 0 for pairs in the skin).
-    pub geom: Vec<f64>,
-    /// Per pair: periodic image code of j as seen from i.
+    /// Verlet list: periodic image code of j as seen from i.
     pub shift: Vec<u8>,
+    /// Active list: first entry of each particle, `n` (when the geometry is stored).
+    pub astart: Vec<u32>,
+    /// Active list: one past the last entry of each particle, `n`.
+    pub aend: Vec<u32>,
+    /// Active list neighbour indices (r < support), in the Verlet list's order.
+    pub aj: Vec<u32>,
+    /// Per active pair `dim + 3` values: `x_ij`, `r`, `W`, `F`.
+    pub geom: Vec<f64>,
+    /// Whether [`update_geometry`] has filled the active list for this step.
+    pub stored: bool,
     /// First particle of each cell, `ncells + 1` (after sorting).
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
@@ -77,12 +89,21 @@ impl Neighbours {
 
     /// Whether [`update_geometry`] has stored this step's geometry (else passes compute it).
     pub fn has_geometry(&self) -> bool {
-        !self.geom.is_empty() || self.j.is_empty()
+        self.stored || self.j.is_empty()
     }
 
     /// Number of listed pairs (each unordered pair counted twice; includes the skin).
     pub fn pairs(&self) -> usize {
         self.j.len()
+    }
+
+    /// Drops the stored geometry (the passes compute it from the positions).
+    pub fn forget_geometry(&mut self) {
+        self.stored = false;
+        self.geom.clear();
+        self.aj.clear();
+        self.astart.clear();
+        self.aend.clear();
     }
 }
 
@@ -92,23 +113,24 @@ impl Neighbours {
 /// for the memory traffic of the stored array (`dim + 3` f64 per pair, written once and read by
 /// every pass: in 3D this traffic, not arithmetic, bounds the step).
 pub trait PairGeom<D: Dim>: Sync {
-    /// The list.
-    fn list(&self) -> &Neighbours;
+    /// The entries `k` of particle `i`'s list: its active pairs (stored), or its Verlet list
+    /// (computed; the skin's pairs give W = F = 0).
+    fn range(&self, i: usize) -> std::ops::Range<usize>;
     /// Entry `k` of particle `i`'s list.
     fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64);
 }
 
 impl<D: Dim> PairGeom<D> for Neighbours {
     #[inline(always)]
-    fn list(&self) -> &Neighbours {
-        self
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.astart[i] as usize..self.aend[i] as usize
     }
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
         let s = D::D + 3;
         let g = &self.geom[k * s..k * s + s];
         (
-            self.j[k] as usize,
+            self.aj[k] as usize,
             D::V::from_slice_(g),
             g[D::D],
             g[D::D + 1],
@@ -129,15 +151,11 @@ pub struct Live<'a, D: Dim> {
 impl<'a, D: Dim> Live<'a, D> {
     /// The view of `nb` at positions `pos`.
     pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &'a Kernel, pos: &'a [D::V]) -> Self {
-        let mut table = [D::V::ZERO; 27];
-        for (c, t) in table.iter_mut().enumerate().take(3usize.pow(D::D as u32)) {
-            *t = grid::shift_of::<D>(grid, c as u8);
-        }
         Live {
             nb,
             pos,
             kernel,
-            table,
+            table: geometry::shift_table::<D>(grid),
             r2max: kernel.support * kernel.support,
         }
     }
@@ -145,8 +163,8 @@ impl<'a, D: Dim> Live<'a, D> {
 
 impl<D: Dim> PairGeom<D> for Live<'_, D> {
     #[inline(always)]
-    fn list(&self) -> &Neighbours {
-        self.nb
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.nb.start[i] as usize..self.nb.start[i + 1] as usize
     }
     #[inline(always)]
     fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
@@ -230,24 +248,30 @@ mod tests {
         update_geometry::<D>(&grid, &kernel, &sorted, &mut nb);
         let bf = brute(&grid, &sorted, kernel.support);
         let mut wraps = 0;
+        let (mut listed, mut active) = (0, 0);
         for i in 0..n {
-            // Pairs in the skin carry W = 0; the others must be exactly the brute-force set.
-            let mut got: Vec<u32> = (nb.start[i] as usize..nb.start[i + 1] as usize)
-                .filter(|&k| nb.geom[k * (D::D + 3) + D::D] < kernel.support)
-                .map(|k| nb.j[k])
-                .collect();
+            // The active list must be exactly the brute-force set, in the Verlet list's order.
+            let mut got: Vec<u32> = nb.aj[PairGeom::<D>::range(&nb, i)].to_vec();
+            let verlet: Vec<u32> = nb.j[nb.start[i] as usize..nb.start[i + 1] as usize].to_vec();
+            assert!(got.iter().all(|j| verlet.contains(j)));
+            listed += verlet.len();
+            active += got.len();
             got.sort();
             assert_eq!(got, bf[i], "particle {i}");
-            for k in nb.start[i] as usize..nb.start[i + 1] as usize {
-                let g = &nb.geom[k * (D::D + 3)..];
-                let j = nb.j[k] as usize;
+            for k in PairGeom::<D>::range(&nb, i) {
+                let (j, dx, r, w, _) = PairGeom::<D>::pair(&nb, i, k);
                 let raw = (sorted[i] - sorted[j]).norm();
-                if (raw - g[D::D]).abs() > 1e-12 {
+                if (raw - r).abs() > 1e-12 {
                     wraps += 1;
                 }
-                assert!((kernel.eval(g[D::D]).0 - g[D::D + 1]).abs() < 1e-14);
+                assert!((dx.norm() - r).abs() < 1e-14);
+                assert!((kernel.eval(r).0 - w).abs() < 1e-14);
             }
         }
+        assert!(
+            listed > active,
+            "the skin must hold pairs the active list drops"
+        );
         assert!(wraps > 0, "test must exercise the periodic wrap");
     }
 
