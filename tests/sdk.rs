@@ -85,7 +85,7 @@ fn a_later_pair_stage_reads_a_neighbours_earlier_stage_value() {
     let n = sim.n();
     let count: Vec<f64> = (0..n)
         .map(|i| {
-            (nb.start[i]..nb.start[i + 1])
+            (nb.astart[i]..nb.aend[i])
                 .filter(|&k| inside(k as usize))
                 .count() as f64
         })
@@ -93,9 +93,9 @@ fn a_later_pair_stage_reads_a_neighbours_earlier_stage_value() {
     assert!(count.iter().all(|&c| c > 10.0));
     assert_eq!(sim.fields[0], count);
     for i in 0..n {
-        let expect: f64 = (nb.start[i]..nb.start[i + 1])
+        let expect: f64 = (nb.astart[i]..nb.aend[i])
             .filter(|&k| inside(k as usize))
-            .map(|k| count[nb.j[k as usize] as usize])
+            .map(|k| count[nb.aj[k as usize] as usize])
             .sum();
         assert_eq!(sim.fields[1][i], expect, "particle {i}");
     }

@@ -319,6 +319,35 @@ def bench():
                  "ns/pair: derived", "ns/pair: forces", "B/particle"], body))
 
 
+def roofline():
+    """Each pass of the default scheme against this machine's roofline (`tsph bench`)."""
+    p = os.path.join(HERE, "bench/bench.json")
+    if not os.path.exists(p):
+        return ""
+    rl = json.load(open(p)).get("roofline")
+    if not rl:
+        return ""
+    m = rl["machine"]
+    body = []
+    for c in rl["cases"]:
+        for q in c["passes"]:
+            md = q["model"]
+            body.append([c["case"], q["pass"], f'{md["bytes"]:.1f}', f'{md["flops"]:.1f}', f'{md["divsqrt"]:.2f}',
+                         f'{q["memory_ns"]:.2f}', f'{q["compute_ns"]:.2f}', q["bound"],
+                         f'{q["measured_ns"]:.2f}', f'{q["ratio"]:.1f}×'])
+    far = max((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["ratio"])
+    far_case = next(c["case"] for c in rl["cases"] if far in c["passes"])
+    return ("Roofline (`bench/bench.json`, `roofline`; measured by `tsph bench` on 2 threads: triad "
+            f"{m['bandwidth_small'] / 1e9:.0f} / {m['bandwidth_medium'] / 1e9:.0f} / "
+            f"{m['bandwidth_large'] / 1e9:.0f} GB/s with 1 MiB / 64 MiB / 1.5 GiB of arrays, "
+            f"{m['flops'] / 1e9:.1f} Gflop/s of independent multiply–adds, {m['divsqrt'] / 1e9:.2f}·10⁹ "
+            "square roots or divisions/s; per listed pair, the operations counted in `host/src/roofline.rs`; "
+            "memory at the bandwidth matching the pass's working set; the geometry pass without the amortised "
+            f"list build). Furthest from its limit: {far['pass']} on {far_case}, {far['ratio']:.1f}×.\n\n" + table(
+                ["case", "pass", "B/pair", "flop/pair", "√ or ÷/pair", "memory limit ns", "compute limit ns",
+                 "bound", "measured ns", "measured ÷ limit"], body))
+
+
 def scaling():
     p = os.path.join(HERE, "bench/scaling.json")
     if not os.path.exists(p):
@@ -552,6 +581,7 @@ def block():
         les_2d(),
         les_8x8(),
         les_3d(),
+        re400("les-sigma-3d"),
         msph_start(),
         walls(),
         channel(),
@@ -559,6 +589,7 @@ def block():
         lagrangian(),
         peer(),
         bench(),
+        roofline(),
         scaling(),
         geometry(),
         bench_closures(),

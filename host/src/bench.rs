@@ -25,8 +25,12 @@ pub struct BenchRow {
     pub particle_steps_per_second: f64,
     /// Pair interactions per second (all passes).
     pub pair_interactions_per_second: f64,
-    /// Neighbour pairs per particle.
+    /// Dimension.
+    pub dimension: usize,
+    /// Listed (Verlet) neighbour pairs per particle.
     pub neighbours_per_particle: f64,
+    /// Of those, the pairs within the support (the active list the passes visit), at the end.
+    pub active_pairs_per_particle: f64,
     /// Pair passes per step.
     pub passes: u64,
     /// Share of time in neighbour search.
@@ -44,7 +48,10 @@ pub struct BenchRow {
 /// ns per listed pair and step, by pass.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct PassCost {
+    /// The list (sort and Verlet list build, amortised over the steps) and the geometry pass.
     pub neighbours: f64,
+    /// Of `neighbours`, the sort and list build.
+    pub rebuild: f64,
     pub derived: f64,
     pub forces: f64,
     pub closure: f64,
@@ -130,11 +137,14 @@ fn measure<D: Dim>(
             seconds: s,
             particle_steps_per_second: n as f64 * steps as f64 / s,
             pair_interactions_per_second: sim.pair_interactions as f64 / s,
+            dimension: D::D,
             neighbours_per_particle: sim.nb.pairs() as f64 / n as f64,
+            active_pairs_per_particle: sim.active_pairs() as f64 / n as f64,
             passes: sim.pair_passes,
             neighbour_share: sim.times.neighbours / s,
             ns_per_pair: PassCost {
                 neighbours: t.neighbours * per_pair,
+                rebuild: (t.sort + t.list_build) * per_pair,
                 derived: t.derived_fields * per_pair,
                 forces: t.forces * per_pair,
                 closure: t.closure_pair * per_pair,
@@ -221,4 +231,28 @@ pub fn run(
         }
     }
     Ok(rows)
+}
+
+/// The default-scheme rows on two threads against the roofline of this machine (measured on
+/// two threads; see [`crate::roofline`]): per case, each pass's model, limit and measured ns per
+/// listed pair (the geometry pass without the amortised list build).
+pub fn roofline(rows: &[BenchRow]) -> Result<serde_json::Value, String> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let m = pool.install(crate::roofline::machine);
+    let cases: Vec<serde_json::Value> = rows
+        .iter()
+        .filter(|r| r.threads == 2 && r.case.contains("default case"))
+        .map(|r| {
+            let c = &r.ns_per_pair;
+            let active = r.active_pairs_per_particle / r.neighbours_per_particle;
+            let pairs = r.neighbours_per_particle * r.particles as f64;
+            let measured = [c.neighbours - c.rebuild, c.derived, c.forces];
+            let passes = crate::roofline::limits(&m, r.dimension, active, pairs, measured);
+            serde_json::json!({"case": r.case, "active_fraction": active, "passes": passes})
+        })
+        .collect();
+    Ok(serde_json::json!({"machine": m, "cases": cases}))
 }

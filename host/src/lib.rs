@@ -12,6 +12,7 @@ pub mod kernel;
 pub mod neighbours;
 pub mod physics;
 pub mod report;
+pub mod roofline;
 pub mod scheme;
 pub mod sim;
 pub mod walls;

@@ -380,8 +380,19 @@ fn cmd_bench(
     });
     match r {
         Ok(rows) => {
+            let roofline = if scaling || closure.is_some() {
+                serde_json::Value::Null
+            } else {
+                match tsph::bench::roofline(&rows) {
+                    Ok(v) => {
+                        print_roofline(&v);
+                        v
+                    }
+                    Err(e) => return fail(&e, 1),
+                }
+            };
             if let Some(path) = json {
-                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "scaling": scaling, "rows": rows});
+                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "scaling": scaling, "rows": rows, "roofline": roofline});
                 let text = serde_json::to_string_pretty(&v).unwrap_or_default();
                 if let Err(e) = tsph::io::write_atomic(&path, text.as_bytes()) {
                     return fail(&e, 1);
@@ -390,6 +401,54 @@ fn cmd_bench(
             ExitCode::SUCCESS
         }
         Err(e) => fail(&e, 1),
+    }
+}
+
+/// The roofline table of `tsph bench` (see `tsph::roofline`).
+fn print_roofline(v: &serde_json::Value) {
+    let m = &v["machine"];
+    let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "roofline (2 threads): triad {:.1} / {:.1} / {:.1} GB/s (1 MiB / 64 MiB / 1.5 GiB), {:.2} Gflop/s, {:.2} G sqrt-or-div/s",
+        f("bandwidth_small") / 1e9,
+        f("bandwidth_medium") / 1e9,
+        f("bandwidth_large") / 1e9,
+        f("flops") / 1e9,
+        f("divsqrt") / 1e9
+    );
+    println!(
+        "{:<26} {:<9} {:>7} {:>7} {:>7} {:>10} {:>11} {:>9} {:>8} {:>9} {:>7}",
+        "case",
+        "pass",
+        "B/pair",
+        "flop",
+        "√,÷",
+        "memory ns",
+        "compute ns",
+        "limit ns",
+        "bound",
+        "measured",
+        "ratio"
+    );
+    for c in v["cases"].as_array().into_iter().flatten() {
+        for p in c["passes"].as_array().into_iter().flatten() {
+            let g = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
+            let md = |k: &str| p["model"][k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:<26} {:<9} {:>7.1} {:>7.1} {:>7.2} {:>10.2} {:>11.2} {:>9.2} {:>8} {:>9.2} {:>6.1}×",
+                c["case"].as_str().unwrap_or(""),
+                p["pass"].as_str().unwrap_or(""),
+                md("bytes"),
+                md("flops"),
+                md("divsqrt"),
+                g("memory_ns"),
+                g("compute_ns"),
+                g("limit_ns"),
+                p["bound"].as_str().unwrap_or(""),
+                g("measured_ns"),
+                g("ratio")
+            );
+        }
     }
 }
 

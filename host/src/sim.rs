@@ -636,6 +636,22 @@ impl<D: Dim> Sim<D> {
             + list
     }
 
+    /// Pairs within the support this step (the active list's length; counted from the
+    /// positions when the geometry is computed).
+    pub fn active_pairs(&self) -> usize {
+        use crate::neighbours::PairGeom;
+        let support = self.kernel.support;
+        with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+            (0..self.n())
+                .map(|i| {
+                    PairGeom::<D>::range(g, i)
+                        .filter(|&k| PairGeom::<D>::pair(g, i, k).2 < support)
+                        .count()
+                })
+                .sum()
+        })
+    }
+
     /// Whether this step's pair geometry is stored (see `store_geometry`). Under `auto` it is
     /// computed only where that measured faster (docs/results/geometry): when the force loop is
     /// the one host pass that reads it and the array exceeds [`neighbours::STORE_LIMIT_BYTES`].

@@ -54,10 +54,10 @@ pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &
             for k in start[i] as usize..start[i + 1] as usize {
                 let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
                 let r2 = d.norm2();
-                if r2 >= r2max {
-                    continue;
-                }
-                // The same operations as `Live::pair`, so the same bits.
+                // The same operations as `Live::pair`, so the same bits. Every pair is written
+                // at the cursor and the cursor moves on only for a pair within the support: no
+                // branch to mispredict on the skin's pairs, which lie scattered through the
+                // list (the slot is always inside the chunk's extent: o ≤ pairs seen so far).
                 let r = r2.sqrt();
                 let (w, f) = kernel.eval(r);
                 aj[o] = js[k];
@@ -68,7 +68,7 @@ pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &
                 out[D::D] = r;
                 out[D::D + 1] = w;
                 out[D::D + 2] = f;
-                o += 1;
+                o += (r2 < r2max) as usize;
             }
             e0[l] = (base + o) as u32;
         }

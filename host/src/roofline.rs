@@ -1,0 +1,268 @@
+//! A simple roofline for `tsph bench`: what this CPU can stream and compute on the bench's
+//! threads, and the least time each pass of the default scheme could take per pair by the
+//! bytes it moves, the flops it does and the divisions and square roots it needs.
+//!
+//! The machine side is measured here (a STREAM-like triad at three array sizes, independent
+//! multiply–add chains, independent square roots and divisions). The pass side is a count, by
+//! hand, of the operations in the source (`neighbours/geometry.rs`, `physics::derived`,
+//! `physics::forces`) for the default scheme (continuity, δ-SPH with the renormalised ∇ρ,
+//! Morris viscosity, shifting; no artificial viscosity); `pass_model` says where each count
+//! comes from. Gathered neighbour values (positions, ρ_j, m_j, u_j, ∇ρ_j) are taken as cache
+//! hits: particles are sorted by cell, so a particle's neighbours were read by its predecessor.
+
+use rayon::prelude::*;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// What the machine did on the bench's threads.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Machine {
+    /// Triad bandwidth (bytes/s; 24 B per element: two reads, one write) with all arrays
+    /// together 1 MiB (in the cores' L2), 64 MiB, and 1536 MiB (beyond the last-level cache).
+    pub bandwidth_small: f64,
+    /// As above, 64 MiB.
+    pub bandwidth_medium: f64,
+    /// As above, 1536 MiB.
+    pub bandwidth_large: f64,
+    /// Last-level cache as the OS reports it (bytes; 0 if unknown).
+    pub llc_bytes: usize,
+    /// Double-precision flops/s of independent multiply–add chains as this build compiles them
+    /// (the pair loops are scalar: their loads are gathers).
+    pub flops: f64,
+    /// Square roots or divisions per second, independent.
+    pub divsqrt: f64,
+}
+
+fn llc_bytes() -> usize {
+    let t = std::fs::read_to_string("/sys/devices/system/cpu/cpu0/cache/index3/size")
+        .unwrap_or_default();
+    let t = t.trim();
+    let (num, mul) = match t.strip_suffix('K') {
+        Some(k) => (k, 1 << 10),
+        None => match t.strip_suffix('M') {
+            Some(m) => (m, 1 << 20),
+            None => (t, 1),
+        },
+    };
+    num.parse::<usize>().map_or(0, |v| v * mul)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Triad `a = b + s c` over arrays of `total_bytes` together, in parallel chunks.
+fn triad(total_bytes: usize) -> f64 {
+    let n = total_bytes / 24;
+    let b = vec![1.0f64; n];
+    let c = vec![2.0f64; n];
+    let mut a = vec![0.0f64; n];
+    let reps = (4 * (1usize << 30) / total_bytes).clamp(3, 2000);
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t0 = Instant::now();
+        for r in 0..reps {
+            let s = black_box(0.5 + r as f64 * 1e-9);
+            a.par_chunks_mut(1 << 14)
+                .zip(b.par_chunks(1 << 14).zip(c.par_chunks(1 << 14)))
+                .for_each(|(a, (b, c))| {
+                    for ((x, y), z) in a.iter_mut().zip(b).zip(c) {
+                        *x = y + s * z;
+                    }
+                });
+        }
+        times.push(t0.elapsed().as_secs_f64() / reps as f64);
+        black_box(&a);
+    }
+    24.0 * n as f64 / median(times)
+}
+
+/// Flops/s of 16 independent `x = x·a + b` chains per thread (2 flops each).
+fn flop_rate() -> f64 {
+    const ITERS: usize = 20_000_000;
+    let threads = rayon::current_num_threads();
+    let t0 = Instant::now();
+    let s: f64 = (0..threads)
+        .into_par_iter()
+        .map(|t| {
+            let mut x = [0.0f64; 16];
+            for (k, v) in x.iter_mut().enumerate() {
+                *v = (t * 16 + k) as f64 * 1e-3;
+            }
+            let (a, b) = (black_box(0.999_999), black_box(1e-7));
+            for _ in 0..ITERS {
+                for v in x.iter_mut() {
+                    *v = *v * a + b;
+                }
+            }
+            x.iter().sum::<f64>()
+        })
+        .sum();
+    black_box(s);
+    (threads * ITERS * 16 * 2) as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// Square roots and divisions per second, 8 independent chains per thread.
+fn divsqrt_rate() -> f64 {
+    const ITERS: usize = 5_000_000;
+    let threads = rayon::current_num_threads();
+    let t0 = Instant::now();
+    let s: f64 = (0..threads)
+        .into_par_iter()
+        .map(|t| {
+            let mut x = [0.0f64; 8];
+            for (k, v) in x.iter_mut().enumerate() {
+                *v = 1.0 + (t * 8 + k) as f64;
+            }
+            let c = black_box(2.0);
+            for _ in 0..ITERS {
+                for v in x.iter_mut() {
+                    // One square root and one division per element and iteration.
+                    *v = (*v + c).sqrt() + c / *v;
+                }
+            }
+            x.iter().sum::<f64>()
+        })
+        .sum();
+    black_box(s);
+    (threads * ITERS * 8 * 2) as f64 / t0.elapsed().as_secs_f64()
+}
+
+/// Measures the machine on the current rayon pool's threads (a few seconds).
+pub fn machine() -> Machine {
+    Machine {
+        bandwidth_small: triad(1 << 20),
+        bandwidth_medium: triad(64 << 20),
+        bandwidth_large: triad(1536 << 20),
+        llc_bytes: llc_bytes(),
+        flops: flop_rate(),
+        divsqrt: divsqrt_rate(),
+    }
+}
+
+impl Machine {
+    /// The triad bandwidth that matches a working set of `bytes`.
+    fn bandwidth_for(&self, bytes: f64) -> f64 {
+        if bytes <= (4 << 20) as f64 {
+            self.bandwidth_small
+        } else if self.llc_bytes == 0 || bytes <= self.llc_bytes as f64 / 2.0 {
+            self.bandwidth_medium
+        } else {
+            self.bandwidth_large
+        }
+    }
+}
+
+/// Operations of one pass per listed pair.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct PassModel {
+    /// Bytes streamed from the pair arrays (read and written).
+    pub bytes: f64,
+    /// Flops (adds, multiplies, compares, max).
+    pub flops: f64,
+    /// Square roots and divisions.
+    pub divsqrt: f64,
+}
+
+/// The default scheme's passes in dimension `d` per listed pair, `active` the fraction of
+/// listed pairs within the support (the rest, the Verlet skin, only the geometry pass visits).
+pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
+    let d = d as f64;
+    let stored = (d + 3.0) * 8.0 + 4.0; // x_ij, r, W, F and the index j of an active pair
+    [
+        (
+            // Every listed pair (the write is branch-free, so the skin's pairs are evaluated
+            // too): read j and its image code (5 B); x_i − x_j − shift (2d), |·|² (2d − 1), the
+            // compare; √, q = r/h, the quintic's three clamped powers and both sums (27), one
+            // division (f'/q), the two prefactors (2). Only the active pairs' slots survive
+            // to memory (a skin pair's slot is rewritten by the next pair).
+            "geometry",
+            PassModel {
+                bytes: 5.0 + active * stored,
+                flops: 4.0 * d + 29.0,
+                divsqrt: 2.0,
+            },
+        ),
+        (
+            // Active pairs: read them; V_j F x_ij (d + 1), M += (−x_ij) ⊗ (2d²), ∇ρ (2d + 1).
+            "derived",
+            PassModel {
+                bytes: active * stored,
+                flops: active * (2.0 * d * d + 3.0 * d + 2.0),
+                divsqrt: 0.0,
+            },
+        ),
+        (
+            // Active pairs: read them; u_ij and F x_ij (2d), r² (1), continuity (2d), δ-SPH
+            // diffusion (3d + 6), pressure (5), u_ij·x_ij (2d − 1), Morris (9 + 2d), the
+            // pressure coefficient times ∇W (2d), shifting (6 + 2d): 14d + 26; divisions:
+            // p_j/ρ_j², m_j/ρ_j, Morris's two.
+            "forces",
+            PassModel {
+                bytes: active * stored,
+                flops: active * (14.0 * d + 26.0),
+                divsqrt: active * 4.0,
+            },
+        ),
+    ]
+}
+
+/// One pass against its limit.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PassLimit {
+    /// Pass.
+    pub pass: String,
+    /// The model.
+    pub model: PassModel,
+    /// Least ns per listed pair from the bytes (at the bandwidth matching the working set).
+    pub memory_ns: f64,
+    /// Least ns per listed pair from the flops and from the square roots and divisions,
+    /// added (they issue from the same ports on this kind of core).
+    pub compute_ns: f64,
+    /// The larger of the two: the roofline.
+    pub limit_ns: f64,
+    /// Which bounds it: "memory" or "compute".
+    pub bound: String,
+    /// Measured ns per listed pair.
+    pub measured_ns: f64,
+    /// Measured ÷ limit.
+    pub ratio: f64,
+}
+
+/// The default scheme's passes in dimension `d` against the roofline, from the measured ns
+/// per listed pair (`geometry`, `derived`, `forces`), the active fraction and the listed
+/// pairs' count (for the working set).
+pub fn limits(
+    m: &Machine,
+    d: usize,
+    active: f64,
+    pairs: f64,
+    measured: [f64; 3],
+) -> Vec<PassLimit> {
+    let bw = m.bandwidth_for(pairs * ((d as f64 + 3.0) * 8.0 + 9.0));
+    pass_model(d, active)
+        .iter()
+        .zip(measured)
+        .map(|(&(name, model), measured_ns)| {
+            let memory_ns = model.bytes / bw * 1e9;
+            let compute_ns = (model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
+            let limit_ns = memory_ns.max(compute_ns);
+            PassLimit {
+                pass: name.into(),
+                model,
+                memory_ns,
+                compute_ns,
+                limit_ns,
+                bound: if memory_ns >= compute_ns {
+                    "memory"
+                } else {
+                    "compute"
+                }
+                .into(),
+                measured_ns,
+                ratio: measured_ns / limit_ns,
+            }
+        })
+        .collect()
+}
