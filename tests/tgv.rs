@@ -184,12 +184,14 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
 /// the squared root, the skin test, the image shift).
 #[test]
 fn stored_and_computed_pair_geometry_give_the_same_bits() {
+    // auto: stored at these sizes, ∇ρ in its own pass; stored: ∇ρ fused into the geometry pass;
+    // computed: each pass evaluates the kernel over the whole Verlet list.
     for (case, sets) in [
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
         ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
     ] {
         let mut tables = Vec::new();
-        for mode in ["stored", "computed"] {
+        for mode in ["auto", "stored", "computed"] {
             let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
             let geometry = format!("sph.pair_geometry=\"{mode}\"");
             run_case(
@@ -208,8 +210,9 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
             tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
         }
         assert!(tables[0].lines().count() > 3, "{case}: too few rows");
+        assert_eq!(tables[0], tables[1], "{case}: fused and separate ∇ρ differ");
         assert_eq!(
-            tables[0], tables[1],
+            tables[1], tables[2],
             "{case}: stored and computed geometry differ"
         );
     }

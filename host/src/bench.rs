@@ -43,6 +43,9 @@ pub struct BenchRow {
     pub bytes_per_particle: f64,
     /// Whether the pair geometry was stored (`sph.pair_geometry`).
     pub stored_geometry: bool,
+    /// Whether the derived fields were computed inside the geometry pass (`ns_per_pair`'s
+    /// `neighbours` then holds both, `derived` nothing).
+    pub fused_derived: bool,
 }
 
 /// ns per listed pair and step, by pass.
@@ -151,6 +154,7 @@ fn measure<D: Dim>(
             },
             bytes_per_particle: sim.array_bytes() as f64 / n as f64,
             stored_geometry: sim.stores_geometry(),
+            fused_derived: sim.fuses_derived(),
         })
     })
 }
@@ -250,7 +254,8 @@ pub fn roofline(rows: &[BenchRow]) -> Result<serde_json::Value, String> {
             let active = r.active_pairs_per_particle / r.neighbours_per_particle;
             let pairs = r.neighbours_per_particle * r.particles as f64;
             let measured = [c.neighbours - c.rebuild, c.derived, c.forces];
-            let passes = crate::roofline::limits(&m, r.dimension, active, pairs, measured);
+            let passes =
+                crate::roofline::limits(&m, r.dimension, active, pairs, measured, r.fused_derived);
             serde_json::json!({"case": r.case, "active_fraction": active, "passes": passes})
         })
         .collect();

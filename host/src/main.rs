@@ -375,7 +375,13 @@ fn cmd_bench(
             c.forces,
             c.closure,
             r.bytes_per_particle,
-            if r.stored_geometry { "" } else { " (geometry computed)" }
+            if !r.stored_geometry {
+                " (geometry computed)"
+            } else if r.fused_derived {
+                " (derived fused into geometry)"
+            } else {
+                ""
+            }
         );
     });
     match r {

@@ -181,16 +181,41 @@ fn gradient<D: Dim, G: PairGeom<D>>(geo: &G, i: usize, u: &[D::V], vol: &[f64]) 
     g
 }
 
-/// Computes the requested derived fields.
-pub fn derived<D: Dim, G: PairGeom<D>>(
+/// One chunk's share of the derived-field outputs (empty slices where a field is not needed).
+pub struct DerivedChunk<'a, D: Dim> {
+    /// First particle of the chunk.
+    pub first: usize,
+    m_inv: &'a mut [D::M],
+    grad_v: &'a mut [D::M],
+    grad_rho: &'a mut [D::V],
+    smoothed_v: &'a mut [D::V],
+}
+
+/// The inputs every derived-field row reads: state and volumes.
+pub struct DerivedIn<'a, D: Dim> {
+    /// Velocities.
+    pub vel: &'a [D::V],
+    /// Densities.
+    pub rho: &'a [f64],
+    /// Volumes m/ρ.
+    pub vol: Vec<f64>,
+    /// What to compute.
+    pub need: DerivedNeeds,
+    /// W(0).
+    pub w0: f64,
+}
+
+/// Sizes the outputs for `need` and splits them into chunks of [`CHUNK`] particles, with the
+/// volumes the rows read: the first half of [`derived`], for a caller that runs the rows
+/// inside its own pass (the fused geometry pass, `neighbours::update_geometry_with`).
+pub fn derived_prepare<'a, D: Dim>(
     pr: &Params,
-    geo: &G,
-    vel: &[D::V],
-    rho: &[f64],
+    vel: &'a [D::V],
+    rho: &'a [f64],
     mass: &[f64],
     need: DerivedNeeds,
-    out: &mut Derived<D>,
-) {
+    out: &'a mut Derived<D>,
+) -> (DerivedIn<'a, D>, Vec<DerivedChunk<'a, D>>) {
     let n = vel.len();
     let vol: Vec<f64> = mass
         .par_iter()
@@ -214,7 +239,6 @@ pub fn derived<D: Dim, G: PairGeom<D>>(
     if need.smoothed_v || need.grad_smoothed_v {
         out.smoothed_v.resize(n, D::V::ZERO);
     }
-    // One fused pass for M, ∇u, ∇ρ and ⟨u⟩, then the corrections; ∇⟨u⟩ needs ⟨u⟩ first.
     fn chunks<T>(v: &mut [T], nch: usize) -> Vec<&mut [T]> {
         if v.is_empty() {
             (0..nch).map(|_| Default::default()).collect()
@@ -223,82 +247,147 @@ pub fn derived<D: Dim, G: PairGeom<D>>(
         }
     }
     let nch = n.div_ceil(CHUNK);
-    let work: Vec<_> = chunks(&mut out.m_inv, nch)
+    let work = chunks(&mut out.m_inv, nch)
         .into_iter()
         .zip(chunks(&mut out.grad_v, nch))
         .zip(chunks(&mut out.grad_rho, nch))
         .zip(chunks(&mut out.smoothed_v, nch))
         .enumerate()
+        .map(
+            |(c, (((m_inv, grad_v), grad_rho), smoothed_v))| DerivedChunk {
+                first: c * CHUNK,
+                m_inv,
+                grad_v,
+                grad_rho,
+                smoothed_v,
+            },
+        )
         .collect();
+    let inp = DerivedIn {
+        vel,
+        rho,
+        vol,
+        need,
+        w0: pr.w0,
+    };
+    (inp, work)
+}
+
+/// The derived fields of one chunk's particles: one fused sweep of each particle's pairs for
+/// M, ∇u, ∇ρ and ⟨u⟩, then the corrections.
+pub fn derived_rows<D: Dim, G: PairGeom<D>>(
+    geo: &G,
+    inp: &DerivedIn<'_, D>,
+    mut out: DerivedChunk<'_, D>,
+) {
+    let len = (inp.vel.len() - out.first).min(CHUNK);
+    for i in out.first..out.first + len {
+        derived_row(geo, inp, &mut out, i);
+    }
+}
+
+/// The derived fields of particle `i` of the chunk `out`.
+#[inline(always)]
+pub fn derived_row<D: Dim, G: PairGeom<D>>(
+    geo: &G,
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    i: usize,
+) {
+    let (vel, rho, vol, need) = (inp.vel, inp.rho, &inp.vol, inp.need);
     let want_sv = need.smoothed_v || need.grad_smoothed_v;
-    work.into_par_iter().for_each(|(c, (((mc, gc), rc), sc))| {
-        for l in 0..(n - c * CHUNK).min(CHUNK) {
-            let i = c * CHUNK + l;
-            let (vi, rhoi) = (vel[i], rho[i]);
-            let mut m = D::M::ZERO_M;
-            let mut g = D::M::ZERO_M;
-            let mut gr = D::V::ZERO;
-            let mut sv = vi * (vol[i] * pr.w0);
-            let mut shepard = vol[i] * pr.w0;
-            for k in geo.range(i) {
-                let (j, dx, _, w, f) = geo.pair(i, k);
-                let vgw = dx * (f * vol[j]);
-                if need.corrected {
-                    // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
-                    m += (-dx).outer(vgw);
-                }
-                if need.grad_v {
-                    g += (vel[j] - vi).outer(vgw);
-                }
-                if need.grad_rho {
-                    gr += vgw * (rho[j] - rhoi);
-                }
-                if want_sv {
-                    sv += vel[j] * (vol[j] * w);
-                    shepard += vol[j] * w;
-                }
-            }
-            let minv = if need.corrected {
-                correction::<D>(m)
-            } else {
-                D::M::EYE
-            };
+    {
+        let l = i - out.first;
+        let (vi, rhoi) = (vel[i], rho[i]);
+        let mut m = D::M::ZERO_M;
+        let mut g = D::M::ZERO_M;
+        let mut gr = D::V::ZERO;
+        let mut sv = vi * (vol[i] * inp.w0);
+        let mut shepard = vol[i] * inp.w0;
+        for k in geo.range(i) {
+            let (j, dx, _, w, f) = geo.pair(i, k);
+            let vgw = dx * (f * vol[j]);
             if need.corrected {
-                mc[l] = minv;
+                // (x_j − x_i) ⊗ ∇W V_j, with x_j − x_i = −x_ij.
+                m += (-dx).outer(vgw);
             }
             if need.grad_v {
-                gc[l] = if need.corrected_v { g.matmul(&minv) } else { g };
+                g += (vel[j] - vi).outer(vgw);
             }
             if need.grad_rho {
-                // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
-                rc[l] = if need.corrected {
-                    minv.tr().apply(gr)
-                } else {
-                    gr
-                };
+                gr += vgw * (rho[j] - rhoi);
             }
             if want_sv {
-                // Shepard-normalised: a uniform field is its own mean, so u' = u − ⟨u⟩ carries
-                // no (1 − Σ V_j W_ij) u_i part that a closure would damp as a fluctuation.
-                sc[l] = sv * (1.0 / shepard);
+                sv += vel[j] * (vol[j] * w);
+                shepard += vol[j] * w;
             }
         }
-    });
-    let m_inv = &out.m_inv;
-    if need.grad_smoothed_v {
-        let sv = &out.smoothed_v;
-        out.grad_smoothed_v
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, g)| {
-                let raw = gradient::<D, G>(geo, i, sv, &vol);
-                *g = if need.corrected_v {
-                    raw.matmul(&m_inv[i])
-                } else {
-                    raw
-                };
-            });
+        let minv = if need.corrected {
+            correction::<D>(m)
+        } else {
+            D::M::EYE
+        };
+        if need.corrected {
+            out.m_inv[l] = minv;
+        }
+        if need.grad_v {
+            out.grad_v[l] = if need.corrected_v { g.matmul(&minv) } else { g };
+        }
+        if need.grad_rho {
+            // For ρ = a·x the raw sum is Mᵀa, so the renormalised gradient is M⁻ᵀ s.
+            out.grad_rho[l] = if need.corrected {
+                minv.tr().apply(gr)
+            } else {
+                gr
+            };
+        }
+        if want_sv {
+            // Shepard-normalised: a uniform field is its own mean, so u' = u − ⟨u⟩ carries
+            // no (1 − Σ V_j W_ij) u_i part that a closure would damp as a fluctuation.
+            out.smoothed_v[l] = sv * (1.0 / shepard);
+        }
     }
+}
+
+/// ∇⟨u⟩, which needs every ⟨u⟩ first: the second half of [`derived`].
+pub fn derived_finish<D: Dim, G: PairGeom<D>>(
+    geo: &G,
+    vol: &[f64],
+    need: DerivedNeeds,
+    out: &mut Derived<D>,
+) {
+    if !need.grad_smoothed_v {
+        return;
+    }
+    let (sv, m_inv) = (&out.smoothed_v, &out.m_inv);
+    out.grad_smoothed_v
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(i, g)| {
+            let raw = gradient::<D, G>(geo, i, sv, vol);
+            *g = if need.corrected_v {
+                raw.matmul(&m_inv[i])
+            } else {
+                raw
+            };
+        });
+}
+
+/// Computes the requested derived fields.
+pub fn derived<D: Dim, G: PairGeom<D>>(
+    pr: &Params,
+    geo: &G,
+    vel: &[D::V],
+    rho: &[f64],
+    mass: &[f64],
+    need: DerivedNeeds,
+    out: &mut Derived<D>,
+) {
+    let (inp, work) = derived_prepare(pr, vel, rho, mass, need, out);
+    work.into_par_iter()
+        .for_each(|c| derived_rows::<D, G>(geo, &inp, c));
+    let vol = inp.vol;
+    derived_finish::<D, G>(geo, &vol, need, out);
 }
 
 /// Inputs of the force loop.

@@ -232,19 +232,35 @@ pub struct PassLimit {
 
 /// The default scheme's passes in dimension `d` against the roofline, from the measured ns
 /// per listed pair (`geometry`, `derived`, `forces`), the active fraction and the listed
-/// pairs' count (for the working set).
+/// pairs' count (for the working set). With `fused` the derived fields were computed in the
+/// geometry pass: one row for both, with the geometry's bytes (the derived part reads the
+/// rows from cache) and both passes' operations.
 pub fn limits(
     m: &Machine,
     d: usize,
     active: f64,
     pairs: f64,
     measured: [f64; 3],
+    fused: bool,
 ) -> Vec<PassLimit> {
     let bw = m.bandwidth_for(pairs * ((d as f64 + 3.0) * 8.0 + 9.0));
-    pass_model(d, active)
+    let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active)
         .iter()
         .zip(measured)
-        .map(|(&(name, model), measured_ns)| {
+        .map(|(&(name, model), ns)| (name, model, ns))
+        .collect();
+    if fused {
+        let (g, dv) = (model[0].1, model[1].1);
+        let both = PassModel {
+            bytes: g.bytes,
+            flops: g.flops + dv.flops,
+            divsqrt: g.divsqrt + dv.divsqrt,
+        };
+        model.splice(0..2, [("geometry + derived", both, measured[0])]);
+    }
+    model
+        .into_iter()
+        .map(|(name, model, measured_ns)| {
             let memory_ns = model.bytes / bw * 1e9;
             let compute_ns = (model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
             let limit_ns = memory_ns.max(compute_ns);

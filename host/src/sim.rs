@@ -101,6 +101,9 @@ pub struct Sim<D: Dim> {
     /// `sph.pair_geometry = "auto"`: store it while the array is below
     /// [`neighbours::STORE_LIMIT_BYTES`].
     auto_geometry: bool,
+    /// `sph.pair_geometry = "stored"`: fuse the derived fields into the geometry pass whatever
+    /// its size (see [`Sim::fuses_derived`]).
+    fuse_always: bool,
     /// Positions at the last list build (Verlet reference).
     pub pos_ref: Vec<D::V>,
     /// Verlet skin (m).
@@ -354,6 +357,7 @@ impl<D: Dim> Sim<D> {
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
+            fuse_always: case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             pos_ref: Vec::new(),
             skin,
             rebuilds: 0,
@@ -553,6 +557,30 @@ impl<D: Dim> Sim<D> {
     /// since the last build, wraps positions into the box, sorts by cell and rebuilds the list
     /// (radius support + skin); then recomputes every pair's geometry at the current positions.
     pub fn neighbours(&mut self) {
+        self.neighbours_fusing(false);
+    }
+
+    /// Whether this evaluation computes the derived fields inside the geometry pass, each
+    /// particle's right after its row of the active list ([`neighbours::update_geometry_with`]):
+    /// when the geometry is stored, larger than [`neighbours::FUSE_MIN_BYTES`] (or
+    /// `sph.pair_geometry = "stored"`), and the state the fields read is final when the geometry
+    /// is (no summation density, no wall pass in between). Same bits as the separate pass: the
+    /// same rows in the same order (`tests/tgv.rs` compares the three paths).
+    pub fn fuses_derived(&self) -> bool {
+        self.needs.any()
+            && self.pr.density != DensityMode::Summation
+            && self.layout.walls.is_none()
+            && self.stores_geometry()
+            && (self.fuse_always || self.geometry_bytes() > neighbours::FUSE_MIN_BYTES)
+    }
+
+    /// Bytes of the stored geometry and the active list's indices (sized by the Verlet list).
+    fn geometry_bytes(&self) -> usize {
+        self.nb.pairs() * ((D::D + 3) * 8 + 4)
+    }
+
+    /// [`Sim::neighbours`], with the derived fields fused into the geometry pass if `fuse`.
+    fn neighbours_fusing(&mut self, fuse: bool) {
         let t0 = Instant::now();
         let half_skin2 = 0.25 * self.skin * self.skin;
         let stale = self.pos_ref.len() != self.pos.len()
@@ -581,7 +609,26 @@ impl<D: Dim> Sim<D> {
             self.rebuilds += 1;
             self.times.list_build += t1.elapsed().as_secs_f64();
         }
-        if self.stores_geometry() {
+        if fuse {
+            let (inp, chunks) = physics::derived_prepare(
+                &self.pr,
+                &self.vel,
+                &self.rho,
+                &self.mass,
+                self.needs,
+                &mut self.derived,
+            );
+            neighbours::update_geometry_with::<D, _>(
+                &self.grid,
+                &self.kernel,
+                &self.pos,
+                &mut self.nb,
+                chunks,
+                |rows, c, i| physics::derived_row::<D, _>(rows, &inp, c, i),
+            );
+            let vol = inp.vol;
+            physics::derived_finish::<D, _>(&self.nb, &vol, self.needs, &mut self.derived);
+        } else if self.stores_geometry() {
             neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         } else {
             self.nb.forget_geometry();
@@ -660,8 +707,7 @@ impl<D: Dim> Sim<D> {
     /// where memory decides.
     pub fn stores_geometry(&self) -> bool {
         let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
-        // The geometry and the active list's indices, sized by the Verlet list.
-        let bytes = self.nb.pairs() * ((D::D + 3) * 8 + 4);
+        let bytes = self.geometry_bytes();
         self.store_geometry
             || (self.auto_geometry
                 && bytes <= neighbours::STORE_MAX_BYTES
@@ -670,7 +716,8 @@ impl<D: Dim> Sim<D> {
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
     pub fn evaluate(&mut self, dt: f64) -> Result<(), String> {
-        self.neighbours();
+        let fused = self.fuses_derived();
+        self.neighbours_fusing(fused);
         let t0 = Instant::now();
         if self.pr.density == DensityMode::Summation {
             if self.step == 0 && !self.initialised {
@@ -689,7 +736,7 @@ impl<D: Dim> Sim<D> {
         let t1 = Instant::now();
         self.times.density += (t1 - t0).as_secs_f64();
         let mut passes = 1 + (self.pr.density == DensityMode::Summation) as u64;
-        if self.needs.any() {
+        if self.needs.any() && !fused {
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::derived::<D, _>(
                     &self.pr,
@@ -701,6 +748,8 @@ impl<D: Dim> Sim<D> {
                     &mut self.derived,
                 )
             });
+        }
+        if self.needs.any() {
             passes += 1 + self.needs.grad_smoothed_v as u64;
         }
         self.times.derived_fields += t1.elapsed().as_secs_f64();

@@ -287,10 +287,13 @@ pub enum SummationMass {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum PairGeometry {
-    /// `stored` while the array fits in cache (`neighbours::STORE_LIMIT_BYTES`) or a closure or
-    /// the walls read it; `computed` beyond.
+    /// `stored` unless plain WCSPH's one pass reads it and it exceeds
+    /// `neighbours::STORE_LIMIT_BYTES`, or it exceeds `neighbours::STORE_MAX_BYTES`; stored
+    /// whenever a closure or the walls read it. Derived fields are fused into the geometry
+    /// pass above `neighbours::FUSE_MIN_BYTES`.
     Auto,
-    /// Computed once per step and stored (`dim + 3` f64 per listed pair).
+    /// Computed once per step for the pairs within the support and stored (`dim + 3` f64 and
+    /// an index per listed pair), with the derived fields fused into that pass where possible.
     Stored,
     /// Computed by each pass from the positions (no per-pair array).
     Computed,

@@ -1,7 +1,7 @@
 //! The per-step pair geometry of the pairs within the kernel support: `j`, `x_ij`, `r`, `W`, `F`.
 
 use super::grid::{shift_of, Grid};
-use super::{Neighbours, CHUNK};
+use super::{Neighbours, PairGeom, CHUNK};
 use crate::kernel::Kernel;
 use rayon::prelude::*;
 use tsph_sdk::{Dim, Vector};
@@ -24,6 +24,50 @@ pub(super) fn shift_table<D: Dim>(grid: &Grid) -> [D::V; 27] {
 /// the list) have W = F = 0, so every pass gives the same bits without them: each of their
 /// terms is a ±0 added to a sum that starts at +0.
 pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &mut Neighbours) {
+    update_geometry_with::<D, ()>(grid, kernel, pos, nb, Vec::new(), |_, _, _| {});
+}
+
+/// One chunk's freshly written rows of the active list, as a pass reads them.
+pub struct Rows<'a> {
+    first: usize,
+    base: usize,
+    astart: &'a [u32],
+    aend: &'a [u32],
+    aj: &'a [u32],
+    g: &'a [f64],
+}
+
+impl<D: Dim> PairGeom<D> for Rows<'_> {
+    #[inline(always)]
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        let l = i - self.first;
+        self.astart[l] as usize - self.base..self.aend[l] as usize - self.base
+    }
+    #[inline(always)]
+    fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
+        let s = D::D + 3;
+        let g = &self.g[k * s..k * s + s];
+        (
+            self.aj[k] as usize,
+            D::V::from_slice_(g),
+            g[D::D],
+            g[D::D + 1],
+            g[D::D + 2],
+        )
+    }
+}
+
+/// [`update_geometry`], and after each particle's row, while it is in cache, `after(rows,
+/// payload, i)` with its chunk's item of `payloads` (one per chunk of [`CHUNK`] particles, or
+/// none): a pass fused into this one reads the geometry from cache instead of memory.
+pub fn update_geometry_with<D: Dim, T: Send>(
+    grid: &Grid,
+    kernel: &Kernel,
+    pos: &[D::V],
+    nb: &mut Neighbours,
+    payloads: Vec<T>,
+    after: impl Fn(&Rows<'_>, &mut T, usize) + Sync,
+) {
     let n = pos.len();
     let stride = D::D + 3;
     let r2max = kernel.support * kernel.support;
@@ -42,36 +86,51 @@ pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &
         let (j0, j1) = std::mem::take(&mut j_rest).split_at_mut(len);
         let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * stride);
         (j_rest, g_rest) = (j1, g1);
-        work.push((a, s0, e0, j0, g0));
+        work.push((a, s0, e0, j0, g0, None));
     }
-    work.into_par_iter().for_each(|(a, s0, e0, aj, g)| {
-        let base = start[a] as usize;
-        let mut o = 0;
-        for l in 0..s0.len() {
-            let i = a + l;
-            let xi = pos[i];
-            s0[l] = (base + o) as u32;
-            for k in start[i] as usize..start[i + 1] as usize {
-                let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
-                let r2 = d.norm2();
-                // The same operations as `Live::pair`, so the same bits. Every pair is written
-                // at the cursor and the cursor moves on only for a pair within the support: no
-                // branch to mispredict on the skin's pairs, which lie scattered through the
-                // list (the slot is always inside the chunk's extent: o ≤ pairs seen so far).
-                let r = r2.sqrt();
-                let (w, f) = kernel.eval(r);
-                aj[o] = js[k];
-                let out = &mut g[o * stride..(o + 1) * stride];
-                for c in 0..D::D {
-                    out[c] = d.get(c);
+    for (w, p) in work.iter_mut().zip(payloads) {
+        w.5 = Some(p);
+    }
+    work.into_par_iter()
+        .for_each(|(a, s0, e0, aj, g, mut payload)| {
+            let base = start[a] as usize;
+            let mut o = 0;
+            for l in 0..s0.len() {
+                let i = a + l;
+                let xi = pos[i];
+                s0[l] = (base + o) as u32;
+                for k in start[i] as usize..start[i + 1] as usize {
+                    let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
+                    let r2 = d.norm2();
+                    // The same operations as `Live::pair`, so the same bits. Every pair is written
+                    // at the cursor and the cursor moves on only for a pair within the support: no
+                    // branch to mispredict on the skin's pairs, which lie scattered through the
+                    // list (the slot is always inside the chunk's extent: o ≤ pairs seen so far).
+                    let r = r2.sqrt();
+                    let (w, f) = kernel.eval(r);
+                    aj[o] = js[k];
+                    let out = &mut g[o * stride..(o + 1) * stride];
+                    for c in 0..D::D {
+                        out[c] = d.get(c);
+                    }
+                    out[D::D] = r;
+                    out[D::D + 1] = w;
+                    out[D::D + 2] = f;
+                    o += (r2 < r2max) as usize;
                 }
-                out[D::D] = r;
-                out[D::D + 1] = w;
-                out[D::D + 2] = f;
-                o += (r2 < r2max) as usize;
+                e0[l] = (base + o) as u32;
+                if let Some(p) = payload.as_mut() {
+                    let rows = Rows {
+                        first: a,
+                        base,
+                        astart: s0,
+                        aend: e0,
+                        aj,
+                        g,
+                    };
+                    after(&rows, p, i);
+                }
             }
-            e0[l] = (base + o) as u32;
-        }
-    });
+        });
     nb.stored = true;
 }

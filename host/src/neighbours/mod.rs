@@ -16,7 +16,7 @@ mod geometry;
 mod grid;
 mod verlet;
 
-pub use geometry::update_geometry;
+pub use geometry::{update_geometry, update_geometry_with, Rows};
 pub use grid::{sort_by_cell, stencils, Grid, StencilCell};
 
 use crate::kernel::Kernel;
@@ -34,6 +34,13 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 /// `tsph bench` measures the state at 8.9 kB per particle stored and 1.3–1.4 kB computed
 /// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 13 GB computed.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
+
+/// The smallest stored geometry (bytes) for which the derived fields are computed inside the
+/// geometry pass (`Sim::fuses_derived`). Measured (`tsph bench`, 2 threads, A/B): fused, the 3D
+/// 32³ default case (290 MB) ran 10–15 % faster, the 2D 50² one (3.6 MB, in cache either
+/// way) 5–8 % slower; the limit lies between, where the separate pass starts to read from
+/// beyond the cores' caches.
+pub const FUSE_MIN_BYTES: usize = 32 << 20;
 
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
