@@ -115,10 +115,10 @@ fi
 # Stored against computed pair geometry on the shipped and the plain scheme (same bits, different
 # speed): what sets the `auto` rule (Sim::stores_geometry). Short runs; particle-steps/s is the figure.
 fresh geometry
-step geometry $T sweep cases/tgv2d.toml --set resolution=50,100,200 --set sph.pair_geometry=stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d --force
-step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=stored,computed --set t_end=0.5 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d --force
-step geometry $T sweep cases/tgv2d-plain.toml --set resolution=50,100,200 --set sph.pair_geometry=stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d-plain --force
-step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=stored,computed --set t_end=0.5 --set sph.delta_sph=0 --set sph.shifting=0 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d-plain --force
+step geometry $T sweep cases/tgv2d.toml --set resolution=50,100,200 --set sph.pair_geometry=auto,stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d --force
+step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=auto,stored,computed --set t_end=0.5 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d --force
+step geometry $T sweep cases/tgv2d-plain.toml --set resolution=50,100,200 --set sph.pair_geometry=auto,stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d-plain --force
+step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=auto,stored,computed --set t_end=0.5 --set sph.delta_sph=0 --set sph.shifting=0 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d-plain --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
 if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/boundary.json; fi
 bench() {

@@ -398,11 +398,13 @@ def geometry():
             kv = dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
             by.setdefault(kv["resolution"], {})[kv["sph.pair_geometry"]] = num(r, "particle_steps_per_s")
         for res, v in by.items():
-            st, co = v.get("stored"), v.get("computed")
-            body.append([what, res, sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
+            au, st, co = v.get("auto"), v.get("stored"), v.get("computed")
+            body.append([what, res, sci(au), sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
     return ("Pair geometry stored or computed per pass (`geometry/*/sweep.csv`, short runs, 2 threads; the "
-            "results are the same bits): particle-steps/s\n\n" + table(
-                ["case", "resolution", "stored", "computed", "computed ÷ stored"], body))
+            "results are the same bits; `stored` fuses the derived fields into the geometry pass, `auto` "
+            "stores the geometry and fuses above 32 MiB, or computes it for plain WCSPH above 32 MiB): "
+            "particle-steps/s\n\n" + table(
+                ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
 
 def peer():
