@@ -184,16 +184,19 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
 /// the squared root, the skin test, the image shift).
 #[test]
 fn stored_and_computed_pair_geometry_give_the_same_bits() {
-    // auto: stored at these sizes, ∇ρ in its own pass; stored: ∇ρ fused into the geometry pass;
+    // auto: stored at these sizes, ∇ρ in its own pass; fused: ∇ρ inside the geometry pass;
     // computed: each pass evaluates the kernel over the whole Verlet list.
     for (case, sets) in [
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
         ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
     ] {
         let mut tables = Vec::new();
-        for mode in ["auto", "stored", "computed"] {
+        for mode in ["auto", "fused", "computed"] {
             let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
-            let geometry = format!("sph.pair_geometry=\"{mode}\"");
+            let geometry = match mode {
+                "fused" => "sph.fuse_derived=\"on\"".to_string(),
+                _ => format!("sph.pair_geometry=\"{mode}\""),
+            };
             run_case(
                 &root().join(case),
                 &out,

@@ -119,6 +119,11 @@ step geometry $T sweep cases/tgv2d.toml --set resolution=50,100,200 --set sph.pa
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=auto,stored,computed --set t_end=0.5 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d --force
 step geometry $T sweep cases/tgv2d-plain.toml --set resolution=50,100,200 --set sph.pair_geometry=auto,stored,computed --set t_end=0.2 $NOSNAP --out $R/geometry/tgv2d-plain --force
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair_geometry=auto,stored,computed --set t_end=0.5 --set sph.delta_sph=0 --set sph.shifting=0 --set spectrum.times=[] $NOSNAP --out $R/geometry/tgv3d-plain --force
+# The derived fields fused into the geometry pass or in their own pass (same bits): what sets
+# sph.fuse_derived = "auto" (neighbours::FUSE_MIN_BYTES). Three seeds of the start perturbation
+# per setting, so that the table's medians are not one run's noise.
+step geometry $T sweep cases/tgv2d.toml --set resolution=50,100 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.5 $NOSNAP --out $R/geometry/fusion-2d --force
+step geometry $T sweep cases/tgv3d.toml --set resolution=16,32 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.3 --set spectrum.times=[] $NOSNAP --out $R/geometry/fusion-3d --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
 if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/boundary.json; fi
 bench() {

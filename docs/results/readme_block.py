@@ -401,10 +401,35 @@ def geometry():
             au, st, co = v.get("auto"), v.get("stored"), v.get("computed")
             body.append([what, res, sci(au), sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
     return ("Pair geometry stored or computed per pass (`geometry/*/sweep.csv`, short runs, 2 threads; the "
-            "results are the same bits; `stored` fuses the derived fields into the geometry pass, `auto` "
-            "stores the geometry and fuses above 32 MiB, or computes it for plain WCSPH above 32 MiB): "
+            "results are the same bits; `auto` stores the geometry and fuses the derived fields into its pass "
+            "above 32 MiB, or computes it for plain WCSPH above 32 MiB; `stored` and `computed` leave the "
+            "fusion to `auto`): "
             "particle-steps/s\n\n" + table(
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
+
+
+def fusion():
+    """The derived fields fused into the geometry pass or not (same bits): sets `fuse_derived = auto`."""
+    body = []
+    for case, what in (("fusion-2d", "2D default"), ("fusion-3d", "3D default")):
+        rs = rows(f"geometry/{case}/sweep.csv")
+        if not rs:
+            return ""
+        by = {}
+        for r in rs:
+            kv = dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
+            by.setdefault(kv["resolution"], {}).setdefault(kv["sph.fuse_derived"], []).append(
+                num(r, "particle_steps_per_s"))
+        for res, v in by.items():
+            med = {k: sorted(x)[len(x) // 2] for k, x in v.items()}
+            body.append([what, res, sci(med["off"]), sci(med["on"]), f'{med["on"] / med["off"]:.2f}',
+                         " ".join(f"{x / 1e6:.2f}" for x in v["off"]) + " / " +
+                         " ".join(f"{x / 1e6:.2f}" for x in v["on"])])
+    return ("Derived fields fused into the geometry pass (`geometry/fusion-*/sweep.csv`, three seeds of the "
+            "start perturbation each, median particle-steps/s, 2 threads; same bits): `auto` fuses above 32 MiB "
+            "of stored geometry (2D 50² holds 4 MB, 100² 19 MB; 3D 16³ 33 MB, 32³ 290 MB)\n\n" + table(
+                ["case", "resolution", "separate", "fused", "fused ÷ separate", "runs (10⁶): separate / fused"],
+                body))
 
 
 def peer():
@@ -594,6 +619,7 @@ def block():
         roofline(),
         scaling(),
         geometry(),
+        fusion(),
         bench_closures(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"

@@ -101,9 +101,8 @@ pub struct Sim<D: Dim> {
     /// `sph.pair_geometry = "auto"`: store it while the array is below
     /// [`neighbours::STORE_LIMIT_BYTES`].
     auto_geometry: bool,
-    /// `sph.pair_geometry = "stored"`: fuse the derived fields into the geometry pass whatever
-    /// its size (see [`Sim::fuses_derived`]).
-    fuse_always: bool,
+    /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
+    fuse: crate::case::FuseDerived,
     /// Positions at the last list build (Verlet reference).
     pub pos_ref: Vec<D::V>,
     /// Verlet skin (m).
@@ -357,7 +356,7 @@ impl<D: Dim> Sim<D> {
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
-            fuse_always: case.sph.pair_geometry == crate::case::PairGeometry::Stored,
+            fuse: case.sph.fuse_derived,
             pos_ref: Vec::new(),
             skin,
             rebuilds: 0,
@@ -562,16 +561,21 @@ impl<D: Dim> Sim<D> {
 
     /// Whether this evaluation computes the derived fields inside the geometry pass, each
     /// particle's right after its row of the active list ([`neighbours::update_geometry_with`]):
-    /// when the geometry is stored, larger than [`neighbours::FUSE_MIN_BYTES`] (or
-    /// `sph.pair_geometry = "stored"`), and the state the fields read is final when the geometry
-    /// is (no summation density, no wall pass in between). Same bits as the separate pass: the
-    /// same rows in the same order (`tests/tgv.rs` compares the three paths).
+    /// when the geometry is stored and the state the fields read is final when the geometry is
+    /// (no summation density, no wall pass in between); under `sph.fuse_derived = "auto"` only
+    /// above [`neighbours::FUSE_MIN_BYTES`]. Same bits as the separate pass: the same rows in
+    /// the same order (`tests/tgv.rs` compares the paths).
     pub fn fuses_derived(&self) -> bool {
+        use crate::case::FuseDerived;
         self.needs.any()
             && self.pr.density != DensityMode::Summation
             && self.layout.walls.is_none()
             && self.stores_geometry()
-            && (self.fuse_always || self.geometry_bytes() > neighbours::FUSE_MIN_BYTES)
+            && match self.fuse {
+                FuseDerived::On => true,
+                FuseDerived::Off => false,
+                FuseDerived::Auto => self.geometry_bytes() > neighbours::FUSE_MIN_BYTES,
+            }
     }
 
     /// Bytes of the stored geometry and the active list's indices (sized by the Verlet list).
@@ -670,6 +674,9 @@ impl<D: Dim> Sim<D> {
         let nb = &self.nb;
         let list = b(&nb.start)
             + b(&nb.j)
+            + b(&nb.astart)
+            + b(&nb.aend)
+            + b(&nb.aj)
             + b(&nb.geom)
             + b(&nb.shift)
             + b(&nb.cell_start)

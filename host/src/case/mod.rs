@@ -289,14 +289,28 @@ pub enum SummationMass {
 pub enum PairGeometry {
     /// `stored` unless plain WCSPH's one pass reads it and it exceeds
     /// `neighbours::STORE_LIMIT_BYTES`, or it exceeds `neighbours::STORE_MAX_BYTES`; stored
-    /// whenever a closure or the walls read it. Derived fields are fused into the geometry
-    /// pass above `neighbours::FUSE_MIN_BYTES`.
+    /// whenever a closure or the walls read it.
     Auto,
     /// Computed once per step for the pairs within the support and stored (`dim + 3` f64 and
-    /// an index per listed pair), with the derived fields fused into that pass where possible.
+    /// an index per listed pair).
     Stored,
     /// Computed by each pass from the positions (no per-pair array).
     Computed,
+}
+
+/// Whether the derived fields (∇ρ, ∇u, ⟨u⟩) are computed inside the geometry pass, each
+/// particle's right after its row (same bits; a speed trade only). Only where the geometry is
+/// stored and nothing changes the state between the two passes (no summation density, no
+/// walls); elsewhere the separate pass runs whatever the setting.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FuseDerived {
+    /// Fused above `neighbours::FUSE_MIN_BYTES` of geometry, where it measured faster.
+    Auto,
+    /// Fused whenever possible.
+    On,
+    /// Never fused.
+    Off,
 }
 
 /// Discretisation settings.
@@ -309,6 +323,8 @@ pub struct Sph {
     pub kernel: KernelKind,
     /// Stored or computed pair geometry (a speed trade only).
     pub pair_geometry: PairGeometry,
+    /// Derived fields inside the geometry pass or after it (a speed trade only).
+    pub fuse_derived: FuseDerived,
     /// h / Δx.
     pub h_over_dx: f64,
     /// Artificial speed of sound c0 (m/s).
@@ -340,6 +356,7 @@ impl Default for Sph {
             scheme: "wcsph_kdk".into(),
             kernel: KernelKind::Quintic,
             pair_geometry: PairGeometry::Auto,
+            fuse_derived: FuseDerived::Auto,
             h_over_dx: 1.0,
             c0: 10.0,
             density: DensityMode::Continuity,

@@ -45,15 +45,7 @@ impl<D: Dim> PairGeom<D> for Rows<'_> {
     }
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
-        let s = D::D + 3;
-        let g = &self.g[k * s..k * s + s];
-        (
-            self.aj[k] as usize,
-            D::V::from_slice_(g),
-            g[D::D],
-            g[D::D + 1],
-            g[D::D + 2],
-        )
+        super::entry::<D>(self.aj, self.g, k)
     }
 }
 

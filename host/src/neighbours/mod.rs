@@ -134,16 +134,22 @@ impl<D: Dim> PairGeom<D> for Neighbours {
     }
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
-        let s = D::D + 3;
-        let g = &self.geom[k * s..k * s + s];
-        (
-            self.aj[k] as usize,
-            D::V::from_slice_(g),
-            g[D::D],
-            g[D::D + 1],
-            g[D::D + 2],
-        )
+        entry::<D>(&self.aj, &self.geom, k)
     }
+}
+
+/// Entry `k` of an active list: its neighbour index and stored geometry.
+#[inline(always)]
+pub(crate) fn entry<D: Dim>(aj: &[u32], geom: &[f64], k: usize) -> (usize, D::V, f64, f64, f64) {
+    let s = D::D + 3;
+    let g = &geom[k * s..k * s + s];
+    (
+        aj[k] as usize,
+        D::V::from_slice_(g),
+        g[D::D],
+        g[D::D + 1],
+        g[D::D + 2],
+    )
 }
 
 /// The geometry computed from the current positions, pass by pass.
