@@ -184,7 +184,8 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
 /// the squared root, the skin test, the image shift).
 #[test]
 fn stored_and_computed_pair_geometry_give_the_same_bits() {
-    // auto: stored at these sizes, ∇ρ in its own pass; fused: ∇ρ inside the geometry pass;
+    // auto: stored at these sizes, ∇ρ in its own pass in 2D and fused in 3D; fused: ∇ρ inside the
+    // geometry pass;
     // computed: each pass evaluates the kernel over the whole Verlet list.
     for (case, sets) in [
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),

@@ -334,18 +334,24 @@ def roofline():
             md = q["model"]
             body.append([c["case"], q["pass"], f'{md["bytes"]:.1f}', f'{md["flops"]:.1f}', f'{md["divsqrt"]:.2f}',
                          f'{q["memory_ns"]:.2f}', f'{q["compute_ns"]:.2f}', q["bound"],
-                         f'{q["measured_ns"]:.2f}', f'{q["ratio"]:.1f}×'])
-    far = max((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["ratio"])
+                         f'{q["measured_ns"]:.2f}', f'{q["ratio"]:.1f}×', f'{q["scalar_limit_ns"]:.2f}',
+                         f'{q["scalar_ratio"]:.2f}×'])
+    far = max((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["scalar_ratio"])
     far_case = next(c["case"] for c in rl["cases"] if far in c["passes"])
+    near = min((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["scalar_ratio"])
+    near_case = next(c["case"] for c in rl["cases"] if near in c["passes"])
     return ("Roofline (`bench/bench.json`, `roofline`; measured by `tsph bench` on 2 threads: triad "
             f"{m['bandwidth_small'] / 1e9:.0f} / {m['bandwidth_medium'] / 1e9:.0f} / "
             f"{m['bandwidth_large'] / 1e9:.0f} GB/s with 1 MiB / 64 MiB / 1.5 GiB of arrays, "
             f"{m['flops'] / 1e9:.1f} Gflop/s of independent multiply–adds, {m['divsqrt'] / 1e9:.2f}·10⁹ "
             "square roots or divisions/s; per listed pair, the operations counted in `host/src/roofline.rs`; "
             "memory at the bandwidth matching the pass's working set; the geometry pass without the amortised "
-            f"list build). Furthest from its limit: {far['pass']} on {far_case}, {far['ratio']:.1f}×.\n\n" + table(
+            "list build; the flop rate is two-lane SSE2, as this portable build compiles independent chains, "
+            "while the pair loops are scalar, so the scalar limit takes the flops at half that rate). Against "
+            f"the scalar limit, furthest: {far['pass']} on {far_case}, {far['scalar_ratio']:.2f}×; closest: "
+            f"{near['pass']} on {near_case}, {near['scalar_ratio']:.2f}×.\n\n" + table(
                 ["case", "pass", "B/pair", "flop/pair", "√ or ÷/pair", "memory limit ns", "compute limit ns",
-                 "bound", "measured ns", "measured ÷ limit"], body))
+                 "bound", "measured ns", "measured ÷ limit", "scalar limit ns", "measured ÷ scalar limit"], body))
 
 
 def scaling():
@@ -401,9 +407,8 @@ def geometry():
             au, st, co = v.get("auto"), v.get("stored"), v.get("computed")
             body.append([what, res, sci(au), sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
     return ("Pair geometry stored or computed per pass (`geometry/*/sweep.csv`, short runs, 2 threads; the "
-            "results are the same bits; `auto` stores the geometry and fuses the derived fields into its pass "
-            "above 32 MiB, or computes it for plain WCSPH above 32 MiB; `stored` and `computed` leave the "
-            "fusion to `auto`): "
+            "results are the same bits; `auto` stores the geometry, or computes it for plain WCSPH above "
+            "32 MiB; stored, in 3D, with the derived fields fused into its pass, see below): "
             "particle-steps/s\n\n" + table(
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
@@ -426,8 +431,8 @@ def fusion():
                          " ".join(f"{x / 1e6:.2f}" for x in v["off"]) + " / " +
                          " ".join(f"{x / 1e6:.2f}" for x in v["on"])])
     return ("Derived fields fused into the geometry pass (`geometry/fusion-*/sweep.csv`, three seeds of the "
-            "start perturbation each, median particle-steps/s, 2 threads; same bits): `auto` fuses above 32 MiB "
-            "of stored geometry (2D 50² holds 4 MB, 100² 19 MB; 3D 16³ 33 MB, 32³ 290 MB)\n\n" + table(
+            "start perturbation each, median particle-steps/s, 2 threads; same bits; `fuse_derived = auto` fuses "
+            "in 3D)\n\n" + table(
                 ["case", "resolution", "separate", "fused", "fused ÷ separate", "runs (10⁶): separate / fused"],
                 body))
 

@@ -423,7 +423,7 @@ fn print_roofline(v: &serde_json::Value) {
         f("divsqrt") / 1e9
     );
     println!(
-        "{:<26} {:<9} {:>7} {:>7} {:>7} {:>10} {:>11} {:>9} {:>8} {:>9} {:>7}",
+        "{:<26} {:<9} {:>7} {:>7} {:>7} {:>10} {:>11} {:>9} {:>8} {:>9} {:>7} {:>10} {:>7}",
         "case",
         "pass",
         "B/pair",
@@ -434,6 +434,8 @@ fn print_roofline(v: &serde_json::Value) {
         "limit ns",
         "bound",
         "measured",
+        "ratio",
+        "scalar ns",
         "ratio"
     );
     for c in v["cases"].as_array().into_iter().flatten() {
@@ -441,7 +443,7 @@ fn print_roofline(v: &serde_json::Value) {
             let g = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
             let md = |k: &str| p["model"][k].as_f64().unwrap_or(f64::NAN);
             println!(
-                "{:<26} {:<9} {:>7.1} {:>7.1} {:>7.2} {:>10.2} {:>11.2} {:>9.2} {:>8} {:>9.2} {:>6.1}×",
+                "{:<26} {:<9} {:>7.1} {:>7.1} {:>7.2} {:>10.2} {:>11.2} {:>9.2} {:>8} {:>9.2} {:>6.1}× {:>10.2} {:>6.2}×",
                 c["case"].as_str().unwrap_or(""),
                 p["pass"].as_str().unwrap_or(""),
                 md("bytes"),
@@ -452,7 +454,9 @@ fn print_roofline(v: &serde_json::Value) {
                 g("limit_ns"),
                 p["bound"].as_str().unwrap_or(""),
                 g("measured_ns"),
-                g("ratio")
+                g("ratio"),
+                g("scalar_limit_ns"),
+                g("scalar_ratio")
             );
         }
     }

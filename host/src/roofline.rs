@@ -27,7 +27,8 @@ pub struct Machine {
     /// Last-level cache as the OS reports it (bytes; 0 if unknown).
     pub llc_bytes: usize,
     /// Double-precision flops/s of independent multiply–add chains as this build compiles them
-    /// (the pair loops are scalar: their loads are gathers).
+    /// (two-lane SSE2 for the portable x86-64 target); the pair loops are scalar (their loads
+    /// are gathers), so half of it is their practical ceiling.
     pub flops: f64,
     /// Square roots or divisions per second, independent.
     pub divsqrt: f64,
@@ -228,6 +229,10 @@ pub struct PassLimit {
     pub measured_ns: f64,
     /// Measured ÷ limit.
     pub ratio: f64,
+    /// The roofline for scalar code: the flops at half the measured (two-lane) rate.
+    pub scalar_limit_ns: f64,
+    /// Measured ÷ scalar limit.
+    pub scalar_ratio: f64,
 }
 
 /// The default scheme's passes in dimension `d` against the roofline, from the measured ns
@@ -264,6 +269,8 @@ pub fn limits(
             let memory_ns = model.bytes / bw * 1e9;
             let compute_ns = (model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
             let limit_ns = memory_ns.max(compute_ns);
+            let scalar_ns = (2.0 * model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
+            let scalar_limit_ns = memory_ns.max(scalar_ns);
             PassLimit {
                 pass: name.into(),
                 model,
@@ -278,6 +285,8 @@ pub fn limits(
                 .into(),
                 measured_ns,
                 ratio: measured_ns / limit_ns,
+                scalar_limit_ns,
+                scalar_ratio: measured_ns / scalar_limit_ns,
             }
         })
         .collect()

@@ -562,9 +562,11 @@ impl<D: Dim> Sim<D> {
     /// Whether this evaluation computes the derived fields inside the geometry pass, each
     /// particle's right after its row of the active list ([`neighbours::update_geometry_with`]):
     /// when the geometry is stored and the state the fields read is final when the geometry is
-    /// (no summation density, no wall pass in between); under `sph.fuse_derived = "auto"` only
-    /// above [`neighbours::FUSE_MIN_BYTES`]. Same bits as the separate pass: the same rows in
-    /// the same order (`tests/tgv.rs` compares the paths).
+    /// (no summation density, no wall pass in between); under `sph.fuse_derived = "auto"` in 3D
+    /// only. Measured (docs/results/geometry/fusion-*, and A/B bench runs): in 3D fused was as
+    /// fast or faster in every measurement; in 2D the runs scatter by ±20 % and the sign of the
+    /// difference changed between repetitions of the same step, so 2D keeps the separate pass.
+    /// Same bits as the separate pass: the same rows in the same order (`tests/tgv.rs`).
     pub fn fuses_derived(&self) -> bool {
         use crate::case::FuseDerived;
         self.needs.any()
@@ -574,7 +576,7 @@ impl<D: Dim> Sim<D> {
             && match self.fuse {
                 FuseDerived::On => true,
                 FuseDerived::Off => false,
-                FuseDerived::Auto => self.geometry_bytes() > neighbours::FUSE_MIN_BYTES,
+                FuseDerived::Auto => D::D == 3,
             }
     }
 

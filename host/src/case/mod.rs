@@ -305,7 +305,7 @@ pub enum PairGeometry {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum FuseDerived {
-    /// Fused above `neighbours::FUSE_MIN_BYTES` of geometry, where it measured faster.
+    /// Fused in 3D, where it measured faster; not in 2D, where it made no measurable difference.
     Auto,
     /// Fused whenever possible.
     On,

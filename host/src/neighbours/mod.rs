@@ -35,13 +35,6 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 /// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 13 GB computed.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
 
-/// The smallest stored geometry (bytes) for which the derived fields are computed inside the
-/// geometry pass (`Sim::fuses_derived`). Measured (`tsph bench`, 2 threads, A/B): fused, the 3D
-/// 32³ default case (290 MB) ran 10–15 % faster, the 2D 50² one (3.6 MB, in cache either
-/// way) 5–8 % slower; the limit lies between, where the separate pass starts to read from
-/// beyond the cores' caches.
-pub const FUSE_MIN_BYTES: usize = 32 << 20;
-
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
 
