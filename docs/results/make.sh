@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-sigma-3d, les-8x8-128, msph-start, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, les-8x8-128, msph-start, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -49,6 +49,10 @@ if [ -z "${SKIP_3D:-}" ]; then
   # σ is left out in 3D for time (each 32³ run takes 5–15 min here).
   step les $T compare cases/tgv3d-re400.toml --closure none --closure sps --closure sps:model=wale --closure delta_les --closure msph $NOSNAP --out $R/les/tgv3d-re400 --force
 fi
+# The single-mode vortex at Re 10⁵ at 200² (issue 11): does δ-LES-SPH's gain at 100² hold when
+# the resolution doubles? (about 15 min here for the two runs)
+fresh les-200
+step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200 --force
 # The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
 # in every 2D flow, so 3D is the only place it acts.
 if [ -z "${SKIP_3D:-}" ]; then

@@ -146,6 +146,22 @@ def les_2d():
     return high_re_2d("les/tgv2d-re1e4", "les/tgv2d-re1e5", "LES closures")
 
 
+def les_200():
+    """Re 10⁵ at 100² and 200² for the closures run at both (`les-200`)."""
+    lo = {r["label"]: r for r in rows("les/tgv2d-re1e5/compare.csv") or []}
+    hi = rows("les-200/compare.csv")
+    if not hi:
+        return ""
+    body = [[r["label"], pct(num(lo.get(r["label"], {}), "error_kinetic_energy")),
+             pct(num(lo.get(r["label"], {}), "error_velocity_l2"), False), pct(num(r, "error_kinetic_energy")),
+             pct(num(r, "error_velocity_l2"), False)] for r in hi]
+    return ("The single-mode vortex at Re 10⁵, t = 2, at 100² (`les/tgv2d-re1e5/compare.csv`) and 200² "
+            "(`les-200/compare.csv`; the exact E(2)/E(0) is 0.9968; the 200² runs shared the machine, so "
+            "their wall times in that file are not a cost figure):\n\n" + table(
+                ["variant", "E(2) error, 100²", "velocity L2, 100²", "E(2) error, 200²", "velocity L2, 200²"],
+                body))
+
+
 def eight_by_eight(folders, title, total=False):
     """`total`: add E_tot(10)/E_tot(0), kinetic + EOS + model energy, the inviscid invariant."""
     body = []
@@ -611,6 +627,7 @@ def block():
               "(`tgv3d-re100/sweep.csv`):", ["error_dissipation_l2", "error_dissipation_peak"]),
         tgv3d(),
         les_2d(),
+        les_200(),
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
