@@ -407,6 +407,11 @@ def scaling():
     return text
 
 
+def label_keys(r):
+    """A sweep row's `key=value` settings, from its label."""
+    return dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
+
+
 def geometry():
     """Stored against computed pair geometry (same bits): what sets the `auto` rule."""
     body = []
@@ -417,7 +422,7 @@ def geometry():
             return ""
         by = {}
         for r in rs:
-            kv = dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
+            kv = label_keys(r)
             by.setdefault(kv["resolution"], {})[kv["sph.pair_geometry"]] = num(r, "particle_steps_per_s")
         for res, v in by.items():
             au, st, co = v.get("auto"), v.get("stored"), v.get("computed")
@@ -438,7 +443,7 @@ def fusion():
             return ""
         by = {}
         for r in rs:
-            kv = dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
+            kv = label_keys(r)
             by.setdefault(kv["resolution"], {}).setdefault(kv["sph.fuse_derived"], []).append(
                 num(r, "particle_steps_per_s"))
         for res, v in by.items():

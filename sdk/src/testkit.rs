@@ -187,8 +187,7 @@ fn chunk_call<D: Dim>(
     (lo, hi): (usize, usize),
     call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
 ) -> Result<Outputs<D>, String> {
-    let n = inp.id.len();
-    let len = hi - lo;
+    let (n, len) = (inp.id.len(), hi - lo);
     let (start, end, nbr_j, geom) = csr(&inp.nbr);
     // The host passes flat f64 views of its vector and matrix arrays.
     let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
