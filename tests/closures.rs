@@ -128,23 +128,25 @@ fn msph_requires_summation_density() {
     assert!(e.contains("msph") && e.contains("sph.density"), "{e}");
 }
 
-/// max |ε − ε_ref| over the first 0.5 time units and E_c(0) of msph on the 3D Taylor–Green
-/// vortex at Re 400, 24³, with the given summation masses.
-fn msph_start(mass: &str) -> (f64, f64) {
-    let d = tmp(&format!("msph-start-{mass}"));
+/// max |ε − ε_ref| up to `t_end` and E_c(0) of msph on the 3D Taylor–Green vortex at Re 400,
+/// 24³, with the given summation masses and further settings.
+fn msph_start(mass: &str, t_end: f64, more: &[&str]) -> (f64, f64) {
+    let d = tmp(&format!("msph-start-{mass}-{}", more.join("-")));
     let case = root().join("cases/tgv3d-re400.toml");
     let m = format!("sph.summation_mass={mass}");
-    let sets = [
+    let t = format!("t_end={t_end}");
+    let mut sets = vec![
         "closure.name=msph",
         "sph.density=summation",
         "sph.delta_sph=0.0",
         "sph.shifting=0.0",
         "resolution=24",
-        "t_end=0.5",
         "spectrum.times=[]",
         "output.snapshots=false",
         m.as_str(),
+        t.as_str(),
     ];
+    sets.extend_from_slice(more);
     run_case(&case, &d, &sets, None).unwrap();
     let t = column(&d.join("energy.csv"), "t");
     let eps = column(&d.join("energy.csv"), "dissipation");
@@ -170,15 +172,40 @@ fn msph_start(mass: &str) -> (f64, f64) {
 /// (measured max error 0.047) and the lattice's kernel-sum error stores 3.1e-2 of EOS energy,
 /// a quarter of the kinetic energy. Catches: the masses not set, or set from ρ Δx³ (which keeps
 /// the kernel-sum error). Later, at t ≈ 0.8, msph rearranges its particles and ε rises to 7×
-/// the DNS: that is the scheme, not the start (docs/results/les/tgv3d-re400).
+/// the DNS: that is the lattice (see the next test).
 #[test]
 fn msph_starts_in_the_exact_pressure_field() {
-    let (e_new, ec_new) = msph_start("kernel_sum");
-    let (e_old, ec_old) = msph_start("uniform");
+    let (e_new, ec_new) = msph_start("kernel_sum", 0.5, &[]);
+    let (e_old, ec_old) = msph_start("uniform", 0.5, &[]);
     assert!(e_new < 0.003, "max |ε − ε_ref| over t ≤ 0.5: {e_new}");
     assert!(
         e_old > 0.01,
         "the old start should show its transient: {e_old}"
     );
     assert!(ec_new < 0.01 * ec_old, "E_c(0) {ec_new:e} vs {ec_old:e}");
+}
+
+/// Issue 14: the burst at t ≈ 1 is the lattice's, and a glass start removes it. Over t ≤ 1.5
+/// (24³) msph started on the perturbed lattice (0.1 Δx) has max |ε − ε_ref| 0.0125 (ε 6× the
+/// DNS at t = 1: the lattice's rows collapse under the strain), the same lattice relaxed
+/// (`flow.relax`, which returns it to the lattice) 0.0158, and a glass (0.45 Δx, then 300
+/// relaxation sweeps) 0.0021, inside the issue's 0.003. Catches: relaxation not run, the flow
+/// not resampled at the relaxed positions (ε(0) off), a relaxation that leaves the particles
+/// where they were (0.45 Δx unrelaxed blows up at step 2).
+#[test]
+fn a_glass_start_removes_the_lattice_burst() {
+    let (glass, _) = msph_start(
+        "kernel_sum",
+        1.5,
+        &["flow.perturbation=0.45", "flow.relax=300"],
+    );
+    let (lattice, _) = msph_start("kernel_sum", 1.5, &[]);
+    assert!(
+        glass < 0.003,
+        "glass: max |ε − ε_ref| over t ≤ 1.5 = {glass}"
+    );
+    assert!(
+        lattice > 0.006,
+        "lattice: max |ε − ε_ref| over t ≤ 1.5 = {lattice}"
+    );
 }

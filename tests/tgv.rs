@@ -110,6 +110,59 @@ fn one_and_two_threads_give_identical_energy_csv() {
     assert_eq!(outs[0], outs[1]);
 }
 
+/// `flow.relax` (issue 14) moves a disordered start towards a uniform distribution and samples
+/// the flow on the new positions, the same on 1 and 2 threads. From a 0.45 Δx perturbation
+/// (2D, 25²) 200 sweeps lower max |Σ V0 ∇W| h from about 0.6 to below 1/20 of it, E(0) is the
+/// exact U²/4 within 1 %, and the velocity error after six steps is below 1 %.
+/// Catches: a relaxation that does not move the particles (residual unchanged), moves them the
+/// wrong way (residual grows), the flow not resampled (E(0) of a lattice-sampled field on moved
+/// particles), a thread-dependent sweep.
+#[test]
+fn relaxation_evens_out_a_disordered_start_on_any_thread_count() {
+    let dir = tmp("relax");
+    let case = write_case(
+        &dir,
+        "r.toml",
+        &small_tgv2d("")
+            .replace("perturbation = 0.1", "perturbation = 0.45\nrelax = 200")
+            .replace("t_end = 0.1", "t_end = 0.005")
+            .replace("every = 0.01", "every = 0.001"),
+    );
+    let mut outs = Vec::new();
+    for n in ["1", "2"] {
+        let out = dir.join(format!("out{n}"));
+        let o = tsph_cmd(
+            &[
+                "run",
+                case.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+            ],
+            &[("RAYON_NUM_THREADS", n)],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = summary(&out);
+        let r = &s["relaxation"];
+        let (before, after) = (
+            r["residual_before"].as_f64().unwrap(),
+            r["residual_after"].as_f64().unwrap(),
+        );
+        assert!(
+            before > 0.3 && after < 0.05 * before,
+            "residual {before} -> {after}"
+        );
+        let e0 = column(&out.join("energy.csv"), "kinetic_energy")[0];
+        assert!((e0 / 0.25 - 1.0).abs() < 0.01, "E(0) = {e0}");
+        // Sampled at the moved particles the field is exact there (measured 0.002 after 6
+        // steps); left as sampled on the lattice it is off by the moves (0.06).
+        let l2 = s["errors"]["velocity_l2"].as_f64().unwrap();
+        assert!(l2 < 0.01, "velocity L2 at t = 0.005: {l2}");
+        outs.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+    }
+    assert_eq!(outs[0], outs[1]);
+}
+
 /// The energy table has the documented columns and starts at E0 = U²/4.
 #[test]
 fn energy_csv_has_documented_columns() {

@@ -185,6 +185,8 @@ fn bad_wall_set_ups_are_refused_with_the_key() {
     assert!(e.contains("flow.periodic_length"), "{e}");
     let e = refused(&base("couette_2d", "[walls]\nslip = \"sticky\"\n", 20));
     assert!(e.contains("sticky") || e.contains("slip"), "{e}");
+    let e = refused(&base("poiseuille_2d", "relax = 10\n", 20));
+    assert!(e.contains("flow.relax") && e.contains("periodic"), "{e}");
 }
 
 /// A walled run restarted half-way ends bit for bit where the straight run ends (the wall

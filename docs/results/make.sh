@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, les-8x8-128, msph-start, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -59,6 +59,12 @@ if [ -z "${SKIP_3D:-}" ]; then
   fresh les-sigma-3d
   step les-sigma-3d $T compare cases/tgv3d-re400.toml --closure sps:model=sigma $NOSNAP --out $R/les-sigma-3d --force
 fi
+# 3D Re 400 at 64³, the review's resolution (issues 11, 13, 14): the default scheme (about
+# 45 min alone on the 2-core machine; each closure 1.5–4× that, so one run per step).
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh re400-64
+  step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none $NOSNAP --out $R/re400-64/none --force
+fi
 # The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
 # about 1 h here and was not run; 256² would take about 5 h).
 fresh les-8x8-128
@@ -66,6 +72,10 @@ step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure 
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force
+# Issue 14: a glass start (perturbation 0.45 Δx, then 300 relaxation sweeps, `flow.relax`) for
+# the default scheme and msph on 3D TGV Re 400 at 32³; the lattice starts are in les/tgv3d-re400.
+fresh start-glass
+step start-glass $T compare cases/tgv3d-re400.toml --closure none --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/start-glass --force
 # delta_les at Re 100 beside the host with the same (MCG) viscous form; msph's start in 2D.
 fresh les-re100
 step les-re100 $T compare cases/tgv2d.toml --closure none --closure delta_les --set sph.viscosity=monaghan_cleary $NOSNAP --out $R/les-re100 --force

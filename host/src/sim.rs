@@ -4,6 +4,9 @@
 //! right-hand side to the next is the scheme's (`crate::scheme`; today kick–drift–kick).
 
 pub use crate::analysis::stability::Instability;
+mod relax;
+pub use relax::RelaxReport;
+
 use crate::case::Case;
 use crate::closures::Instance;
 use crate::flow;
@@ -148,6 +151,8 @@ pub struct Sim<D: Dim> {
     /// Distance to the nearest wall and the unit normal into the fluid, `1 + dim` per
     /// particle (negative inside a wall); filled only when the closure declares it.
     pub wall_distance: Vec<f64>,
+    /// What the particle relaxation before the run did (`flow.relax`; None: not run).
+    pub relaxed: Option<RelaxReport>,
 }
 
 /// The scene a case sets up (what closures are told), without building particles.
@@ -379,6 +384,7 @@ impl<D: Dim> Sim<D> {
             kind,
             wall_vel,
             wall_distance: Vec::new(),
+            relaxed: None,
         })
     }
 
@@ -725,6 +731,9 @@ impl<D: Dim> Sim<D> {
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
     pub fn evaluate(&mut self, dt: f64) -> Result<(), String> {
+        if self.step == 0 && !self.initialised && self.case.flow.relax > 0 {
+            self.relaxed = Some(self.relax_positions());
+        }
         let fused = self.fuses_derived();
         self.neighbours_fusing(fused);
         let t0 = Instant::now();

@@ -180,6 +180,9 @@ pub struct Flow {
     /// Random initial displacement, as a fraction of Δx (uniform in each component).
     #[serde(default)]
     pub perturbation: f64,
+    /// Sweeps of particle relaxation before the flow is sampled (0: none; see `sim/relax.rs`).
+    #[serde(default)]
+    pub relax: u64,
     /// Walled flows: the box length along each periodic direction, in units of `length`.
     #[serde(default = "unit")]
     pub periodic_length: f64,

@@ -240,6 +240,7 @@ impl<D: Dim> Driver<'_, D> {
             conservation: conservation(&self.rows, sim.fluid_mass(), case.flow.velocity),
             closure_monitors: monitors_summary(sim, &self.rows),
             walls: walls_summary(sim),
+            relaxation: sim.relaxed,
             spectrum: st.spectra.last().cloned(),
             spectra: st.spectra.clone(),
             reference: case

@@ -203,6 +203,13 @@ pub fn validate(case: &Case) -> Result<(), String> {
             (support / lay.dx - 1e-9).ceil()
         ));
     }
+    if case.flow.relax > 0 {
+        return Err(format!(
+            "key `flow.relax` = {}: particle relaxation is for periodic boxes, and flow `{}` has walls; remove the key",
+            case.flow.relax,
+            kind_name(case)
+        ));
+    }
     let across = lay.lattice[w.spec.axis];
     if (across as f64) * lay.dx < 2.0 * support {
         return Err(format!(

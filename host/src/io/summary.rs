@@ -88,6 +88,10 @@ pub struct Summary {
     /// The closure's monitors (`Spec::monitors`): last and largest value over the energy rows.
     pub closure_monitors: BTreeMap<String, MonitorSummary>,
     pub walls: Option<WallsSummary>,
+    /// The particle relaxation before the run (`flow.relax`; absent when not run, and on a
+    /// restarted run, which starts from the checkpoint's positions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relaxation: Option<crate::sim::RelaxReport>,
     /// The last spectrum written (also the last of `spectra`).
     pub spectrum: Option<SpectrumEntry>,
     pub spectra: Vec<SpectrumEntry>,
