@@ -76,6 +76,8 @@ step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summati
 # the default scheme and msph on 3D TGV Re 400 at 32³; the lattice starts are in les/tgv3d-re400.
 fresh start-glass
 step start-glass $T compare cases/tgv3d-re400.toml --closure none --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/start-glass --force
+# … and which of the two does it, at 24³ to t = 1.5 (msph, as the test a_glass_start_removes_the_lattice_burst).
+step start-glass $T sweep cases/tgv3d-re400.toml --closure msph --set resolution=24 --set t_end=1.5 --set spectrum.times=[] --set flow.perturbation=0.1,0.45 --set flow.relax=0,300 $NOSNAP --out $R/start-glass/variants-24 --force
 # delta_les at Re 100 beside the host with the same (MCG) viscous form; msph's start in 2D.
 fresh les-re100
 step les-re100 $T compare cases/tgv2d.toml --closure none --closure delta_les --set sph.viscosity=monaghan_cleary $NOSNAP --out $R/les-re100 --force

@@ -65,8 +65,9 @@ def run_summary(run_dir):
 
 
 def table(header, body):
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(r) + " |" for r in body]
+    cell = lambda c: str(c).replace("|", "\\|")  # a bare | inside a cell would split it
+    out = ["| " + " | ".join(map(cell, header)) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(map(cell, r)) + " |" for r in body]
     return "\n".join(out)
 
 
@@ -308,6 +309,55 @@ def msph_start():
             "the default scheme's ε(t) L2 error is in the table above):\n\n" + table(
                 ["variant", "ε(0)", "max |ε − ε_ref|, t ≤ 2", "E_c(0)", "ε(t) L2 error, t ≤ 10",
                  "ε peak error"], body))
+
+
+def early_error(run_dir, ref, t_max=2.0):
+    """ε(0) and max |ε − ε_ref| over t ≤ t_max of a run's energy.csv."""
+    with open(os.path.join(run_dir, "energy.csv"), newline="") as f:
+        e = [(float(x["t"]), float(x["dissipation"])) for x in csv.DictReader(f)]
+    return e[0][1], max(abs(d - interp(ref, t)) for t, d in e if t <= t_max)
+
+
+def start_glass():
+    glass = rows("start-glass/compare.csv")
+    lattice = rows("les/tgv3d-re400/compare.csv")
+    if not glass or not lattice:
+        return ""
+    ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
+    body = []
+    for start, folder, rs in [("lattice, 0.1 Δx", "les/tgv3d-re400", lattice),
+                              ("glass: 0.45 Δx, 300 sweeps", "start-glass", glass)]:
+        for r in rs:
+            if r["label"] not in ("none", "msph"):
+                continue
+            e0, early = early_error(os.path.join(HERE, folder, run_folder(r["label"])), ref)
+            body.append([r["label"], start, f"{e0:+.4f}", f"{early:.4f}",
+                         f'{num(r, "error_dissipation_l2"):.2f}', pct(num(r, "error_dissipation_peak")),
+                         f'{num(r, "error_dissipation_peak_time"):+.2f}'])
+    out = ("Lattice and glass starts, 3D Taylor–Green Re = 400, 32³, t = 10 (`start-glass/compare.csv`, "
+           "`les/tgv3d-re400/compare.csv`; ε_ref(0) = 0.0019; both with the exact initial pressure, "
+           "msph's masses from the kernel sums):\n\n" + table(
+               ["scheme", "start", "ε(0)", "max |ε − ε_ref|, t ≤ 2", "ε(t) L2 error, t ≤ 10",
+                "ε peak error", "peak time error"], body))
+    vs = rows("start-glass/variants-24/sweep.csv")
+    if not vs:
+        return out
+    body = []
+    for k, r in enumerate(vs):
+        run = os.path.join(HERE, "start-glass/variants-24", f"run{k:03d}")
+        keys = dict(kv.split("=", 1) for kv in r["label"].split()[1:] if "=" in kv)
+        relax = run_summary(run).get("relaxation") or {}
+        if r["status"] == "complete":
+            e0, early = early_error(run, ref, 1.5)
+            cells = [f"{e0:+.4f}", f"{early:.4f}"]
+        else:
+            cells = [r["status"] + f' at step {num(r, "steps"):.0f}', "–"]
+        body.append([keys["flow.perturbation"], keys["flow.relax"]] + cells +
+                    [f'{relax["residual_before"]:.3f} → {relax["residual_after"]:.4f}' if relax else "–"])
+    return out + ("\n\nWhich of the two removes the burst: msph at 24³ to t = 1.5 "
+                  "(`start-glass/variants-24/sweep.csv`; the test `a_glass_start_removes_the_lattice_burst`):\n\n"
+                  + table(["perturbation (Δx)", "relaxation sweeps", "ε(0)", "max |ε − ε_ref|, t ≤ 1.5",
+                           "max |Σ V0∇W| h before → after"], body))
 
 
 def bench():
@@ -637,6 +687,7 @@ def block():
         les_3d(),
         re400("les-sigma-3d"),
         msph_start(),
+        start_glass(),
         walls(),
         channel(),
         channel_glm(),

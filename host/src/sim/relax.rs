@@ -42,6 +42,8 @@ pub struct RelaxReport {
     /// max_i |Σ_j V0 ∇W_ij| h before and after (0 on a perfect lattice).
     pub residual_before: f64,
     pub residual_after: f64,
+    /// Wall time of the relaxation and the resampling.
+    pub seconds: f64,
 }
 
 impl<D: Dim> Sim<D> {
@@ -52,6 +54,7 @@ impl<D: Dim> Sim<D> {
         if sweeps == 0 {
             return rep;
         }
+        let t0 = std::time::Instant::now();
         let (dx, h) = (self.layout.dx, self.pr.h);
         let v0 = dx.powi(D::D as i32);
         let step = -BETA * h * h;
@@ -82,6 +85,7 @@ impl<D: Dim> Sim<D> {
         self.neighbours_fusing(false);
         rep.residual_after = max_norm::<D>(&self.number_density_gradient(v0)) * h;
         self.sample_flow();
+        rep.seconds = t0.elapsed().as_secs_f64();
         rep
     }
 
