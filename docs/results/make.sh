@@ -83,6 +83,7 @@ fresh les-re100
 step les-re100 $T compare cases/tgv2d.toml --closure none --closure delta_les --set sph.viscosity=monaghan_cleary $NOSNAP --out $R/les-re100 --force
 fresh msph-start-2d
 step msph-start-2d $T sweep cases/tgv2d-msph.toml --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start-2d --force
+step msph-start-2d $T sweep cases/tgv2d-msph.toml --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/msph-start-2d/glass --force
 # Issue 10: the laminar wall cases converging (start-up, t = 0.25), and the turbulent channel
 # with the van Driest mixing length at Δy⁺ = 2 and 4, and without a closure, from the
 # mixing-length solution.

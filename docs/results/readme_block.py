@@ -360,6 +360,21 @@ def start_glass():
                            "max |Σ V0∇W| h before → after"], body))
 
 
+def msph_start_2d():
+    base, glass = rows("msph-start-2d/sweep.csv"), rows("msph-start-2d/glass/sweep.csv")
+    if not base or not glass:
+        return ""
+    body = []
+    for r, start in [(base[1], "lattice, uniform masses (the old start)"),
+                     (base[0], "lattice, masses from the kernel sums"),
+                     (glass[0], "glass (0.45 Δx, 300 sweeps), masses from the kernel sums")]:
+        body.append([start, pct(num(r, "error_kinetic_energy")), pct(num(r, "error_velocity_l2"), False),
+                     pct(num(r, "error_decay_rate"))])
+    return ("mSPH's start in 2D, Taylor–Green Re = 100, 50², t = 2 (`msph-start-2d/sweep.csv`, "
+            "`msph-start-2d/glass/sweep.csv`):\n\n" + table(
+                ["start", "E(2) error", "velocity L2", "decay-rate error"], body))
+
+
 def bench():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
@@ -688,6 +703,7 @@ def block():
         re400("les-sigma-3d"),
         msph_start(),
         start_glass(),
+        msph_start_2d(),
         walls(),
         channel(),
         channel_glm(),
