@@ -385,3 +385,29 @@ fn poiseuille_in_3d_converges_like_2d() {
         e[1]
     );
 }
+
+/// The 3D channel (issue 10) starts and holds its walls: at 12 particles across (t = 0.02
+/// δ/u_τ) no fluid particle leaves the channel, the run is stable, and the disturbance is in
+/// the field: the largest plane-averaged w'w' is that of the analytic disturbance, A²g'²/4 =
+/// 0.84 u_τ² at η = −1/√3 (measured 0.66 averaged over t ≤ 0.02, after the start's acoustic
+/// adjustment: the disturbance starts without its pressure), where the mean profile alone
+/// gives none. Catches a 3D flow without its disturbance, walls not built along y in 3D, a box
+/// that joins the two walls across the periodic seam.
+#[test]
+fn channel_3d_starts_with_its_disturbance_inside_its_walls() {
+    let s = run(
+        "channel3d-180.toml",
+        "channel3d",
+        &[
+            "t_end=0.02",
+            "resolution=12",
+            "statistics.start=0.01",
+            "output.every=0.01",
+        ],
+    );
+    assert!(s["errors"]["log_law"].as_f64().is_some(), "{s}");
+    let (h, rows) = csv(&tmp_dir("walls-channel3d").join("profiles.csv"));
+    let ww = h.iter().position(|c| c == "ww").unwrap();
+    let peak = rows.iter().map(|r| r[ww]).fold(0.0, f64::max);
+    assert!((0.4..1.0).contains(&peak), "largest w'w' {peak}");
+}

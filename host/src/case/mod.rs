@@ -217,6 +217,9 @@ pub enum FlowKind {
     /// Turbulent channel for RANS closures, from the mixing-length solution (PHYSICS §4.4).
     #[serde(rename = "channel_2d")]
     Channel2d,
+    /// Turbulent channel in 3D, the mixing-length profile plus a divergence-free disturbance.
+    #[serde(rename = "channel_3d")]
+    Channel3d,
 }
 
 /// Solid walls (Adami, Hu & Adams 2012), for the flows that have them.

@@ -270,7 +270,7 @@ pub fn mixing_length_profile(re_tau: f64) -> Vec<(f64, f64)> {
 
 /// [`mixing_length_profile`] of the last Re_τ asked for, computed once: the initial field asks
 /// for it at every particle.
-fn profile_at(re_tau: f64) -> std::sync::Arc<Vec<(f64, f64)>> {
+pub(super) fn profile_at(re_tau: f64) -> std::sync::Arc<Vec<(f64, f64)>> {
     use std::sync::{Arc, Mutex};
     static LAST: Mutex<Option<(u64, Arc<Vec<(f64, f64)>>)>> = Mutex::new(None);
     let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());
@@ -289,6 +289,22 @@ fn interp(table: &[(f64, f64)], x: f64) -> f64 {
     let k = ((x / h) as usize).min(table.len() - 2);
     let f = (x - table[k].0) / h;
     table[k].1 * (1.0 - f) + table[k + 1].1 * f
+}
+
+/// The relative L2 error of U⁺ over the fluid particles against the log law ln(y⁺)/0.41 + 5.2
+/// over 30 < y⁺ < 0.3 Re_τ (None when that range holds no particle).
+pub(super) fn log_law_error(case: &Case, end: &State<'_>) -> Option<f64> {
+    let (re, ut) = (case.flow.reynolds, case.flow.velocity);
+    let (mut n, mut d) = (0.0, 0.0);
+    for (x, v) in end.pos.iter().zip(end.vel) {
+        let yp = Channel2d::wall_units(case, x[1]);
+        if yp > 30.0 && yp < 0.3 * re {
+            let log = yp.ln() / KAPPA + LOG_B;
+            n += (v[0] / ut - log).powi(2);
+            d += log * log;
+        }
+    }
+    (d > 0.0).then(|| (n / d).sqrt())
 }
 
 impl Channel2d {
@@ -340,28 +356,20 @@ impl Flow for Channel2d {
         ))
     }
     fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Errors {
-        let re = case.flow.reynolds;
-        let table = profile_at(re);
+        let table = profile_at(case.flow.reynolds);
         let ut = case.flow.velocity;
-        let (mut n1, mut d1, mut n2, mut d2) = (0.0, 0.0, 0.0, 0.0);
+        let (mut n1, mut d1) = (0.0, 0.0);
         for (x, v) in end.pos.iter().zip(end.vel) {
-            let yp = Self::wall_units(case, x[1]);
-            let up = v[0] / ut;
-            let want = interp(&table, yp);
-            n1 += (up - want).powi(2);
+            let want = interp(&table, Self::wall_units(case, x[1]));
+            n1 += (v[0] / ut - want).powi(2);
             d1 += want * want;
-            if yp > 30.0 && yp < 0.3 * re {
-                let log = yp.ln() / KAPPA + LOG_B;
-                n2 += (up - log).powi(2);
-                d2 += log * log;
-            }
         }
         let mut e = Errors::new();
         if d1 > 0.0 {
             e.insert("u_plus".into(), (n1 / d1).sqrt());
         }
-        if d2 > 0.0 {
-            e.insert("log_law".into(), (n2 / d2).sqrt());
+        if let Some(l) = log_law_error(case, end) {
+            e.insert("log_law".into(), l);
         }
         e
     }

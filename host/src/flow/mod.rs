@@ -8,10 +8,12 @@ use crate::case::{Case, FlowKind};
 use crate::io::summary::Errors;
 
 mod channel;
+mod channel3d;
 mod tgv2d;
 mod tgv3d;
 
 pub use channel::{mixing_length_profile, Channel2d, Couette2d, Poiseuille, Poiseuille2d};
+pub use channel3d::Channel3d;
 pub use tgv2d::TaylorGreen2d;
 pub use tgv3d::TaylorGreen3d;
 
@@ -161,6 +163,7 @@ pub fn of(case: &Case) -> &'static dyn Flow {
         FlowKind::Poiseuille3d => &Poiseuille::<3>,
         FlowKind::Couette2d => &Couette2d,
         FlowKind::Channel2d => &Channel2d,
+        FlowKind::Channel3d => &Channel3d,
     }
 }
 
