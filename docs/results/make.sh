@@ -60,10 +60,12 @@ if [ -z "${SKIP_3D:-}" ]; then
   step les-sigma-3d $T compare cases/tgv3d-re400.toml --closure sps:model=sigma $NOSNAP --out $R/les-sigma-3d --force
 fi
 # 3D Re 400 at 64³, the review's resolution (issues 11, 13, 14): the default scheme (about
-# 45 min alone on the 2-core machine; each closure 1.5–4× that, so one run per step).
+# 50 min alone on the 2-core machine; each closure 1.4–4× that) and msph from a glass.
 if [ -z "${SKIP_3D:-}" ]; then
   fresh re400-64
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none $NOSNAP --out $R/re400-64/none --force
+  # msph from the glass start (issue 14), about 70 min alone.
+  step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
 fi
 # The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
 # about 1 h here and was not run; 256² would take about 5 h).

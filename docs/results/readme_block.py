@@ -192,16 +192,20 @@ def les_8x8():
     return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128", 128)], "LES closures")
 
 
-def re400(folder):
-    rs = rows(f"{folder}/compare.csv")
+def re400(folder, res="32³", extra=()):
+    rs = rows(f"{folder}/compare.csv") or []
+    extra = [(f, start) for f, start in extra if rows(f"{f}/compare.csv")]
+    for f, start in extra:
+        rs += [dict(r, label=f"{r['label']} ({start})") for r in rows(f"{f}/compare.csv")]
     if not rs:
         return ""
     f2 = lambda r, k: f"{num(r, k):+.2f}" if num(r, k) is not None else "–"
     body = [[r["label"], r["status"], sci(num(r, "particle_steps_per_s")),
              f2(r, "error_dissipation_l2"), pct(num(r, "error_dissipation_peak")),
              f2(r, "error_dissipation_peak_time"), f"{num(r, 'wall_s') or 0:.0f}"] for r in rs]
-    return ("3D Taylor–Green, Re = 400, 32³, t = 10, against the N = 128 pseudo-spectral curve "
-            f"(`{folder}/compare.csv`):\n\n" + table(
+    files = ", ".join(f"`{f}/compare.csv`" for f in [folder] + [f for f, _ in extra])
+    return (f"3D Taylor–Green, Re = 400, {res}, t = 10, against the N = 128 pseudo-spectral curve "
+            f"({files}):\n\n" + table(
                 ["variant", "status", "particle-steps/s", "ε(t) L2 error", "ε peak error", "peak time error",
                  "wall s"], body))
 
@@ -701,6 +705,7 @@ def block():
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
+        re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start")]),
         msph_start(),
         start_glass(),
         msph_start_2d(),
