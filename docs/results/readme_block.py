@@ -379,6 +379,35 @@ def msph_start_2d():
                 ["start", "E(2) error", "velocity L2", "decay-rate error"], body))
 
 
+def eps_l2(run_dir, ref, t_max):
+    """tsph's ε(t) L2 error (trapezoid rule over the energy rows) restricted to t ≤ t_max."""
+    with open(os.path.join(run_dir, "energy.csv"), newline="") as f:
+        pts = [(float(x["t"]), float(x["dissipation"])) for x in csv.DictReader(f)]
+    pts = [(t, e, interp(ref, t)) for t, e in pts if t <= t_max + 1e-9 and e == e]
+    pts = [p for p in pts if p[2] is not None]
+    num = sum(0.5 * (b[0] - a[0]) * ((a[1] - a[2]) ** 2 + (b[1] - b[2]) ** 2) for a, b in zip(pts, pts[1:]))
+    den = sum(0.5 * (b[0] - a[0]) * (a[2] ** 2 + b[2] ** 2) for a, b in zip(pts, pts[1:]))
+    return (num / den) ** 0.5
+
+
+def re400_64_partial():
+    """The 64³ msph run when it was stopped before t = 10: both 64³ runs over the part it reached."""
+    run = os.path.join(HERE, "re400-64/msph-glass/msph")
+    s = run_summary(run)
+    if not s or s.get("status") == "complete":
+        return ""
+    reached = s["t_end"]
+    ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
+    body = []
+    for label, d in [("none (lattice start)", "re400-64/none/none"), ("msph (glass start)", "re400-64/msph-glass/msph")]:
+        d = os.path.join(HERE, d)
+        e0, early = early_error(d, ref)
+        body.append([label, f"{early:.4f}", f"{eps_l2(d, ref, reached):.3f}"])
+    return (f"3D Taylor–Green, Re = 400, 64³: msph's run was {s['status']} at t = {reached:.2f} "
+            f"(`re400-64/msph-glass/msph/summary.json`); both runs over t ≤ {reached:.2f}:\n\n" + table(
+                ["scheme", "max |ε − ε_ref|, t ≤ 2", f"ε(t) L2 error, t ≤ {reached:.2f}"], body))
+
+
 def bench():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
@@ -706,6 +735,7 @@ def block():
         les_3d(),
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start")]),
+        re400_64_partial(),
         msph_start(),
         start_glass(),
         msph_start_2d(),
