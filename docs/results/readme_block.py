@@ -319,7 +319,7 @@ def early_error(run_dir, ref, t_max=2.0):
     """ε(0) and max |ε − ε_ref| over t ≤ t_max of a run's energy.csv."""
     with open(os.path.join(run_dir, "energy.csv"), newline="") as f:
         e = [(float(x["t"]), float(x["dissipation"])) for x in csv.DictReader(f)]
-    return e[0][1], max(abs(d - interp(ref, t)) for t, d in e if t <= t_max)
+    return e[0][1], max(abs(d - interp(ref, t)) for t, d in e if t <= t_max and d == d)
 
 
 def start_glass():
