@@ -1,6 +1,7 @@
 //! The 2D Taylor–Green vortex against its exact decay (PHYSICS.md §4.1).
 
 use crate::util::*;
+use std::path::{Path, PathBuf};
 
 fn errors(s: &serde_json::Value) -> (f64, f64, f64) {
     let e = &s["errors"];
@@ -83,31 +84,40 @@ fn periodic_tgv_conserves_momentum_to_round_off() {
     }
 }
 
+/// Runs `case` with the tsph binary on 1 and 2 threads, into `dir/out1` and `dir/out2`;
+/// returns each output folder with its energy.csv.
+fn on_one_and_two_threads(dir: &Path, case: &Path) -> Vec<(PathBuf, String)> {
+    ["1", "2"]
+        .iter()
+        .map(|n| {
+            let out = dir.join(format!("out{n}"));
+            let o = tsph_cmd(
+                &[
+                    "run",
+                    case.to_str().unwrap(),
+                    "--out",
+                    out.to_str().unwrap(),
+                    "--quiet",
+                ],
+                &[("RAYON_NUM_THREADS", n)],
+            );
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            assert_eq!(summary(&out)["threads"], n.parse::<u64>().unwrap());
+            let e = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+            (out, e)
+        })
+        .collect()
+}
+
 /// The thread count does not change a single bit of the results. Catches: a parallel
 /// reduction whose order depends on the split (a rayon `sum` of floats), a race.
 #[test]
 fn one_and_two_threads_give_identical_energy_csv() {
     let dir = tmp("threads");
     let case = write_case(&dir, "t.toml", &small_tgv2d(""));
-    let mut outs = Vec::new();
-    for n in ["1", "2"] {
-        let out = dir.join(format!("out{n}"));
-        let o = tsph_cmd(
-            &[
-                "run",
-                case.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--quiet",
-            ],
-            &[("RAYON_NUM_THREADS", n)],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(summary(&out)["threads"], n.parse::<u64>().unwrap());
-        outs.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
-    }
-    assert!(outs[0].lines().count() > 5);
-    assert_eq!(outs[0], outs[1]);
+    let outs = on_one_and_two_threads(&dir, &case);
+    assert!(outs[0].1.lines().count() > 5);
+    assert_eq!(outs[0].1, outs[1].1);
 }
 
 /// `flow.relax` (issue 14) moves a disordered start towards a uniform distribution and samples
@@ -128,21 +138,9 @@ fn relaxation_evens_out_a_disordered_start_on_any_thread_count() {
             .replace("t_end = 0.1", "t_end = 0.005")
             .replace("every = 0.01", "every = 0.001"),
     );
-    let mut outs = Vec::new();
-    for n in ["1", "2"] {
-        let out = dir.join(format!("out{n}"));
-        let o = tsph_cmd(
-            &[
-                "run",
-                case.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--quiet",
-            ],
-            &[("RAYON_NUM_THREADS", n)],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s = summary(&out);
+    let outs = on_one_and_two_threads(&dir, &case);
+    for (out, _) in &outs {
+        let s = summary(out);
         let r = &s["relaxation"];
         let (before, after) = (
             r["residual_before"].as_f64().unwrap(),
@@ -158,9 +156,8 @@ fn relaxation_evens_out_a_disordered_start_on_any_thread_count() {
         // steps); left as sampled on the lattice it is off by the moves (0.06).
         let l2 = s["errors"]["velocity_l2"].as_f64().unwrap();
         assert!(l2 < 0.01, "velocity L2 at t = 0.005: {l2}");
-        outs.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
     }
-    assert_eq!(outs[0], outs[1]);
+    assert_eq!(outs[0].1, outs[1].1);
 }
 
 /// The energy table has the documented columns and starts at E0 = U²/4.

@@ -64,7 +64,10 @@ fi
 if [ -z "${SKIP_3D:-}" ]; then
   fresh re400-64
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none $NOSNAP --out $R/re400-64/none --force
-  # msph from the glass start (issue 14), about 70 min alone.
+  # msph from the glass start (issue 14), longer than the default scheme. The committed run was
+  # stopped with SIGINT at t = 8.22 for time (status "interrupted"; readme_block.py then
+  # compares both runs over the span it reached); `tsph run --restart
+  # docs/results/re400-64/msph-glass/msph` from its checkpoint, or this step, completes it.
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
 fi
 # The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes

@@ -21,7 +21,7 @@
 //! comparison is the statistics' (`statistics.reference`, MKM `chan180.means`).
 
 use super::channel::{log_law_error, profile_at};
-use super::{Flow, State, WallSpec};
+use super::{Channel2d, Flow, State, WallSpec};
 use crate::case::Case;
 use crate::io::summary::Errors;
 use std::f64::consts::PI;
@@ -38,7 +38,7 @@ const G1_MAX: f64 = 8.0 / (3.0 * 1.732_050_807_568_877_2);
 impl Channel3d {
     /// Box lengths along x and z, whole lattice spacings.
     fn lengths(case: &Case) -> (f64, f64) {
-        let dx = 2.0 * case.flow.length / case.resolution as f64;
+        let dx = Channel2d.dx(case);
         let nx = (case.flow.periodic_length * case.resolution as f64)
             .round()
             .max(1.0);
@@ -77,31 +77,28 @@ impl Flow for Channel3d {
         let (lx, lz) = Self::lengths(case);
         [lx, 2.0 * case.flow.length, lz]
     }
+    // Δx, the walls and the driving force are the 2D channel's.
     fn dx(&self, case: &Case) -> f64 {
-        2.0 * case.flow.length / case.resolution as f64
+        Channel2d.dx(case)
     }
-    fn walls(&self, _case: &Case) -> Option<WallSpec> {
-        Some(WallSpec {
-            axis: 1,
-            velocity: [[0.0; 3]; 2],
-        })
+    fn walls(&self, case: &Case) -> Option<WallSpec> {
+        Channel2d.walls(case)
     }
-    /// g = u_τ²/δ along x.
     fn body_force(&self, case: &Case) -> [f64; 3] {
-        [case.flow.velocity.powi(2) / case.flow.length, 0.0, 0.0]
+        Channel2d.body_force(case)
     }
     fn sets_body_force(&self) -> bool {
-        true
+        Channel2d.sets_body_force()
     }
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64) {
-        let (u, _) = super::Channel2d.initial(case, x);
+        let (u, _) = Channel2d.initial(case, x);
         let table = profile_at(case.flow.reynolds);
         let uc = table.last().map_or(0.0, |p| p.1) * case.flow.velocity;
         let d = Self::disturbance(case, x, DISTURBANCE * uc / G1_MAX);
         ([u[0] + d[0], d[1], d[2]], 0.0)
     }
     fn reference_profile(&self, case: &Case) -> Option<(&'static str, Vec<(f64, f64)>)> {
-        super::Channel2d.reference_profile(case)
+        Channel2d.reference_profile(case)
     }
     fn errors(&self, case: &Case, _rows: &[(f64, f64)], end: &State<'_>) -> Errors {
         let mut e = Errors::new();
