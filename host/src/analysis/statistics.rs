@@ -18,6 +18,15 @@ use tsph_sdk::{Dim, Vector};
 /// Reads a profile file (whitespace-separated columns, `#` comments): (y⁺, U⁺) from the given
 /// columns, sorted by y⁺.
 pub fn read_profile(path: &Path, cols: [usize; 2]) -> Result<Vec<(f64, f64)>, String> {
+    Ok(read_table(path, &cols)?
+        .into_iter()
+        .map(|r| (r[0], r[1]))
+        .collect())
+}
+
+/// Reads the given columns of a whitespace-separated table (`#` comments), rows sorted by the
+/// first column named; at least two rows.
+pub fn read_table(path: &Path, cols: &[usize]) -> Result<Vec<Vec<f64>>, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read reference profile {}: {e}", path.display()))?;
     let mut out = Vec::new();
@@ -34,13 +43,48 @@ pub fn read_profile(path: &Path, cols: [usize; 2]) -> Result<Vec<(f64, f64)>, St
                 n + 1
             ))
         };
-        out.push((get(cols[0])?, get(cols[1])?));
+        out.push(cols.iter().map(|&c| get(c)).collect::<Result<Vec<f64>, String>>()?);
     }
     if out.len() < 2 {
         return Err(format!("{}: fewer than two profile rows", path.display()));
     }
-    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.sort_by(|a, b| a[0].total_cmp(&b[0]));
     Ok(out)
+}
+
+/// The Reynolds stresses `u'u'⁺, v'v'⁺, w'w'⁺, u'v'⁺` of the bins (`rows` of
+/// [`Profiles::rows`], wall units with `u_tau`) against a table of rows `y⁺, uu, vv, ww, uv`
+/// (MKM's `.reystress`, lower wall, where u'v' < 0): the relative L2 error of each component and
+/// of the four together, over the bins whose y⁺ lies inside the table, and the bins compared.
+/// Bins of the upper half are folded onto the lower wall: u'v' changes sign there.
+pub fn stress_error(
+    rows: &[[f64; 12]],
+    table: &[Vec<f64>],
+    height: f64,
+    u_tau: f64,
+) -> ([f64; 4], f64, usize) {
+    let (mut num, mut den, mut n) = ([0.0; 4], [0.0; 4], 0);
+    let col = |c: usize| -> Vec<(f64, f64)> { table.iter().map(|r| (r[0], r[c])).collect() };
+    let refs: Vec<Vec<(f64, f64)>> = (1..5).map(col).collect();
+    for r in rows {
+        let sign = if r[0] > 0.5 * height { -1.0 } else { 1.0 };
+        let ours = [r[4], r[5], r[6], sign * r[7]].map(|x| x / (u_tau * u_tau));
+        let Some(theirs) = refs
+            .iter()
+            .map(|t| interp(t, r[1]))
+            .collect::<Option<Vec<f64>>>()
+        else {
+            continue;
+        };
+        for c in 0..4 {
+            num[c] += (ours[c] - theirs[c]).powi(2);
+            den[c] += theirs[c] * theirs[c];
+        }
+        n += 1;
+    }
+    let each = [0, 1, 2, 3].map(|c| (num[c] / den[c]).sqrt());
+    let all = (num.iter().sum::<f64>() / den.iter().sum::<f64>()).sqrt();
+    (each, all, n)
 }
 
 /// Linear interpolation in a sorted table (None outside it).
@@ -238,6 +282,53 @@ impl Profiles {
     }
 }
 
+/// `stresses.png`: the Reynolds stresses in wall units over the lower half against y⁺ (−u'v'⁺
+/// so that all four are positive), with a reference table's (`y⁺, uu, vv, ww, uv`) where given.
+pub fn write_stress_plot(
+    rows: &[[f64; 12]],
+    dir: &Path,
+    height: f64,
+    u_tau: f64,
+    reference: Option<&[Vec<f64>]>,
+) -> Result<(), String> {
+    let names = ["u'u'+", "v'v'+", "w'w'+", "-u'v'+"];
+    let sign = [1.0, 1.0, 1.0, -1.0];
+    let mut series = Vec::new();
+    for c in 0..4 {
+        series.push(Series {
+            label: format!("tsph {}", names[c]),
+            xy: rows
+                .iter()
+                .filter(|r| r[0] <= 0.5 * height)
+                .map(|r| (r[1], sign[c] * r[4 + c] / (u_tau * u_tau)))
+                .collect(),
+            style: Style::Points,
+        });
+    }
+    for (c, name) in names.iter().enumerate() {
+        if let Some(t) = reference {
+            series.push(Series {
+                label: format!("DNS {name}"),
+                xy: t
+                    .iter()
+                    .filter(|r| r[0] > 0.0)
+                    .map(|r| (r[0], sign[c] * r[1 + c]))
+                    .collect(),
+                style: Style::Line,
+            });
+        }
+    }
+    xy_plot(
+        &dir.join("stresses.png"),
+        "Reynolds stresses in wall units",
+        "y+",
+        "stress / u_tau^2",
+        &series,
+        true,
+        false,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -269,6 +360,40 @@ mod tests {
         };
         assert_eq!(reference_error(&rows(1.0), &t), (0.0, 3));
         assert!((reference_error(&rows(1.1), &t).0 - 0.1).abs() < 1e-12);
+        // The Reynolds stresses: MKM's own stresses on the lower wall and, folded, on the upper
+        // (where u'v' changes sign) give zero error; doubling u'u' alone gives its own error 1
+        // and a total between; a u'v' not folded on the upper half is 100 % off there.
+        let st = read_table(
+            &root.join("reference/channel/mkm1999/chan180.reystress"),
+            &[1, 2, 3, 4, 5],
+        )
+        .unwrap();
+        let (h, ut) = (2.0, 2.0);
+        let stress_rows = |fu: f64, fold: f64| -> Vec<[f64; 12]> {
+            let mut out = Vec::new();
+            for &yp in &[5.0, 30.0, 150.0] {
+                let at = |c: usize| interp(&st.iter().map(|r| (r[0], r[c])).collect::<Vec<_>>(), yp).unwrap();
+                for upper in [false, true] {
+                    let mut r = [0.0; 12];
+                    r[0] = if upper { 1.5 } else { 0.5 };
+                    r[1] = yp;
+                    r[4] = fu * at(1) * ut * ut;
+                    r[5] = at(2) * ut * ut;
+                    r[6] = at(3) * ut * ut;
+                    r[7] = if upper { fold } else { 1.0 } * at(4) * ut * ut;
+                    out.push(r);
+                }
+            }
+            out
+        };
+        let (each, all, n) = stress_error(&stress_rows(1.0, -1.0), &st, h, ut);
+        assert_eq!(n, 6);
+        assert!(each.iter().all(|e| *e < 1e-12) && all < 1e-12, "{each:?} {all}");
+        let (each, all, _) = stress_error(&stress_rows(2.0, -1.0), &st, h, ut);
+        assert!((each[0] - 1.0).abs() < 1e-12 && each[1] < 1e-12);
+        assert!(all > 0.3 && all < 1.0, "{all}");
+        let (each, _, _) = stress_error(&stress_rows(1.0, 1.0), &st, h, ut);
+        assert!((each[3] - 2f64.sqrt()).abs() < 1e-12, "{}", each[3]);
         let bad = Path::new("/nonexistent/profile.dat");
         assert!(read_profile(bad, [1, 2])
             .unwrap_err()

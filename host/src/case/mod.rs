@@ -86,10 +86,20 @@ pub struct StatisticsSel {
     /// Its columns of y⁺ and U⁺ (0-based; MKM's `.means`: 1 and 2).
     #[serde(default = "y_u_columns")]
     pub reference_columns: [usize; 2],
+    /// A reference Reynolds-stress profile (e.g. MKM's `.reystress`), read like `reference`.
+    #[serde(default)]
+    pub reference_stress: Option<String>,
+    /// Its columns of y⁺, u'u'⁺, v'v'⁺, w'w'⁺ and u'v'⁺ (MKM's `.reystress`: 1 to 5).
+    #[serde(default = "stress_columns")]
+    pub reference_stress_columns: [usize; 5],
 }
 
 fn y_u_columns() -> [usize; 2] {
     [1, 2]
+}
+
+fn stress_columns() -> [usize; 5] {
+    [1, 2, 3, 4, 5]
 }
 
 /// When checkpoints are written (always also at t_end and on SIGINT/SIGTERM).

@@ -78,6 +78,13 @@ impl<D: Dim> Driver<'_, D> {
         {
             summary.errors.insert("u_plus_reference".into(), l2);
         }
+        if let Some(l2) = summary
+            .statistics
+            .as_ref()
+            .and_then(|s| s.reference_stress["l2"].as_f64())
+        {
+            summary.errors.insert("reynolds_stress".into(), l2);
+        }
         summary
             .write(&self.out.join("summary.json"))
             .map_err(RunError::Run)?;
@@ -121,6 +128,7 @@ impl<D: Dim> Driver<'_, D> {
         if let Err(e) = &written {
             eprintln!("tsph: warning: profiles: {e}");
         }
+        let stress = self.stress_against_reference(&p.rows(height, u_tau, nu), height, u_tau);
         Some(StatisticsSummary {
             samples: p.samples as u64,
             bins: p.bins,
@@ -128,7 +136,38 @@ impl<D: Dim> Driver<'_, D> {
             re_tau: (nu > 0.0).then(|| u_tau * 0.5 * height / nu),
             profiles: written.is_ok().then(|| "profiles.csv".into()),
             reference: dns,
+            reference_stress: stress,
         })
+    }
+
+    /// `stresses.png`, and `{file, uu, vv, ww, uv, l2, bins}` (relative L2 errors of the
+    /// Reynolds stresses in wall units) against the case's `statistics.reference_stress`,
+    /// `{unreadable}`, or null without one.
+    fn stress_against_reference(&self, rows: &[[f64; 12]], height: f64, u_tau: f64) -> Value {
+        use crate::analysis::statistics::{read_table, stress_error, write_stress_plot};
+        let Some(sel) = self.lc.case.statistics.as_ref() else {
+            return Value::Null;
+        };
+        let table = sel.reference_stress.as_ref().map(|file| {
+            let path = self.lc.dir.join(file);
+            (path.clone(), read_table(&path, &sel.reference_stress_columns))
+        });
+        let t = match &table {
+            Some((_, Ok(t))) => Some(t.as_slice()),
+            _ => None,
+        };
+        if let Err(e) = write_stress_plot(rows, self.out, height, u_tau, t) {
+            eprintln!("tsph: warning: stresses: {e}");
+        }
+        match table {
+            None => Value::Null,
+            Some((_, Err(e))) => json!({ "unreadable": e }),
+            Some((path, Ok(t))) => {
+                let (each, all, n) = stress_error(rows, &t, height, u_tau);
+                json!({"file": path.display().to_string(), "uu": each[0], "vv": each[1],
+                       "ww": each[2], "uv": each[3], "l2": all, "bins": n})
+            }
+        }
     }
 
     /// The flow's errors and the reference errors of a complete run, and why the reference

@@ -211,6 +211,10 @@ pub struct StatisticsSummary {
     pub profiles: Option<String>,
     /// `{file, u_plus_l2, bins}` against the case's reference profile, `{unreadable}`, or null.
     pub reference: Value,
+    /// `{file, uu, vv, ww, uv, l2, bins}`: relative L2 errors of the Reynolds stresses in wall
+    /// units against the case's reference stresses, `{unreadable}`, or null.
+    #[serde(default)]
+    pub reference_stress: Value,
 }
 
 impl Summary {
