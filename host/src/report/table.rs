@@ -104,6 +104,10 @@ impl Table {
 pub const ACCURACY_ERRORS: [&str; 4] =
     ["kinetic_energy", "velocity_l2", "dissipation_l2", "u_plus"];
 
+/// Errors against reference data the verdict reads where a flow has none of
+/// [`ACCURACY_ERRORS`] (no exact solution: the 3D channel against its DNS).
+pub const REFERENCE_ERRORS: [&str; 2] = ["u_plus_reference", "reynolds_stress"];
+
 /// A figure of a run that a table column shows or a plot reads.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Metric {
@@ -178,19 +182,29 @@ impl Row {
         if self.status != "complete" {
             return self.status.clone();
         }
-        let errors: Vec<(&str, f64)> = ACCURACY_ERRORS
-            .iter()
-            .filter_map(|k| Some((*k, self.metric(&Metric::Error(k.to_string()))?)))
-            .collect();
-        let worst = errors
-            .iter()
-            .filter(|(_, v)| !(v.abs() <= tolerance))
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
-        match worst {
-            Some((k, v)) => format!("wrong ({k} = {v:+.3})"),
-            None if !errors.is_empty() => "accurate".into(),
-            None => "no reference".into(),
-        }
+        verdict_of(|k| self.metric(&Metric::Error(k.to_string())), tolerance)
+    }
+}
+
+/// `accurate` or `wrong (<key> = …)` from a complete run's errors by name: those of
+/// [`ACCURACY_ERRORS`] it has or, with none of them, those of [`REFERENCE_ERRORS`];
+/// `no reference` with neither.
+fn verdict_of(error: impl Fn(&str) -> Option<f64>, tolerance: f64) -> String {
+    let read = |keys: &[&'static str]| -> Vec<(&'static str, f64)> {
+        keys.iter().filter_map(|k| Some((*k, error(k)?))).collect()
+    };
+    let mut errors = read(&ACCURACY_ERRORS);
+    if errors.is_empty() {
+        errors = read(&REFERENCE_ERRORS);
+    }
+    let worst = errors
+        .iter()
+        .filter(|(_, v)| !(v.abs() <= tolerance))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    match worst {
+        Some((k, v)) => format!("wrong ({k} = {v:+.3})"),
+        None if !errors.is_empty() => "accurate".into(),
+        None => "no reference".into(),
     }
 }
 
@@ -293,7 +307,7 @@ pub fn write_tables(
     }
     md.title = title.into();
     md.footnote = format!(
-        "Bold: best of the column among complete runs (lowest |error|, lowest cost, highest throughput; spectrum slope closest to the inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2|, |dissipation_l2| and |u_plus| (those the case has) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
+        "Bold: best of the column among complete runs (lowest |error|, lowest cost, highest throughput; spectrum slope closest to the inertial-range value {target_slope}). Verdict: `accurate` when |kinetic_energy|, |velocity_l2|, |dissipation_l2| and |u_plus| (those the case has; without any of them, |u_plus_reference| and |reynolds_stress|) are all ≤ {tolerance} (`--tolerance`), else `wrong` with the worst; `momentum_drift` is max_t |P(t) − P(0)| / (M U). Errors: see README, \"Outputs\"."
     );
     crate::io::write_atomic(&dir.join(format!("{stem}.csv")), csv.to_csv().as_bytes())?;
     crate::io::write_atomic(&dir.join(format!("{stem}.md")), md.to_markdown().as_bytes())
@@ -302,6 +316,30 @@ pub fn write_tables(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The verdict reads the solution errors and falls back to the reference errors only
+    /// without any: a 3D channel (no exact solution) is judged by its DNS errors, a 2D channel
+    /// with an exact model solution by that alone; a NaN error is wrong, not accurate.
+    #[test]
+    fn verdict_falls_back_to_reference_errors() {
+        let of = |e: &'static [(&'static str, f64)]| {
+            verdict_of(
+                move |k| e.iter().find(|p| p.0 == k).map(|p| p.1),
+                0.1,
+            )
+        };
+        assert_eq!(of(&[("log_law", 0.5)]), "no reference");
+        assert_eq!(
+            of(&[("u_plus_reference", 0.05), ("reynolds_stress", 0.4)]),
+            "wrong (reynolds_stress = +0.400)"
+        );
+        assert_eq!(of(&[("u_plus_reference", 0.05)]), "accurate");
+        assert_eq!(
+            of(&[("u_plus", 0.05), ("u_plus_reference", 0.5)]),
+            "accurate"
+        );
+        assert!(of(&[("velocity_l2", f64::NAN)]).starts_with("wrong"));
+    }
 
     /// Both renderers: CSV quoting (RFC 4180) and Markdown bold and escaping.
     #[test]
