@@ -65,6 +65,12 @@ fn restart_continues_bit_for_bit() {
     let sb = summary(&b);
     assert_eq!(sb["restarted_from"]["t"], 0.1);
     assert_eq!(sb["status"], "complete");
+    // The restart's throughput is its own steps over its own wall time, not the whole run's.
+    let own = (sb["steps"].as_f64().unwrap() - sb["restarted_from"]["step"].as_f64().unwrap())
+        * sb["particles"].as_f64().unwrap()
+        / sb["wall_seconds"].as_f64().unwrap();
+    let rate = sb["particle_steps_per_second"].as_f64().unwrap();
+    assert!((rate / own - 1.0).abs() < 1e-9, "{rate} against {own}");
     // A --set that would change the continuation is refused, naming the key and the allowed ones.
     let o = bin_run(&[
         "run",

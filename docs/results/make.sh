@@ -6,7 +6,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
+#                                          # walls, channel, channel3d, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -104,6 +104,11 @@ step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set
 step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
 # The same at Re_τ 590 (first layer at y⁺ = 29.5) against the MKM 1999 DNS profile.
 step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set 'statistics.reference="../reference/channel/mkm1999/chan590.means"' --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re590 --force --quiet
+# The 3D channel at Re_τ 180 (issue 10), 16 across (Δx⁺ 22.5), t = 8 δ/u_τ, statistics over
+# [4, 8], against MKM 1999: no closure (about 75 min alone on the 2-core machine; each LES
+# closure 1.3–1.5× that, run them with `--closure sps --closure delta_les` added).
+fresh channel3d
+step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out $R/channel3d --force
 # GLM's blow-up in the channel: at Δy⁺ = 4 to t = 0.3 with its noise, without it, and with
 # the Kolmogorov constant lowered from the consistency value 1.4 to 0.5 and 0.1.
 fresh channel-glm

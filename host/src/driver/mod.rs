@@ -129,6 +129,10 @@ struct Driver<'a, D: Dim> {
     last_ckpt: Instant,
     /// Profile accumulators (`[statistics]`).
     profiles: Option<crate::analysis::statistics::Profiles>,
+    /// Steps and pair interactions at the start of this process's part of the run (those of
+    /// the checkpoint after a restart): the throughput divides what this process did by its
+    /// own wall time.
+    since: (u64, u64),
 }
 
 /// The whole pipeline of one run (new or restarted): set up, step to `t_end`, summarise.
@@ -234,7 +238,9 @@ impl<'a, D: Dim> Driver<'a, D> {
             .filter(|&t| t <= case.t_end)
             .collect();
         spec_times.sort_by(f64::total_cmp);
+        let since = (sim.step, sim.pair_interactions);
         Ok(Driver {
+            since,
             lc,
             out,
             sim,

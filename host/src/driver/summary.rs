@@ -212,7 +212,10 @@ impl<D: Dim> Driver<'_, D> {
     ) -> Summary {
         let (sim, case, lc, out, st) = (&self.sim, &self.lc.case, self.lc, self.out, &self.st);
         let n = sim.n() as f64;
-        let steps = sim.step as f64;
+        // This process's steps (a restart's throughput is its own, not the whole run's steps
+        // over the last part's wall time).
+        let steps = (sim.step - self.since.0) as f64;
+        let pairs = (sim.pair_interactions - self.since.1) as f64;
         let complete = failure.is_ok() && sim.t >= case.t_end * (1.0 - 1e-12);
         let (errors, reference_unreadable) = if complete {
             self.errors()
@@ -267,7 +270,7 @@ impl<D: Dim> Driver<'_, D> {
             wall_seconds: wall,
             threads: rayon::current_num_threads(),
             particle_steps_per_second: per_second(n * steps),
-            pair_interactions_per_second: per_second(sim.pair_interactions as f64),
+            pair_interactions_per_second: per_second(pairs),
             pairs_per_step: sim.nb.pairs(),
             pair_passes_per_step: sim.pair_passes,
             neighbour_rebuilds: sim.rebuilds,
