@@ -5,7 +5,7 @@
 #   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel3d, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -69,6 +69,13 @@ if [ -z "${SKIP_3D:-}" ]; then
   # compares both runs over the span it reached); `tsph run --restart
   # docs/results/re400-64/msph-glass/msph` from its checkpoint, or this step, completes it.
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
+fi
+# The review's Figure 2.6, Re 3000 (issue 14), for the record: no reference exists, so the
+# runs report no ε(t) error. At 32³: the default scheme, msph from a glass, plain WCSPH.
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh re3000
+  step re3000 $T compare cases/tgv3d-re3000.toml --closure none --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re3000/glass --force
+  step re3000 $T compare cases/tgv3d-re3000.toml --closure none --set sph.delta_sph=0 --set sph.shifting=0 $NOSNAP --out $R/re3000/plain --force
 fi
 # The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
 # about 1 h here and was not run; 256² would take about 5 h).
