@@ -352,6 +352,37 @@ fn hydrostatic_pressure_between_walls() {
         (fb - 1.0).abs() < 0.01,
         "walls hold the fluid's weight: {fb}"
     );
+    // The stored state (checkpoint, snapshots) carries the walls' current pressure: the first
+    // wall layer below and above the fluid lies on the same hydrostatic line within 1 % of
+    // ρ0gH (a state that kept the walls' step-0 density, ρ0, would show p = 0 on both).
+    let (_, a) = tsph::io::checkpoint::read(&tmp_dir("walls-hydrostatic")).unwrap();
+    let get = |name: &str| -> Vec<f64> {
+        match &a.iter().find(|x| x.0 == name).unwrap().1 {
+            tsph::io::checkpoint::Array::F64(v) => v.clone(),
+            tsph::io::checkpoint::Array::U64(v) => v.iter().map(|&k| k as f64).collect(),
+        }
+    };
+    let (pos, rho, kind) = (get("pos"), get("rho"), get("kind"));
+    let c = &s["effective_case"];
+    let (c0, dx) = (
+        c["sph"]["c0"].as_f64().unwrap(),
+        1.0 / c["resolution"].as_f64().unwrap(),
+    );
+    assert_eq!(c["eos"]["gamma"].as_f64(), Some(1.0), "p = c0²(ρ − ρ0) below");
+    let offset = s["walls"]["layers"].as_f64().unwrap() * dx;
+    for (yw, side) in [(-0.5 * dx, "lower"), (1.0 + 0.5 * dx, "upper")] {
+        let layer: Vec<f64> = (0..rho.len())
+            .filter(|&i| kind[i] == 1.0 && (pos[2 * i + 1] - offset - yw).abs() < 1e-9)
+            .map(|i| c0 * c0 * (rho[i] - 1.0))
+            .collect();
+        assert!(!layer.is_empty(), "no {side} wall layer at y = {yw}");
+        let pw = layer.iter().sum::<f64>() / layer.len() as f64;
+        let line = mp + slope * (yw - my);
+        assert!(
+            (pw - line).abs() < 0.01,
+            "{side} wall p = {pw:.4}, hydrostatic line {line:.4}"
+        );
+    }
 }
 
 /// The same start-up Poiseuille flow in 3D (walls normal to y, periodic in x and z, 12 particles
@@ -410,4 +441,37 @@ fn channel_3d_starts_with_its_disturbance_inside_its_walls() {
     let ww = h.iter().position(|c| c == "ww").unwrap();
     let peak = rows.iter().map(|r| r[ww]).fold(0.0, f64::max);
     assert!((0.4..1.0).contains(&peak), "largest w'w' {peak}");
+}
+
+/// A fluid particle has crossed a wall when its centre is past the first wall layer's: moved
+/// 0.4 Δx beyond the lower wall's surface (still short of that layer, where the wall's
+/// pressure pushes it back) the state is sound, 0.6 Δx beyond it (past the layer) the check
+/// names it; the same above the upper wall.
+#[test]
+fn a_particle_crosses_a_wall_past_its_first_layer() {
+    use tsph_sdk::{Vector, D2};
+    let lc = tsph::case::load(&case_path("poiseuille2d.toml"), &[]).unwrap();
+    let mut sim = tsph::sim::Sim::<D2>::new(&lc.case).unwrap();
+    let w = sim.layout.walls.unwrap();
+    let dx = w.offset / w.layers as f64;
+    let (lo, hi) = (w.offset, w.offset + sim.layout.fluid_box[1]);
+    let i = (0..sim.n()).find(|&i| sim.is_fluid(i)).unwrap();
+    assert!(sim.check_state().is_none());
+    for (y, crossed) in [
+        (lo - 0.4 * dx, false),
+        (lo - 0.6 * dx, true),
+        (hi + 0.4 * dx, false),
+        (hi + 0.6 * dx, true),
+    ] {
+        sim.pos[i].set(1, y);
+        let c = sim.check_state();
+        assert_eq!(
+            c.as_ref().map(|c| c.check.as_str()),
+            crossed.then_some("fluid particle crossed a wall"),
+            "particle at y = {y} (surfaces {lo}, {hi}, Δx {dx})"
+        );
+        if crossed {
+            assert_eq!(c.unwrap().particles, vec![sim.id[i]]);
+        }
+    }
 }

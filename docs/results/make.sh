@@ -65,9 +65,9 @@ if [ -z "${SKIP_3D:-}" ]; then
   fresh re400-64
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none $NOSNAP --out $R/re400-64/none --force
   # msph from the glass start (issue 14), longer than the default scheme. The committed run was
-  # stopped with SIGINT at t = 8.22 for time (status "interrupted"; readme_block.py then
-  # compares both runs over the span it reached); `tsph run --restart
-  # docs/results/re400-64/msph-glass/msph` from its checkpoint, or this step, completes it.
+  # stopped with SIGINT at t = 8.22 for time and completed from its checkpoint (`tsph run
+  # --restart docs/results/re400-64/msph-glass/msph --out …`, its folder copied back; the
+  # summary's restarted_from says so and its wall time is the restart's).
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
 fi
 # The review's Figure 2.6, Re 3000 (issue 14), for the record: no reference exists, so the
@@ -111,9 +111,9 @@ step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set
 step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
 # The same at Re_τ 590 (first layer at y⁺ = 29.5) against the MKM 1999 DNS profile.
 step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set 'statistics.reference="../reference/channel/mkm1999/chan590.means"' --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re590 --force --quiet
-# The 3D channel at Re_τ 180 (issue 10), 16 across (Δx⁺ 22.5), t = 8 δ/u_τ, statistics over
-# [4, 8], against MKM 1999: no closure (about 75 min alone on the 2-core machine; each LES
-# closure 1.3–1.5× that, run them with `--closure sps --closure delta_les` added).
+# The 3D channel at Re_τ 180 (issue 10), 14 across (Δx⁺ 25.7), t = 8 δ/u_τ, statistics over
+# [4, 8], against MKM 1999: no closure (about an hour alone on the 2-core machine; each LES
+# closure costs more, run them with `--closure sps --closure delta_les` added).
 fresh channel3d
 step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out $R/channel3d --force
 # GLM's blow-up in the channel: at Δy⁺ = 4 to t = 0.3 with its noise, without it, and with

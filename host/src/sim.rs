@@ -864,7 +864,7 @@ impl<D: Dim> Sim<D> {
     }
 
     /// After an evaluation: walls carry their prescribed velocity and no rates (closure
-    /// field rates included), so no scheme integrates them.
+    /// field rates included), so no scheme integrates them, and keep this evaluation's ρ_w.
     fn settle_walls(&mut self) {
         if self.kind.is_empty() {
             return;
@@ -877,6 +877,13 @@ impl<D: Dim> Sim<D> {
             &mut self.drho,
             &mut self.shift,
         );
+        // The step's closing kick sets ρ = ρ_half + ½dt·0 for walls: with ρ_half the wall
+        // density of this evaluation, the stored state (snapshots, checkpoints) carries the
+        // walls' current ρ_w and p_w instead of those of step 0. The fluid never reads them
+        // before the next evaluation's update.
+        for &i in &self.wall_index {
+            self.rho_half[i as usize] = self.rho[i as usize];
+        }
         let n = self.n();
         for r in &mut self.rates {
             let c = r.len() / n.max(1);

@@ -104,8 +104,13 @@ impl<D: Dim> Sim<D> {
     /// Fluid particles outside the fluid region along the wall axis (they went through a wall).
     pub(crate) fn wall_crossing(&self) -> Option<Instability> {
         let w = self.layout.walls?;
-        let (ax, lo) = (w.spec.axis, w.offset);
-        let hi = lo + self.layout.fluid_box[ax];
+        let (ax, surface) = (w.spec.axis, w.offset);
+        // A fluid particle has crossed when its centre is past the first wall layer's, half a
+        // spacing beyond the wall surface: up to there every wall particle lies on the far side
+        // and the wall's pressure pushes it back (a particle touching the surface is common in
+        // a turbulent channel and returns); past it the wall no longer confines it.
+        let half = 0.5 * w.offset / w.layers as f64;
+        let (lo, hi) = (surface - half, surface + self.layout.fluid_box[ax] + half);
         let outside = |i: usize| {
             let y = self.grid.wrap(self.pos[i]).get(ax);
             self.is_fluid(i) && !(lo..=hi).contains(&y)
@@ -118,7 +123,7 @@ impl<D: Dim> Sim<D> {
             field: "position".into(),
             particles: out.iter().map(|&i| self.id[i]).collect(),
             detail: format!(
-                "fluid particle id {} is outside the walls (x = {:?}, fluid region {lo:.4e}..{hi:.4e} along axis {ax})",
+                "fluid particle id {} is outside the walls (x = {:?}, past the first wall layer: allowed {lo:.4e}..{hi:.4e} along axis {ax})",
                 self.id[first], self.pos[first]
             ),
             indices: out,
