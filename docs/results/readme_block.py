@@ -192,17 +192,31 @@ def les_8x8():
     return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128", 128)], "LES closures")
 
 
+def wall_cell(run_dir, r):
+    """A run's wall seconds; for one completed from a checkpoint (`summary-interrupted.json`
+    beside its summary, the part before the stop), both parts, `before + restart`."""
+    before = run_summary(run_dir).get("restarted_from") and json_or_none(
+        os.path.join(HERE, run_dir, "summary-interrupted.json"))
+    now = num(r, "wall_s") or 0
+    return f"{before['wall_seconds']:.0f} + {now:.0f}" if before else f"{now:.0f}"
+
+
+def json_or_none(path):
+    return json.load(open(path)) if os.path.exists(path) else None
+
+
 def re400(folder, res="32³", extra=()):
-    rs = rows(f"{folder}/compare.csv") or []
+    rs = [(r, f"{folder}/{run_folder(r['label'])}") for r in rows(f"{folder}/compare.csv") or []]
     extra = [(f, start) for f, start in extra if rows(f"{f}/compare.csv")]
     for f, start in extra:
-        rs += [dict(r, label=f"{r['label']} ({start})") for r in rows(f"{f}/compare.csv")]
+        rs += [(dict(r, label=f"{r['label']} ({start})"), f"{f}/{run_folder(r['label'])}")
+               for r in rows(f"{f}/compare.csv")]
     if not rs:
         return ""
     f2 = lambda r, k: f"{num(r, k):+.2f}" if num(r, k) is not None else "–"
     body = [[r["label"], r["status"], sci(num(r, "particle_steps_per_s")),
              f2(r, "error_dissipation_l2"), pct(num(r, "error_dissipation_peak")),
-             f2(r, "error_dissipation_peak_time"), f"{num(r, 'wall_s') or 0:.0f}"] for r in rs]
+             f2(r, "error_dissipation_peak_time"), wall_cell(d, r)] for r, d in rs]
     files = ", ".join(f"`{f}/compare.csv`" for f in [folder] + [f for f, _ in extra])
     return (f"3D Taylor–Green, Re = 400, {res}, t = 10, against the N = 128 pseudo-spectral curve "
             f"({files}):\n\n" + table(
@@ -390,11 +404,11 @@ def eps_l2(run_dir, ref, t_max):
     return (num / den) ** 0.5
 
 
-def re400_64_partial():
-    """The 64³ msph run when it was stopped before t = 10: both 64³ runs over the part it reached."""
-    run = os.path.join(HERE, "re400-64/msph-glass/msph")
-    s = run_summary(run)
-    if not s or s.get("status") == "complete":
+def re400_64_early():
+    """Both 64³ runs: the start burst (max |ε − ε_ref| over t ≤ 2) and ε(t) L2 over the span the
+    msph run reached (all of it once complete: then it reproduces summary.json's figure)."""
+    s = run_summary("re400-64/msph-glass/msph")
+    if not s:
         return ""
     reached = s["t_end"]
     ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
@@ -403,8 +417,11 @@ def re400_64_partial():
         d = os.path.join(HERE, d)
         e0, early = early_error(d, ref)
         body.append([label, f"{early:.4f}", f"{eps_l2(d, ref, reached):.3f}"])
-    return (f"3D Taylor–Green, Re = 400, 64³: msph's run was {s['status']} at t = {reached:.2f} "
-            f"(`re400-64/msph-glass/msph/summary.json`); both runs over t ≤ {reached:.2f}:\n\n" + table(
+    how = ("complete" if s.get("status") == "complete" and not s.get("restarted_from") else
+           f"completed from its checkpoint at t = {s['restarted_from']['t']:.2f}" if s.get("status") == "complete"
+           else f"{s['status']} at t = {reached:.2f}")
+    return (f"3D Taylor–Green, Re = 400, 64³, the start and the whole run (msph's run {how}, "
+            f"`re400-64/msph-glass/msph/summary.json`; ε(t) L2 integrated here over t ≤ {reached:.2f}):\n\n" + table(
                 ["scheme", "max |ε − ε_ref|, t ≤ 2", f"ε(t) L2 error, t ≤ {reached:.2f}"], body))
 
 
@@ -776,7 +793,7 @@ def block():
         les_3d(),
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start")]),
-        re400_64_partial(),
+        re400_64_early(),
         msph_start(),
         start_glass(),
         msph_start_2d(),
