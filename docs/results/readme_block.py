@@ -404,6 +404,27 @@ def eps_l2(run_dir, ref, t_max):
     return (num / den) ** 0.5
 
 
+def re3000():
+    """The review's Figure 2.6 case, Re 3000 at 32³, for the record (no reference): each
+    scheme's ε peak and when, and E(10)/E(0)."""
+    body = []
+    for folder, start in [("re3000/glass", "glass (0.45 Δx, 300 sweeps)"), ("re3000/plain", "lattice, no δ-SPH or shifting")]:
+        for r in rows(f"{folder}/compare.csv") or []:
+            label = "plain WCSPH" if folder.endswith("plain") else r["label"]
+            e = energy_series(f"{folder}/{run_folder(r['label'])}", "t", "kinetic_energy", "dissipation")
+            if not e:
+                continue
+            eps = [(t, d) for t, _, d in e if d == d]
+            tp, dp = max(eps, key=lambda p: p[1])
+            body.append([label, start, r["status"], f"{dp:.4f}", f"{tp:.1f}", f"{e[-1][1] / e[0][1]:.3f}",
+                         f"{e[-1][0]:.1f}", sci(num(r, "particle_steps_per_s"))])
+    if not body:
+        return ""
+    return ("3D Taylor–Green, Re = 3000, 32³, to t = 10, for the record (the review's Figure 2.6; no reference "
+            "exists in this repository, so no error is given; `re3000/*/compare.csv`):\n\n" + table(
+                ["scheme", "start", "status", "max ε", "at t", "E(end)/E(0)", "end t", "particle-steps/s"], body))
+
+
 def re400_64_early():
     """Both 64³ runs: the start burst (max |ε − ε_ref| over t ≤ 2) and ε(t) L2 over the span the
     msph run reached (all of it once complete: then it reproduces summary.json's figure)."""
@@ -794,6 +815,7 @@ def block():
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start")]),
         re400_64_early(),
+        re3000(),
         msph_start(),
         start_glass(),
         msph_start_2d(),
