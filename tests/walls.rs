@@ -475,3 +475,51 @@ fn a_particle_crosses_a_wall_past_its_first_layer() {
         }
     }
 }
+
+/// `walls.continuity`: a solenoidal field that satisfies no-slip at both walls, ψ = sin(kx)
+/// y²(1 − y)² (u = ψ_y, v = −ψ_x, streaks varying along the wall as in a turbulent channel).
+/// Its exact dρ/dt is zero. The no-slip ghost velocity mirrors both components with a sign, a
+/// field whose divergence is −2∂u/∂x: as a wall neighbour's continuity term it compresses and
+/// expands the first fluid layers. `normal` keeps only the wall-normal part (the mirrored v,
+/// the solenoidal continuation). Measured: max |dρ/dt| over the fluid, printed below.
+#[test]
+fn normal_wall_continuity_sees_no_ghost_compression() {
+    use tsph_sdk::{Vector, D2};
+    let rate = |mode: &str| -> (f64, f64) {
+        let sets = vec![format!("walls.continuity=\"{mode}\"")];
+        let lc = tsph::case::load(&case_path("poiseuille2d.toml"), &sets).unwrap();
+        let mut sim = tsph::sim::Sim::<D2>::new(&lc.case).unwrap();
+        let w = sim.layout.walls.unwrap();
+        let k = 2.0 * std::f64::consts::PI / sim.layout.fluid_box[0];
+        for i in 0..sim.n() {
+            if sim.is_fluid(i) {
+                let (x, y) = (sim.pos[i].get(0), sim.pos[i].get(1) - w.offset);
+                let (g, g1) = (
+                    y * y * (1.0 - y) * (1.0 - y),
+                    2.0 * y * (1.0 - y) * (1.0 - 2.0 * y),
+                );
+                sim.vel[i].set(0, (k * x).sin() * g1);
+                sim.vel[i].set(1, -k * (k * x).cos() * g);
+            }
+        }
+        sim.evaluate(0.0).unwrap();
+        let support = sim.kernel.support;
+        let max = |near: bool| {
+            (0..sim.n())
+                .filter(|&i| sim.is_fluid(i))
+                .filter(|&i| {
+                    let y = sim.pos[i].get(1) - w.offset;
+                    (y.min(1.0 - y) < support) == near
+                })
+                .map(|i| sim.drho[i].abs())
+                .fold(0.0, f64::max)
+        };
+        (max(true), max(false))
+    };
+    let ((normal, inner), (ghost, _)) = (rate("normal"), rate("ghost"));
+    eprintln!("max |dρ/dt| within a support of the walls: normal {normal:e}, ghost {ghost:e}; interior {inner:e}");
+    // Measured 0.025 and 0.089 (interior 7e-6): `normal` drops the wall side's legitimate ∂u/∂x
+    // too; a mirror that keeps the tangential part (the free-slip ghost) would remove both.
+    assert!(ghost > 3.0 * normal, "normal {normal:e}, ghost {ghost:e}");
+    assert!(inner < 1e-4, "interior {inner:e}");
+}

@@ -409,6 +409,9 @@ pub struct ForceIn<'a, D: Dim> {
     pub kind: &'a [u8],
     /// Body force (acceleration) added to every fluid particle.
     pub body_force: D::V,
+    /// With `walls.continuity = "normal"`, the wall-normal axis: a wall neighbour's
+    /// continuity term keeps only that component.
+    pub wall_normal_continuity: Option<usize>,
 }
 
 /// The weakly compressible scheme's pair terms, one small function each: the fused loop of
@@ -584,7 +587,10 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                     let gw = dx * f;
                     let r2 = r * r;
                     if continuity {
-                        dr += terms::continuity(mj, dv, gw);
+                        dr += match inp.wall_normal_continuity {
+                            Some(a) if !is_fluid(j) => mj * dv.get(a) * gw.get(a),
+                            _ => terms::continuity(mj, dv, gw),
+                        };
                     }
                     if delta != 0.0 && is_fluid(j) {
                         let gj = if has_grad_rho {

@@ -795,6 +795,11 @@ impl<D: Dim> Sim<D> {
                 grad_rho: &self.derived.grad_rho,
                 kind: &self.kind,
                 body_force: self.body_force,
+                wall_normal_continuity: self.layout.walls.and_then(|w| {
+                    let normal = crate::case::WallContinuity::Normal;
+                    (self.case.walls.as_ref().map(|c| c.continuity) == Some(normal))
+                        .then_some(w.spec.axis)
+                }),
             };
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::forces::<D, _>(

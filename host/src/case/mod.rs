@@ -240,6 +240,8 @@ pub struct WallsSel {
     pub layers: u64,
     /// The wall condition on the velocity.
     pub slip: Slip,
+    /// Which relative velocity a wall neighbour adds to the continuity equation.
+    pub continuity: WallContinuity,
 }
 
 impl Default for WallsSel {
@@ -247,8 +249,21 @@ impl Default for WallsSel {
         WallsSel {
             layers: 0,
             slip: Slip::NoSlip,
+            continuity: WallContinuity::Ghost,
         }
     }
+}
+
+/// A wall neighbour's term in the continuity equation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallContinuity {
+    /// `m_w (u_i − u_w)·∇W` with the ghost velocity u_w, as every other pair term.
+    Ghost,
+    /// Its wall-normal part only, `m_w (u_i − u_w)_n (∇W)_n`: a plane wall is uniform along
+    /// itself, so the tangential part vanishes on a continuous wall; on a wall lattice that
+    /// fluid slides past it is pressure noise of order c0²·U_slip.
+    Normal,
 }
 
 /// Velocity condition at a wall.
