@@ -421,7 +421,8 @@ def re3000():
     if not body:
         return ""
     return ("3D Taylor–Green, Re = 3000, 32³, to t = 10, for the record (the review's Figure 2.6; no reference "
-            "exists in this repository, so no error is given; `re3000/*/compare.csv`):\n\n" + table(
+            "exists in this repository, so no error is given; `re3000/*/compare.csv`; these runs shared the machine "
+            "at low priority, so their throughputs are not cost figures):\n\n" + table(
                 ["scheme", "start", "status", "max ε", "at t", "E(end)/E(0)", "end t", "particle-steps/s"], body))
 
 

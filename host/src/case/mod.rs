@@ -260,9 +260,9 @@ impl Default for WallsSel {
 pub enum WallContinuity {
     /// `m_w (u_i − u_w)·∇W` with the ghost velocity u_w, as every other pair term.
     Ghost,
-    /// Its wall-normal part only, `m_w (u_i − u_w)_n (∇W)_n`: a plane wall is uniform along
-    /// itself, so the tangential part vanishes on a continuous wall; on a wall lattice that
-    /// fluid slides past it is pressure noise of order c0²·U_slip.
+    /// Its wall-normal part only, `m_w (u_i − u_w)_n (∇W)_n`: the no-slip ghost velocity
+    /// mirrors both components with a sign, a field of divergence −2∂u/∂x that compresses
+    /// the first fluid layers wherever the flow along the wall varies.
     Normal,
 }
 
