@@ -368,7 +368,11 @@ fn hydrostatic_pressure_between_walls() {
         c["sph"]["c0"].as_f64().unwrap(),
         1.0 / c["resolution"].as_f64().unwrap(),
     );
-    assert_eq!(c["eos"]["gamma"].as_f64(), Some(1.0), "p = c0²(ρ − ρ0) below");
+    assert_eq!(
+        c["eos"]["gamma"].as_f64(),
+        Some(1.0),
+        "p = c0²(ρ − ρ0) below"
+    );
     let offset = s["walls"]["layers"].as_f64().unwrap() * dx;
     for (yw, side) in [(-0.5 * dx, "lower"), (1.0 + 0.5 * dx, "upper")] {
         let layer: Vec<f64> = (0..rho.len())

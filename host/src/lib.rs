@@ -179,12 +179,11 @@ fn check_reference(lc: &LoadedCase) -> Result<(), String> {
             )
         })?;
     }
-    if let Some((f, cols)) = lc
-        .case
-        .statistics
-        .as_ref()
-        .and_then(|s| s.reference_stress.as_ref().map(|f| (f, s.reference_stress_columns)))
-    {
+    if let Some((f, cols)) = lc.case.statistics.as_ref().and_then(|s| {
+        s.reference_stress
+            .as_ref()
+            .map(|f| (f, s.reference_stress_columns))
+    }) {
         statistics::read_table(&lc.dir.join(f), &cols).map_err(|e| {
             format!(
                 "{}: key `statistics.reference_stress`: {e} (the repository ships its reference files in `reference/`; see reference/README.md)",

@@ -43,7 +43,11 @@ pub fn read_table(path: &Path, cols: &[usize]) -> Result<Vec<Vec<f64>>, String> 
                 n + 1
             ))
         };
-        out.push(cols.iter().map(|&c| get(c)).collect::<Result<Vec<f64>, String>>()?);
+        out.push(
+            cols.iter()
+                .map(|&c| get(c))
+                .collect::<Result<Vec<f64>, String>>()?,
+        );
     }
     if out.len() < 2 {
         return Err(format!("{}: fewer than two profile rows", path.display()));
@@ -372,7 +376,9 @@ mod tests {
         let stress_rows = |fu: f64, fold: f64| -> Vec<[f64; 12]> {
             let mut out = Vec::new();
             for &yp in &[5.0, 30.0, 150.0] {
-                let at = |c: usize| interp(&st.iter().map(|r| (r[0], r[c])).collect::<Vec<_>>(), yp).unwrap();
+                let at = |c: usize| {
+                    interp(&st.iter().map(|r| (r[0], r[c])).collect::<Vec<_>>(), yp).unwrap()
+                };
                 for upper in [false, true] {
                     let mut r = [0.0; 12];
                     r[0] = if upper { 1.5 } else { 0.5 };
@@ -388,7 +394,10 @@ mod tests {
         };
         let (each, all, n) = stress_error(&stress_rows(1.0, -1.0), &st, h, ut);
         assert_eq!(n, 6);
-        assert!(each.iter().all(|e| *e < 1e-12) && all < 1e-12, "{each:?} {all}");
+        assert!(
+            each.iter().all(|e| *e < 1e-12) && all < 1e-12,
+            "{each:?} {all}"
+        );
         let (each, all, _) = stress_error(&stress_rows(2.0, -1.0), &st, h, ut);
         assert!((each[0] - 1.0).abs() < 1e-12 && each[1] < 1e-12);
         assert!(all > 0.3 && all < 1.0, "{all}");

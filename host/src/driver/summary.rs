@@ -104,6 +104,7 @@ impl<D: Dim> Driver<'_, D> {
         let height = sim.layout.fluid_box[w.spec.axis];
         let u_tau = (sim.body_force.get(0).abs() * 0.5 * height).sqrt();
         let nu = sim.pr.nu;
+        let rows = p.rows(height, u_tau, nu);
         let mut refs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
         if let Some((label, t)) = flow::of(case).reference_profile(case) {
             refs.push((label.into(), t));
@@ -114,10 +115,7 @@ impl<D: Dim> Driver<'_, D> {
             let path = self.lc.dir.join(file);
             match crate::analysis::statistics::read_profile(&path, sel.reference_columns) {
                 Ok(t) => {
-                    let (l2, n) = crate::analysis::statistics::reference_error(
-                        &p.rows(height, u_tau, nu),
-                        &t,
-                    );
+                    let (l2, n) = crate::analysis::statistics::reference_error(&rows, &t);
                     dns = json!({"file": path.display().to_string(), "u_plus_l2": l2, "bins": n});
                     refs.push((file.clone(), t));
                 }
@@ -128,7 +126,7 @@ impl<D: Dim> Driver<'_, D> {
         if let Err(e) = &written {
             eprintln!("tsph: warning: profiles: {e}");
         }
-        let stress = self.stress_against_reference(&p.rows(height, u_tau, nu), height, u_tau);
+        let stress = self.stress_against_reference(&rows, height, u_tau);
         Some(StatisticsSummary {
             samples: p.samples as u64,
             bins: p.bins,
@@ -150,7 +148,10 @@ impl<D: Dim> Driver<'_, D> {
         };
         let table = sel.reference_stress.as_ref().map(|file| {
             let path = self.lc.dir.join(file);
-            (path.clone(), read_table(&path, &sel.reference_stress_columns))
+            (
+                path.clone(),
+                read_table(&path, &sel.reference_stress_columns),
+            )
         });
         let t = match &table {
             Some((_, Ok(t))) => Some(t.as_slice()),

@@ -323,10 +323,7 @@ mod tests {
     #[test]
     fn verdict_falls_back_to_reference_errors() {
         let of = |e: &'static [(&'static str, f64)]| {
-            verdict_of(
-                move |k| e.iter().find(|p| p.0 == k).map(|p| p.1),
-                0.1,
-            )
+            verdict_of(move |k| e.iter().find(|p| p.0 == k).map(|p| p.1), 0.1)
         };
         assert_eq!(of(&[("log_law", 0.5)]), "no reference");
         assert_eq!(
