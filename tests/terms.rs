@@ -64,7 +64,8 @@ fn run(sim: &Sim<D2>, pr: &Params, f: &Fields) -> (Vec<DVec2>, Vec<f64>, Vec<DVe
         grad_rho: &f.grad_rho,
         kind: &[],
         body_force: DVec2::ZERO,
-        wall_normal_continuity: None,
+        wall_continuity: None,
+        wall_vel: &[],
     };
     let (mut acc, mut drho, mut shift) = (vec![DVec2::ZERO; n], vec![0.0; n], vec![DVec2::ZERO; n]);
     tsph::with_geom!(&sim.nb, &sim.grid, &sim.kernel, &sim.pos, |g| {

@@ -520,10 +520,17 @@ fn normal_wall_continuity_sees_no_ghost_compression() {
         };
         (max(true), max(false))
     };
-    let ((normal, inner), (ghost, _)) = (rate("normal"), rate("ghost"));
-    eprintln!("max |dρ/dt| within a support of the walls: normal {normal:e}, ghost {ghost:e}; interior {inner:e}");
-    // Measured 0.025 and 0.089 (interior 7e-6): `normal` drops the wall side's legitimate ∂u/∂x
-    // too; a mirror that keeps the tangential part (the free-slip ghost) would remove both.
+    let ((normal, inner), (ghost, _), (mirror, _)) =
+        (rate("normal"), rate("ghost"), rate("mirror"));
+    eprintln!("max |dρ/dt| within a support of the walls: normal {normal:e}, ghost {ghost:e}, mirror {mirror:e}; interior {inner:e}");
+    // Measured 0.025, 0.089 and 0.038 (interior 7e-6). `normal` drops the wall side's share of
+    // ∂u/∂x; `mirror` restores it with the right sign but too large: ũ is one Shepard average
+    // per wall particle, the fluid's velocity about a support from the wall whatever the
+    // particle's depth, not the field at its mirror point, so the even extension overshoots.
     assert!(ghost > 3.0 * normal, "normal {normal:e}, ghost {ghost:e}");
+    assert!(
+        ghost > 2.0 * mirror && mirror > normal,
+        "normal {normal:e}, mirror {mirror:e}, ghost {ghost:e}"
+    );
     assert!(inner < 1e-4, "interior {inner:e}");
 }

@@ -409,9 +409,11 @@ pub struct ForceIn<'a, D: Dim> {
     pub kind: &'a [u8],
     /// Body force (acceleration) added to every fluid particle.
     pub body_force: D::V,
-    /// With `walls.continuity = "normal"`, the wall-normal axis: a wall neighbour's
-    /// continuity term keeps only that component.
-    pub wall_normal_continuity: Option<usize>,
+    /// `walls.continuity` other than `ghost` (with the wall-normal axis): the velocity a wall
+    /// neighbour's continuity term reads ([`terms::wall_continuity`]).
+    pub wall_continuity: Option<(crate::case::WallContinuity, usize)>,
+    /// The walls' prescribed velocities (read with `wall_continuity` only).
+    pub wall_vel: &'a [D::V],
 }
 
 /// The weakly compressible scheme's pair terms, one small function each: the fused loop of
@@ -424,6 +426,32 @@ pub mod terms {
     #[inline(always)]
     pub fn continuity<V: Vector>(mj: f64, dv: V, gw: V) -> f64 {
         mj * dv.dot_(gw)
+    }
+
+    /// A wall neighbour's continuity term with `walls.continuity` = `normal` or `mirror`
+    /// (`ghost` is [`continuity`]); `uw` is the no-slip ghost velocity 2v_w − ũ and `vw` the
+    /// wall's own. `normal`: m_w (u_i − u_w)_n (∇W)_n. `mirror`: m_w (u_i − u_m)·∇W with the
+    /// free-slip ghost u_m, tangential part ũ = 2v_w − u_w, normal part that of u_w.
+    #[inline(always)]
+    pub fn wall_continuity<V: Vector>(
+        mode: crate::case::WallContinuity,
+        axis: usize,
+        mj: f64,
+        vi: V,
+        uw: V,
+        vw: V,
+        gw: V,
+    ) -> f64 {
+        use crate::case::WallContinuity::*;
+        match mode {
+            Ghost => continuity(mj, vi - uw, gw),
+            Normal => mj * (vi.get(axis) - uw.get(axis)) * gw.get(axis),
+            Mirror => {
+                let mut um = vw * 2.0 - uw;
+                um.set(axis, uw.get(axis));
+                continuity(mj, vi - um, gw)
+            }
+        }
     }
 
     /// δ-SPH density diffusion with the renormalised gradient (Antuono et al. 2010; PHYSICS
@@ -587,8 +615,16 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                     let gw = dx * f;
                     let r2 = r * r;
                     if continuity {
-                        dr += match inp.wall_normal_continuity {
-                            Some(a) if !is_fluid(j) => mj * dv.get(a) * gw.get(a),
+                        dr += match inp.wall_continuity {
+                            Some((mode, axis)) if !is_fluid(j) => terms::wall_continuity(
+                                mode,
+                                axis,
+                                mj,
+                                vi,
+                                inp.vel[j],
+                                inp.wall_vel[j],
+                                gw,
+                            ),
                             _ => terms::continuity(mj, dv, gw),
                         };
                     }

@@ -795,11 +795,8 @@ impl<D: Dim> Sim<D> {
                 grad_rho: &self.derived.grad_rho,
                 kind: &self.kind,
                 body_force: self.body_force,
-                wall_normal_continuity: self.layout.walls.and_then(|w| {
-                    let normal = crate::case::WallContinuity::Normal;
-                    (self.case.walls.as_ref().map(|c| c.continuity) == Some(normal))
-                        .then_some(w.spec.axis)
-                }),
+                wall_continuity: self.wall_continuity(),
+                wall_vel: &self.wall_vel,
             };
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::forces::<D, _>(
@@ -818,6 +815,17 @@ impl<D: Dim> Sim<D> {
         self.pair_interactions += passes * self.nb.pairs() as u64;
         self.pair_passes = passes;
         Ok(())
+    }
+
+    /// The wall neighbours' continuity form when it is not the ghost velocity's (`walls.continuity`;
+    /// with free-slip walls the ghost already is the mirror).
+    fn wall_continuity(&self) -> Option<(crate::case::WallContinuity, usize)> {
+        use crate::case::{Slip, WallContinuity};
+        let (w, sel) = (self.layout.walls?, self.case.walls.as_ref()?);
+        match (sel.continuity, sel.slip) {
+            (WallContinuity::Ghost, _) | (WallContinuity::Mirror, Slip::FreeSlip) => None,
+            (mode, _) => Some((mode, w.spec.axis)),
+        }
     }
 
     /// The wall distance and normal of every particle (exact for the plane walls), when needed.

@@ -264,6 +264,13 @@ pub enum WallContinuity {
     /// mirrors both components with a sign, a field of divergence −2∂u/∂x that compresses
     /// the first fluid layers wherever the flow along the wall varies.
     Normal,
+    /// The free-slip ghost velocity (normal part mirrored, tangential part extended evenly,
+    /// `walls` module docs) in continuity only, the no-slip ghost in every other term: the
+    /// even extension carries ∂u/∂x across the wall unchanged and the odd one ∂v/∂y, so a
+    /// solenoidal fluid field meets a solenoidal ghost field. With free-slip walls it is `ghost`.
+    /// Measured worse than `normal` near a wall (`tests/walls.rs`): ũ is one average per wall
+    /// particle, not the field at its mirror point, so the extension overshoots.
+    Mirror,
 }
 
 /// Velocity condition at a wall.
