@@ -439,3 +439,90 @@ fn compare_resume_reuses_complete_runs() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// `tsph collect` sets finished runs made with different host settings side by side: one row
+/// per folder with the figures of its own summary, the labels given; a folder that is not a
+/// run is refused by name, and earlier tables are kept unless `--force`.
+#[test]
+fn collect_tabulates_finished_runs_with_their_own_figures() {
+    let dir = tmp("collect");
+    let run = |name: &str, extra: &[&str]| -> (String, f64) {
+        let out = dir.join(name);
+        let mut a = vec![
+            "run",
+            "cases/tgv2d.toml",
+            "--set",
+            "resolution=20",
+            "--set",
+            "t_end=0.1",
+            "--set",
+            "output.snapshots=false",
+            "--force",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        let o = tsph_run(&a, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let e = s["errors"]["kinetic_energy"].as_f64().unwrap();
+        (out.to_str().unwrap().to_string(), e)
+    };
+    let (a, ea) = run("default", &[]);
+    let (b, eb) = run(
+        "plain",
+        &["--set", "sph.delta_sph=0", "--set", "sph.shifting=0"],
+    );
+    assert_ne!(ea, eb, "the two settings must give different runs");
+    let table = dir.join("table");
+    let (la, lb) = (format!("{a}=default scheme"), format!("{b}=plain"));
+    let collect = |extra: &[&str]| {
+        let mut args = vec![
+            "collect",
+            la.as_str(),
+            lb.as_str(),
+            "--out",
+            table.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        tsph_cmd(&args, &[])
+    };
+    let o = collect(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(table.join("compare.csv")).unwrap();
+    let lines: Vec<Vec<String>> = csv.lines().map(csv_record).collect();
+    assert_eq!(lines.len(), 3, "{csv}");
+    let col = lines[0]
+        .iter()
+        .position(|c| c == "error_kinetic_energy")
+        .unwrap();
+    for (line, label, e) in [(&lines[1], "default scheme", ea), (&lines[2], "plain", eb)] {
+        assert_eq!(line[0], label);
+        assert_eq!(line[col].parse::<f64>().unwrap(), e, "{csv}");
+    }
+    assert!(table.join("energy.png").exists());
+    let o = collect(&[]);
+    assert!(
+        !o.status.success(),
+        "earlier tables overwritten without --force"
+    );
+    assert!(collect(&["--force"]).status.success());
+    let missing = dir.join("no_run");
+    let o = tsph_cmd(
+        &[
+            "collect",
+            missing.to_str().unwrap(),
+            "--out",
+            table.to_str().unwrap(),
+            "--force",
+        ],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("no_run") && err.contains("not a finished tsph run"),
+        "{err}"
+    );
+}

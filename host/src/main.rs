@@ -99,6 +99,21 @@ enum Cmd {
         #[command(flatten)]
         batch: BatchArgs,
     },
+    /// Tabulate and plot finished run folders together (any cases, settings or closures), as `compare` does.
+    Collect {
+        /// Run folder, optionally `=LABEL` (default label: the folder's name); repeat.
+        #[arg(required = true, value_name = "RUN[=LABEL]")]
+        runs: Vec<String>,
+        /// Output folder for compare.csv, compare.md and the plots.
+        #[arg(long)]
+        out: PathBuf,
+        /// Overwrite earlier tables in the output folder.
+        #[arg(long)]
+        force: bool,
+        /// A complete run whose |error| exceeds this is marked `wrong`.
+        #[arg(long, default_value_t = 0.1)]
+        tolerance: f64,
+    },
     /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
     Sweep {
         /// Case file (its `[sweep] set = [...]` lists are included).
@@ -188,6 +203,23 @@ fn main() -> ExitCode {
             &out,
             "compare.md",
         ),
+        Cmd::Collect {
+            runs,
+            out,
+            force,
+            tolerance,
+        } => {
+            let batch = tsph::report::compare::Batch {
+                force,
+                resume: false,
+                tolerance,
+            };
+            report(
+                tsph::report::collect::collect(&runs, &out, &batch),
+                &out,
+                "compare.md",
+            )
+        }
         Cmd::Sweep {
             case,
             closures,
