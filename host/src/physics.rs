@@ -414,6 +414,17 @@ pub struct ForceIn<'a, D: Dim> {
     pub wall_continuity: Option<(crate::case::WallContinuity, usize)>,
     /// The walls' prescribed velocities (read with `wall_continuity` only).
     pub wall_vel: &'a [D::V],
+    /// Per particle `(m/ρ, p/ρ²)` ([`pair_factors`]): each pair reads its neighbour's instead of
+    /// dividing (the same operations, so the same bits; the force loop is bound by divisions).
+    pub factors: &'a [(f64, f64)],
+}
+
+/// Fills `out` with each particle's `(m/ρ, p/ρ²)` for [`ForceIn::factors`].
+pub fn pair_factors(mass: &[f64], rho: &[f64], p: &[f64], out: &mut Vec<(f64, f64)>) {
+    out.resize(mass.len(), (0.0, 0.0));
+    out.par_iter_mut()
+        .zip(mass.par_iter().zip(rho.par_iter().zip(p.par_iter())))
+        .for_each(|(o, (m, (r, p)))| *o = (m / r, p / (r * r)));
 }
 
 /// The weakly compressible scheme's pair terms, one small function each: the fused loop of
@@ -456,12 +467,12 @@ pub mod terms {
 
     /// δ-SPH density diffusion with the renormalised gradient (Antuono et al. 2010; PHYSICS
     /// §1.2): `δhc0 (m_j/ρ_j) ψ_ij·∇W`, ψ_ij·∇W = −2F [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij]
-    /// (x_j − x_i = −x_ij); `delta_hc = δ h c0`.
+    /// (x_j − x_i = −x_ij); `delta_hc = δ h c0`, `vj = m_j/ρ_j`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn density_diffusion<V: Vector>(
         delta_hc: f64,
-        mj: f64,
+        vj: f64,
         rhoi: f64,
         rhoj: f64,
         gi: V,
@@ -470,14 +481,14 @@ pub mod terms {
         f: f64,
     ) -> f64 {
         let diff = (rhoj - rhoi) + 0.5 * (gi + gj).dot_(dx);
-        delta_hc * (mj / rhoj) * (-2.0 * f) * diff
+        delta_hc * vj * (-2.0 * f) * diff
     }
 
     /// Pressure gradient, symmetric form: the coefficient of ∇_i W_ij,
-    /// `−m_j (p_i/ρ_i² + p_j/ρ_j²)`; `pi_r2 = p_i/ρ_i²`.
+    /// `−m_j (p_i/ρ_i² + p_j/ρ_j²)`; `pi_r2 = p_i/ρ_i²`, `pj_r2 = p_j/ρ_j²`.
     #[inline(always)]
-    pub fn pressure(mj: f64, pi_r2: f64, pj: f64, rhoj: f64) -> f64 {
-        -(mj * (pi_r2 + pj / (rhoj * rhoj)))
+    pub fn pressure(mj: f64, pi_r2: f64, pj_r2: f64) -> f64 {
+        -(mj * (pi_r2 + pj_r2))
     }
 
     /// Monaghan's artificial viscosity (β = 0, c̄ = c0): the coefficient of ∇_i W_ij,
@@ -540,10 +551,10 @@ pub mod terms {
     /// Fickian shifting with the anti-clumping term of Sun et al. (2017), R = 0.2, n = 4: the
     /// weight of ∇_i W_ij, `V_j [1 + R (W_ij/W(Δx))⁴]` (the host scales the sum by −ζ 2hU).
     #[inline(always)]
-    pub fn shifting_weight(mj: f64, rhoj: f64, w: f64, inv_wdx: f64) -> f64 {
+    pub fn shifting_weight(vj: f64, w: f64, inv_wdx: f64) -> f64 {
         let q = w * inv_wdx;
         let q2 = q * q;
-        (mj / rhoj) * (1.0 + 0.2 * q2 * q2)
+        vj * (1.0 + 0.2 * q2 * q2)
     }
 }
 
@@ -596,9 +607,9 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 if !is_fluid(i) {
                     continue;
                 }
-                let (vi, rhoi, pi) = (inp.vel[i], inp.rho[i], inp.p[i]);
+                let (vi, rhoi) = (inp.vel[i], inp.rho[i]);
                 let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
-                let pi_r2 = pi / (rhoi * rhoi);
+                let pi_r2 = inp.factors[i].1;
                 let gi = if has_grad_rho {
                     inp.grad_rho[i]
                 } else {
@@ -611,6 +622,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                     let (j, dx, r, w, f) = geo.pair(i, k);
                     let mj = inp.mass[j];
                     let rhoj = inp.rho[j];
+                    let (vj, pj_r2) = inp.factors[j];
                     let dv = vi - inp.vel[j];
                     let gw = dx * f;
                     let r2 = r * r;
@@ -634,11 +646,11 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                         } else {
                             D::V::ZERO
                         };
-                        dr += terms::density_diffusion(delta, mj, rhoi, rhoj, gi, gj, dx, f);
+                        dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
                     }
                     let mut coef = 0.0;
                     if pr.pressure_on {
-                        coef += terms::pressure(mj, pi_r2, inp.p[j], rhoj);
+                        coef += terms::pressure(mj, pi_r2, pj_r2);
                     }
                     let vdotx = dv.dot_(dx);
                     if alpha_h_c != 0.0 {
@@ -663,7 +675,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                     }
                     a += gw * coef;
                     if zeta != 0.0 {
-                        sh += gw * terms::shifting_weight(mj, rhoj, w, inv_wdx);
+                        sh += gw * terms::shifting_weight(vj, w, inv_wdx);
                     }
                 }
                 acc_c[l] += a + inp.body_force;

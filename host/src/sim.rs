@@ -143,6 +143,8 @@ pub struct Sim<D: Dim> {
     pub kind: Vec<u8>,
     /// Prescribed velocity of each particle (wall particles; empty without walls).
     pub wall_vel: Vec<D::V>,
+    /// Scratch of the force pass: each particle's `(m/ρ, p/ρ²)` (`physics::pair_factors`).
+    pub factors: Vec<(f64, f64)>,
     /// Indices of the wall particles in the current order (derived from `kind`, refreshed
     /// after each reordering), so the per-evaluation wall passes scan only the walls.
     pub(crate) wall_index: Vec<u32>,
@@ -383,6 +385,7 @@ impl<D: Dim> Sim<D> {
             wall_index: crate::walls::index(&kind),
             kind,
             wall_vel,
+            factors: Vec::new(),
             wall_distance: Vec::new(),
             relaxed: None,
         })
@@ -781,6 +784,7 @@ impl<D: Dim> Sim<D> {
         let info = self.step_info(0, dt);
         self.closure_before_forces(info)?;
         let t2 = Instant::now();
+        physics::pair_factors(&self.mass, &self.rho, &self.p, &mut self.factors);
         {
             let fin = ForceIn::<D> {
                 vel: &self.vel,
@@ -797,6 +801,7 @@ impl<D: Dim> Sim<D> {
                 body_force: self.body_force,
                 wall_continuity: self.wall_continuity(),
                 wall_vel: &self.wall_vel,
+                factors: &self.factors,
             };
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::forces::<D, _>(
