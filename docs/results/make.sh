@@ -53,6 +53,8 @@ fi
 # the resolution doubles? (about 15 min here for the two runs)
 fresh les-200
 step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200 --force
+# … and the other closures of the 100² table at 200² (about an hour here for the six).
+step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure sps --closure sps:model=wale --closure sps:model=sigma --closure msph --closure eddy_viscosity --closure glm $NOSNAP --out $R/les-200/others --force
 # The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
 # in every 2D flow, so 3D is the only place it acts.
 if [ -z "${SKIP_3D:-}" ]; then
@@ -69,6 +71,10 @@ if [ -z "${SKIP_3D:-}" ]; then
   # --restart docs/results/re400-64/msph-glass/msph --out …`, its folder copied back; the
   # summary's restarted_from says so and its wall time is the restart's).
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
+  # Plain WCSPH (no δ-SPH, no shifting; issue 14, the review's Figure 2.5 third curve).
+  step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none --set sph.delta_sph=0 --set sph.shifting=0 $NOSNAP --out $R/re400-64/plain --force
+  # The review's Figure 2.5 as tsph draws it: the three runs' ε(t) with the reference, one plot.
+  step re400-64 $T collect "$R/re400-64/plain/none=plain WCSPH" "$R/re400-64/none/none=δ-SPH + shifting (default)" "$R/re400-64/msph-glass/msph=msph (glass start)" --out $R/re400-64/figure-2.5 --force
 fi
 # The review's Figure 2.6, Re 3000 (issue 14), for the record: no reference exists, so the
 # runs report no ε(t) error. At 32³: the default scheme, msph from a glass, plain WCSPH.

@@ -150,14 +150,16 @@ def les_2d():
 def les_200():
     """Re 10⁵ at 100² and 200² for the closures run at both (`les-200`)."""
     lo = {r["label"]: r for r in rows("les/tgv2d-re1e5/compare.csv") or []}
-    hi = rows("les-200/compare.csv")
+    parts = [f for f in ["les-200", "les-200/others"] if rows(f + "/compare.csv")]
+    hi = [r for f in parts for r in rows(f + "/compare.csv")]
     if not hi:
         return ""
+    files = ", ".join(f"`{f}/compare.csv`" for f in parts)
     body = [[r["label"], pct(num(lo.get(r["label"], {}), "error_kinetic_energy")),
              pct(num(lo.get(r["label"], {}), "error_velocity_l2"), False), pct(num(r, "error_kinetic_energy")),
              pct(num(r, "error_velocity_l2"), False)] for r in hi]
     return ("The single-mode vortex at Re 10⁵, t = 2, at 100² (`les/tgv2d-re1e5/compare.csv`) and 200² "
-            "(`les-200/compare.csv`; the exact E(2)/E(0) is 0.9968; the 200² runs shared the machine, so "
+            f"({files}; the exact E(2)/E(0) is 0.9968; the 200² runs shared the machine, so "
             "their wall times in that file are not a cost figure):\n\n" + table(
                 ["variant", "E(2) error, 100²", "velocity L2, 100²", "E(2) error, 200²", "velocity L2, 200²"],
                 body))
@@ -435,8 +437,12 @@ def re400_64_early():
     reached = s["t_end"]
     ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
     body = []
-    for label, d in [("none (lattice start)", "re400-64/none/none"), ("msph (glass start)", "re400-64/msph-glass/msph")]:
+    runs = [("none (lattice start)", "re400-64/none/none"), ("msph (glass start)", "re400-64/msph-glass/msph"),
+            ("plain WCSPH (lattice start)", "re400-64/plain/none")]
+    for label, d in runs:
         d = os.path.join(HERE, d)
+        if not os.path.exists(os.path.join(d, "energy.csv")):
+            continue
         e0, early = early_error(d, ref)
         body.append([label, f"{early:.4f}", f"{eps_l2(d, ref, reached):.3f}"])
     how = ("complete" if s.get("status") == "complete" and not s.get("restarted_from") else
@@ -814,7 +820,7 @@ def block():
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
-        re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start")]),
+        re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH")]),
         re400_64_early(),
         re3000(),
         msph_start(),
