@@ -6,7 +6,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel3d, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
+#                                          # walls, channel, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -122,6 +122,10 @@ step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set
 # closure costs more, run them with `--closure sps --closure delta_les` added).
 fresh channel3d
 step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out $R/channel3d --force
+# The wall neighbours' continuity form in the same channel (issue 10), the first 0.6 δ/u_τ:
+# ghost velocity, its wall-normal part, the free-slip mirror (about 15 min here for the three).
+fresh wall-trials
+step wall-trials $T sweep cases/channel3d-180.toml --set walls.continuity=ghost,normal,mirror --set t_end=0.6 --set statistics.start=0.5 $NOSNAP --out $R/wall-trials --force
 # GLM's blow-up in the channel: at Δy⁺ = 4 to t = 0.3 with its noise, without it, and with
 # the Kolmogorov constant lowered from the consistency value 1.4 to 0.5 and 0.1.
 fresh channel-glm

@@ -761,6 +761,24 @@ def channel():
             + ke_part)
 
 
+def wall_trials():
+    """The wall neighbours' continuity form in the 3D channel's first 0.6 δ/u_τ (`wall-trials`)."""
+    rs = rows("wall-trials/sweep.csv")
+    if not rs:
+        return ""
+    body = []
+    for k, r in enumerate(rs):
+        s = run_summary(f"wall-trials/run{k:03d}")
+        form = next((w.split("=", 1)[1] for w in r["label"].split() if w.startswith("walls.continuity=")), "?")
+        ins = s.get("instability") or {}
+        reached = ins.get("t", s.get("t_end"))
+        why = (ins.get("check") or "") if ins else ""
+        body.append([form.strip('"'), r["status"], f"{reached:.3f}" if isinstance(reached, (int, float)) else "–", why or "–"])
+    return ("The wall neighbours' continuity term in the 3D channel at Re_τ 180, 14 across, to t = 0.6 δ/u_τ "
+            "(`wall-trials/sweep.csv`; `walls.continuity`):\n\n" + table(
+                ["continuity form", "status", "t reached", "stopped by"], body))
+
+
 def channel3d():
     """The 3D channel at Re_τ 180 against MKM 1999: U⁺ and Reynolds-stress errors, and the
     near-wall peak of u'u'⁺ against the DNS's (7.0 at y⁺ ≈ 15) as the sign of turbulence."""
@@ -829,6 +847,7 @@ def block():
         walls(),
         channel(),
         channel3d(),
+        wall_trials(),
         channel_glm(),
         lagrangian(),
         peer(),
