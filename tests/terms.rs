@@ -60,7 +60,6 @@ fn run(sim: &Sim<D2>, pr: &Params, f: &Fields) -> (Vec<DVec2>, Vec<f64>, Vec<DVe
     let inp = ForceIn::<D2> {
         vel: &f.vel,
         rho: &f.rho,
-        p: &f.p,
         mass: &mass,
         nu_t: &[],
         grad_rho: &f.grad_rho,

@@ -436,6 +436,7 @@ def re400_64_early():
         return ""
     reached = s["t_end"]
     ref = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 2)
+    ref_e = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 1)
     body = []
     runs = [("none (lattice start)", "re400-64/none/none"), ("msph (glass start)", "re400-64/msph-glass/msph"),
             ("plain WCSPH (lattice start)", "re400-64/plain/none")]
@@ -444,13 +445,20 @@ def re400_64_early():
         if not os.path.exists(os.path.join(d, "energy.csv")):
             continue
         e0, early = early_error(d, ref)
-        body.append([label, f"{early:.4f}", f"{eps_l2(d, ref, reached):.3f}"])
+        with open(os.path.join(d, "energy.csv"), newline="") as f:
+            e = [(float(x["t"]), float(x["dissipation"])) for x in csv.DictReader(f)]
+        tb, eb = max(((t, x) for t, x in e if t <= 1.0 and x == x), key=lambda p: p[1])
+        burst = f"{eb:.4f} at t = {tb:.1f} ({eb / interp(ref, tb):.1f}× ε_ref)"
+        body.append([label, f"{early:.4f}", burst, f"{eps_l2(d, ref, reached):.3f}",
+                     f"{energy_ratio(d):.2f}"])
+    body.append(["reference (N = 128)", "–", "–", "–", f"{interp(ref_e, reached) / ref_e[0][1]:.2f}"])
     how = ("complete" if s.get("status") == "complete" and not s.get("restarted_from") else
            f"completed from its checkpoint at t = {s['restarted_from']['t']:.2f}" if s.get("status") == "complete"
            else f"{s['status']} at t = {reached:.2f}")
     return (f"3D Taylor–Green, Re = 400, 64³, the start and the whole run (msph's run {how}, "
             f"`re400-64/msph-glass/msph/summary.json`; ε(t) L2 integrated here over t ≤ {reached:.2f}):\n\n" + table(
-                ["scheme", "max |ε − ε_ref|, t ≤ 2", f"ε(t) L2 error, t ≤ {reached:.2f}"], body))
+                ["scheme", "max |ε − ε_ref|, t ≤ 2", "max ε, t ≤ 1", f"ε(t) L2 error, t ≤ {reached:.2f}",
+                 f"E({reached:.0f})/E(0)"], body))
 
 
 def bench():

@@ -396,8 +396,6 @@ pub struct ForceIn<'a, D: Dim> {
     pub vel: &'a [D::V],
     /// Densities.
     pub rho: &'a [f64],
-    /// Pressures.
-    pub p: &'a [f64],
     /// Masses.
     pub mass: &'a [f64],
     /// Eddy viscosity (empty: none).

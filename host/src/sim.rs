@@ -789,7 +789,6 @@ impl<D: Dim> Sim<D> {
             let fin = ForceIn::<D> {
                 vel: &self.vel,
                 rho: &self.rho,
-                p: &self.p,
                 mass: &self.mass,
                 nu_t: if self.pr.nu_t_applied {
                     &self.nu_t
