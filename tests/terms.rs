@@ -55,19 +55,16 @@ fn uniform(sim: &Sim<D2>) -> Fields {
 fn run(sim: &Sim<D2>, pr: &Params, f: &Fields) -> (Vec<DVec2>, Vec<f64>, Vec<DVec2>) {
     let n = sim.n();
     let mass: Vec<f64> = f.rho.iter().map(|r| r * (1.0 / N as f64).powi(2)).collect();
-    let mut factors = Vec::new();
-    tsph::physics::pair_factors(&mass, &f.rho, &f.p, &mut factors);
+    let mut particles = Vec::new();
+    tsph::physics::pair_data(&f.vel, &mass, &f.rho, &f.p, &mut particles);
     let inp = ForceIn::<D2> {
-        vel: &f.vel,
-        rho: &f.rho,
-        mass: &mass,
+        particles: &particles,
         nu_t: &[],
         grad_rho: &f.grad_rho,
         kind: &[],
         body_force: DVec2::ZERO,
         wall_continuity: None,
         wall_vel: &[],
-        factors: &factors,
     };
     let (mut acc, mut drho, mut shift) = (vec![DVec2::ZERO; n], vec![0.0; n], vec![DVec2::ZERO; n]);
     tsph::with_geom!(&sim.nb, &sim.grid, &sim.kernel, &sim.pos, |g| {

@@ -392,12 +392,9 @@ pub fn derived<D: Dim, G: PairGeom<D>>(
 
 /// Inputs of the force loop.
 pub struct ForceIn<'a, D: Dim> {
-    /// Velocities.
-    pub vel: &'a [D::V],
-    /// Densities.
-    pub rho: &'a [f64],
-    /// Masses.
-    pub mass: &'a [f64],
+    /// Each particle's velocity, density, mass, `m/ρ` and `p/ρ²` in one cache line
+    /// ([`pair_data`]).
+    pub particles: &'a [PairData<D::V>],
     /// Eddy viscosity (empty: none).
     pub nu_t: &'a [f64],
     /// Density gradient for δ-SPH (empty: Molteni–Colagrossi form without the correction).
@@ -412,17 +409,46 @@ pub struct ForceIn<'a, D: Dim> {
     pub wall_continuity: Option<(crate::case::WallContinuity, usize)>,
     /// The walls' prescribed velocities (read with `wall_continuity` only).
     pub wall_vel: &'a [D::V],
-    /// Per particle `(m/ρ, p/ρ²)` ([`pair_factors`]): each pair reads its neighbour's instead of
-    /// dividing (the same operations, so the same bits; the force loop is bound by divisions).
-    pub factors: &'a [(f64, f64)],
 }
 
-/// Fills `out` with each particle's `(m/ρ, p/ρ²)` for [`ForceIn::factors`].
-pub fn pair_factors(mass: &[f64], rho: &[f64], p: &[f64], out: &mut Vec<(f64, f64)>) {
-    out.resize(mass.len(), (0.0, 0.0));
-    out.par_iter_mut()
-        .zip(mass.par_iter().zip(rho.par_iter().zip(p.par_iter())))
-        .for_each(|(o, (m, (r, p)))| *o = (m / r, p / (r * r)));
+/// What a pair term reads of its neighbour, packed so that one cache line holds it (the force
+/// loop gathers it for every pair; from five arrays that is five lines). `vol = m/ρ` and
+/// `p_r2 = p/ρ²` are divided once per particle instead of once per pair (the same operations,
+/// so the same bits; the loop is bound by divisions).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+pub struct PairData<V> {
+    /// Velocity.
+    pub v: V,
+    /// Density.
+    pub rho: f64,
+    /// Mass.
+    pub m: f64,
+    /// `m/ρ`.
+    pub vol: f64,
+    /// `p/ρ²`.
+    pub p_r2: f64,
+}
+
+/// Fills `out` with each particle's [`PairData`] for [`ForceIn::particles`].
+pub fn pair_data<V: Vector>(
+    vel: &[V],
+    mass: &[f64],
+    rho: &[f64],
+    p: &[f64],
+    out: &mut Vec<PairData<V>>,
+) {
+    out.resize(mass.len(), PairData::default());
+    out.par_iter_mut().enumerate().for_each(|(i, o)| {
+        let (m, r) = (mass[i], rho[i]);
+        *o = PairData {
+            v: vel[i],
+            rho: r,
+            m,
+            vol: m / r,
+            p_r2: p[i] / (r * r),
+        };
+    });
 }
 
 /// The weakly compressible scheme's pair terms, one small function each: the fused loop of
@@ -605,9 +631,9 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 if !is_fluid(i) {
                     continue;
                 }
-                let (vi, rhoi) = (inp.vel[i], inp.rho[i]);
+                let pd = &inp.particles[i];
+                let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
                 let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
-                let pi_r2 = inp.factors[i].1;
                 let gi = if has_grad_rho {
                     inp.grad_rho[i]
                 } else {
@@ -618,10 +644,9 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 let mut dr = 0.0;
                 for k in geo.range(i) {
                     let (j, dx, r, w, f) = geo.pair(i, k);
-                    let mj = inp.mass[j];
-                    let rhoj = inp.rho[j];
-                    let (vj, pj_r2) = inp.factors[j];
-                    let dv = vi - inp.vel[j];
+                    let pj = &inp.particles[j];
+                    let (mj, rhoj, vj, pj_r2) = (pj.m, pj.rho, pj.vol, pj.p_r2);
+                    let dv = vi - pj.v;
                     let gw = dx * f;
                     let r2 = r * r;
                     if continuity {
@@ -631,7 +656,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                                 axis,
                                 mj,
                                 vi,
-                                inp.vel[j],
+                                pj.v,
                                 inp.wall_vel[j],
                                 gw,
                             ),

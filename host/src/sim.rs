@@ -143,8 +143,8 @@ pub struct Sim<D: Dim> {
     pub kind: Vec<u8>,
     /// Prescribed velocity of each particle (wall particles; empty without walls).
     pub wall_vel: Vec<D::V>,
-    /// Scratch of the force pass: each particle's `(m/ρ, p/ρ²)` (`physics::pair_factors`).
-    pub factors: Vec<(f64, f64)>,
+    /// Scratch of the force pass: what its pair terms read of a neighbour (`physics::pair_data`).
+    pub pair_data: Vec<physics::PairData<D::V>>,
     /// Indices of the wall particles in the current order (derived from `kind`, refreshed
     /// after each reordering), so the per-evaluation wall passes scan only the walls.
     pub(crate) wall_index: Vec<u32>,
@@ -385,7 +385,7 @@ impl<D: Dim> Sim<D> {
             wall_index: crate::walls::index(&kind),
             kind,
             wall_vel,
-            factors: Vec::new(),
+            pair_data: Vec::new(),
             wall_distance: Vec::new(),
             relaxed: None,
         })
@@ -784,12 +784,16 @@ impl<D: Dim> Sim<D> {
         let info = self.step_info(0, dt);
         self.closure_before_forces(info)?;
         let t2 = Instant::now();
-        physics::pair_factors(&self.mass, &self.rho, &self.p, &mut self.factors);
+        physics::pair_data(
+            &self.vel,
+            &self.mass,
+            &self.rho,
+            &self.p,
+            &mut self.pair_data,
+        );
         {
             let fin = ForceIn::<D> {
-                vel: &self.vel,
-                rho: &self.rho,
-                mass: &self.mass,
+                particles: &self.pair_data,
                 nu_t: if self.pr.nu_t_applied {
                     &self.nu_t
                 } else {
@@ -800,7 +804,6 @@ impl<D: Dim> Sim<D> {
                 body_force: self.body_force,
                 wall_continuity: self.wall_continuity(),
                 wall_vel: &self.wall_vel,
-                factors: &self.factors,
             };
             with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::forces::<D, _>(
