@@ -503,6 +503,8 @@ fn collect_tabulates_finished_runs_with_their_own_figures() {
         assert_eq!(line[col].parse::<f64>().unwrap(), e, "{csv}");
     }
     assert!(table.join("energy.png").exists());
+    // Profiles are drawn for runs with wall statistics only (`walls.rs`).
+    assert!(!table.join("profiles.png").exists());
     let o = collect(&[]);
     assert!(
         !o.status.success(),

@@ -534,3 +534,57 @@ fn normal_wall_continuity_sees_no_ghost_compression() {
     );
     assert!(inner < 1e-4, "interior {inner:e}");
 }
+
+/// `tsph compare` and `tsph collect` over channel runs draw every run's profiles on one plot,
+/// U⁺(y⁺) with the log law and the reference DNS, and the Reynolds stresses only where the case
+/// has a reference for them (a Taylor–Green table has neither, `plugins.rs`). The two runs
+/// (mixing length and none, t = 0.05 δ/u_τ at Δy⁺ = 4) differ, so the plot holds two curves.
+#[test]
+fn compare_and_collect_draw_the_profiles_of_every_channel_run() {
+    let out = tmp("walls-compare-profiles");
+    let ml = "eddy_viscosity:wall=van_driest,u_tau=1,mixing_length=1000";
+    let case = case_path("channel2d-mixing-length.toml");
+    let mut args = vec!["compare", case.to_str().unwrap()];
+    for s in [
+        "resolution=90",
+        "flow.periodic_length=0.16",
+        "t_end=0.05",
+        "statistics.start=0",
+        "output.snapshots=false",
+    ] {
+        args.extend(["--set", s]);
+    }
+    args.extend([
+        "--closure",
+        "none",
+        "--closure",
+        ml,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let o = tsph_cmd(&args, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("profiles.png").exists());
+    // The 2D case names no reference stresses: no stress plot.
+    assert!(!out.join("stresses.png").exists());
+    let table = out.join("collected");
+    let runs = [
+        format!("{}=none", out.join("none").display()),
+        format!(
+            "{}=mixing length",
+            out.join(tsph::report::compare::variant_dir(ml)).display()
+        ),
+    ];
+    let o = tsph_cmd(
+        &[
+            "collect",
+            &runs[0],
+            &runs[1],
+            "--out",
+            table.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(table.join("profiles.png").exists());
+}

@@ -244,29 +244,12 @@ impl Profiles {
             .map(|r| (r[1], r[3]))
             .collect();
         let top = lower.iter().map(|p| p.0).fold(1.0, f64::max);
-        let log: Vec<(f64, f64)> = (0..60)
-            .map(|k| 10f64.powf(k as f64 / 59.0 * top.log10()))
-            .filter(|&y| y >= 5.0)
-            .map(|y| (y, y.ln() / 0.41 + 5.2))
-            .collect();
-        let sub: Vec<(f64, f64)> = [0.5, 1.0, 2.0, 5.0].iter().map(|&y| (y, y)).collect();
-        let mut series = vec![
-            Series {
-                label: "tsph".into(),
-                xy: lower,
-                style: Style::Points,
-            },
-            Series {
-                label: "log law ln(y+)/0.41 + 5.2".into(),
-                xy: log,
-                style: Style::Line,
-            },
-            Series {
-                label: "U+ = y+".into(),
-                xy: sub,
-                style: Style::Line,
-            },
-        ];
+        let mut series = vec![Series {
+            label: "tsph".into(),
+            xy: lower,
+            style: Style::Points,
+        }];
+        series.extend(wall_laws(top));
         for (label, xy) in reference {
             series.push(Series {
                 label: label.clone(),
@@ -284,6 +267,29 @@ impl Profiles {
             false,
         )
     }
+}
+
+/// The log law `ln(y⁺)/0.41 + 5.2` from y⁺ = 5 to `top` and the sublayer's `U⁺ = y⁺`, as the
+/// profile plots draw them.
+pub fn wall_laws(top: f64) -> Vec<Series> {
+    let log: Vec<(f64, f64)> = (0..60)
+        .map(|k| 10f64.powf(k as f64 / 59.0 * top.log10()))
+        .filter(|&y| y >= 5.0)
+        .map(|y| (y, y.ln() / 0.41 + 5.2))
+        .collect();
+    let sub: Vec<(f64, f64)> = [0.5, 1.0, 2.0, 5.0].iter().map(|&y| (y, y)).collect();
+    vec![
+        Series {
+            label: "log law ln(y+)/0.41 + 5.2".into(),
+            xy: log,
+            style: Style::Line,
+        },
+        Series {
+            label: "U+ = y+".into(),
+            xy: sub,
+            style: Style::Line,
+        },
+    ]
 }
 
 /// `stresses.png`: the Reynolds stresses in wall units over the lower half against y⁺ (−u'v'⁺

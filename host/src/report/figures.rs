@@ -1,5 +1,6 @@
 //! The comparison plots: E(t) with the exact curve, ε(t) with the exact or reference curve,
-//! E(k) with the inertial-range guide line (PNG, through [`super::plot`]).
+//! E(k) with the inertial-range guide line, and for wall-bounded runs U⁺(y⁺) and the Reynolds
+//! stresses with the reference profiles (PNG, through [`super::plot`]).
 
 use super::compare::Row;
 use super::plot::{xy_plot, Series, Style};
@@ -7,6 +8,15 @@ use super::table::Metric;
 use std::path::{Path, PathBuf};
 
 fn read_cols(path: &Path, x: &str, y: &str) -> Vec<(f64, f64)> {
+    read_named(path, &[x, y])
+        .into_iter()
+        .map(|r| (r[0], r[1]))
+        .collect()
+}
+
+/// The named columns of a CSV file with a header, rows that do not parse skipped (empty when
+/// the file or a column is missing).
+fn read_named(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };
@@ -15,16 +25,17 @@ fn read_cols(path: &Path, x: &str, y: &str) -> Vec<(f64, f64)> {
         return Vec::new();
     };
     let h: Vec<&str> = h.split(',').collect();
-    let (Some(ix), Some(iy)) = (
-        h.iter().position(|c| *c == x),
-        h.iter().position(|c| *c == y),
-    ) else {
+    let Some(ix) = names
+        .iter()
+        .map(|n| h.iter().position(|c| c == n))
+        .collect::<Option<Vec<usize>>>()
+    else {
         return Vec::new();
     };
     lines
         .filter_map(|l| {
             let v: Vec<&str> = l.split(',').collect();
-            Some((v.get(ix)?.parse().ok()?, v.get(iy)?.parse().ok()?))
+            ix.iter().map(|&i| v.get(i)?.parse().ok()).collect()
         })
         .collect()
 }
@@ -44,6 +55,8 @@ pub fn plots(
         energy_plot(dir, &ok),
         dissipation_plot(dir, &ok, reference),
         spectrum_plot(dir, &ok, dim),
+        profiles_plot(dir, &ok),
+        stresses_plot(dir, &ok),
     ]
     .into_iter()
     .flatten()
@@ -214,4 +227,124 @@ fn spectrum_plot(dir: &Path, ok: &[&Row], dim: usize) -> Option<String> {
         }
     }
     None
+}
+
+/// Each run's profile columns over the lower half of its channel (bins with y ≤ H/2; the bins
+/// are centred, so the first and last centres add up to H), in wall units of the force's u_τ:
+/// `(y⁺, [U⁺, u'u'⁺, v'v'⁺, w'w'⁺, −u'v'⁺])`.
+fn lower_half(r: &Row) -> Vec<(f64, [f64; 5])> {
+    let s = r.summary.as_ref().and_then(|s| s.statistics.as_ref());
+    let (Some(s), true) = (s, r.out.join("profiles.csv").exists()) else {
+        return Vec::new();
+    };
+    let cols = ["y", "y_plus", "U_plus", "uu", "vv", "ww", "uv"];
+    let t = read_named(&r.out.join("profiles.csv"), &cols);
+    let (Some(first), Some(last)) = (t.first(), t.last()) else {
+        return Vec::new();
+    };
+    let (half, u2) = (0.5 * (first[0] + last[0]), s.u_tau_force * s.u_tau_force);
+    t.iter()
+        .filter(|c| c[0] <= half + 1e-12 * half.abs())
+        .map(|c| (c[1], [c[2], c[3] / u2, c[4] / u2, c[5] / u2, -c[6] / u2]))
+        .collect()
+}
+
+/// The first run's reference table named by its summary's `statistics.<key>.file` (as the run
+/// resolved it, relative to the folder it was started from) with its case's `<key>_columns`.
+fn statistics_reference(ok: &[&Row], key: &str) -> Option<Vec<Vec<f64>>> {
+    ok.iter().find_map(|r| {
+        let s = r.summary.as_ref()?;
+        let file = s.statistics.as_ref()?.reference.get("file");
+        let file = if key == "reference" {
+            file
+        } else {
+            s.statistics.as_ref()?.reference_stress.get("file")
+        }?;
+        let cols: Vec<usize> = s.effective_case["statistics"][format!("{key}_columns")]
+            .as_array()?
+            .iter()
+            .map(|v| v.as_u64().map(|c| c as usize))
+            .collect::<Option<_>>()?;
+        crate::analysis::statistics::read_table(Path::new(file.as_str()?), &cols).ok()
+    })
+}
+
+/// `profiles.png` (runs with statistics): U⁺(y⁺) of each run over the lower half, with the log
+/// law, the sublayer and the first run's reference profile.
+fn profiles_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
+    let mut series: Vec<Series> = Vec::new();
+    let mut top: f64 = 1.0;
+    for r in ok {
+        let xy: Vec<(f64, f64)> = lower_half(r).iter().map(|(y, c)| (*y, c[0])).collect();
+        if xy.is_empty() {
+            continue;
+        }
+        top = xy.iter().map(|p| p.0).fold(top, f64::max);
+        series.push(Series {
+            label: r.label.clone(),
+            xy,
+            style: Style::Line,
+        });
+    }
+    if series.is_empty() {
+        return None;
+    }
+    series.extend(crate::analysis::statistics::wall_laws(top));
+    if let Some(t) = statistics_reference(ok, "reference") {
+        series.push(Series {
+            label: "reference (DNS)".into(),
+            xy: t
+                .iter()
+                .filter(|c| c[0] > 0.0)
+                .map(|c| (c[0], c[1]))
+                .collect(),
+            style: Style::Reference,
+        });
+    }
+    let path = dir.join("profiles.png");
+    xy_plot(
+        &path,
+        "Mean velocity in wall units",
+        "y+",
+        "U+",
+        &series,
+        true,
+        false,
+    )
+    .ok()?;
+    Some("profiles.png".into())
+}
+
+/// `stresses.png` (runs with a reference stress table): u'u'⁺ and −u'v'⁺ of each run over the
+/// lower half with the reference's (the energetic and the shear stress; v'v'⁺ and w'w'⁺ are
+/// in each run's own `stresses.png`).
+fn stresses_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
+    let t = statistics_reference(ok, "reference_stress")?;
+    let mut series: Vec<Series> = Vec::new();
+    for r in ok {
+        let lh = lower_half(r);
+        for (c, name) in [(1, "u'u'+"), (4, "-u'v'+")] {
+            series.push(Series {
+                label: format!("{} {name}", r.label),
+                xy: lh.iter().map(|(y, v)| (*y, v[c])).collect(),
+                style: Style::Line,
+            });
+        }
+    }
+    // The reference table's columns: y⁺, uu, vv, ww, uv.
+    for (c, name, sign) in [(1, "u'u'+", 1.0), (4, "-u'v'+", -1.0)] {
+        series.push(Series {
+            label: format!("DNS {name}"),
+            xy: t
+                .iter()
+                .filter(|r| r[0] > 0.0)
+                .map(|r| (r[0], sign * r[c]))
+                .collect(),
+            style: Style::Points,
+        });
+    }
+    let path = dir.join("stresses.png");
+    let title = "Reynolds stresses in wall units";
+    xy_plot(&path, title, "y+", "stress / u_tau^2", &series, true, false).ok()?;
+    Some("stresses.png".into())
 }
