@@ -126,6 +126,10 @@ step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out 
 # ghost velocity, its wall-normal part, the free-slip mirror (about 15 min here for the three).
 fresh wall-trials
 step wall-trials $T sweep cases/channel3d-180.toml --set walls.continuity=ghost,normal,mirror --set t_end=0.6 --set statistics.start=0.5 $NOSNAP --out $R/wall-trials --force
+# The same choice in the 2D mixing-length channel (t = 1 δ/u_τ from its exact solution) at
+# Δy⁺ = 2 and 4, where the flow is parallel and no particle comes near a wall (about 10 min).
+step wall-trials $T sweep cases/channel2d-mixing-length.toml --set walls.continuity=ghost,normal $NOSNAP --out $R/wall-trials/channel2d-dy2 --force
+step wall-trials $T sweep cases/channel2d-mixing-length.toml --set walls.continuity=ghost,normal --set resolution=90 --set flow.periodic_length=0.16 $NOSNAP --out $R/wall-trials/channel2d-dy4 --force
 # GLM's blow-up in the channel: at Δy⁺ = 4 to t = 0.3 with its noise, without it, and with
 # the Kolmogorov constant lowered from the consistency value 1.4 to 0.5 and 0.1.
 fresh channel-glm

@@ -787,6 +787,26 @@ def wall_trials():
                 ["continuity form", "status", "t reached", "stopped by"], body))
 
 
+def wall_trials_2d():
+    """The wall continuity form in the 2D mixing-length channel at Δy⁺ = 2 and 4 (`wall-trials`)."""
+    body = []
+    for dy in (2, 4):
+        d = f"wall-trials/channel2d-dy{dy}"
+        for k, r in enumerate(rows(f"{d}/sweep.csv") or []):
+            s = run_summary(f"{d}/run{k:03d}")
+            e, w = s.get("errors", {}), s.get("walls") or {}
+            form = next((x.split("=", 1)[1] for x in r["label"].split() if x.startswith("walls.continuity=")), "?")
+            body.append([dy, form.strip('"'), r["status"], f"{e.get('u_plus', float('nan')):.2e}",
+                         f"{w.get('force_balance', float('nan')):+.3f}", f"{w.get('u_tau', float('nan')):.3f}",
+                         f"{e.get('log_law', float('nan')):.4f}"])
+    if not body:
+        return ""
+    return ("The same choice in the 2D mixing-length channel, Re_τ 180, t = 1 δ/u_τ from the model's exact "
+            "solution (`wall-trials/channel2d-dy*/sweep.csv`; u_plus: L2 of U⁺ against that solution; force "
+            "balance: the walls' drag against the body force, 0 when they balance):\n\n" + table(
+                ["Δy⁺", "continuity form", "status", "u_plus", "force balance", "u_τ (walls)", "log_law"], body))
+
+
 def channel3d():
     """The 3D channel at Re_τ 180 against MKM 1999: U⁺ and Reynolds-stress errors, and the
     near-wall peak of u'u'⁺ against the DNS's (7.0 at y⁺ ≈ 15) as the sign of turbulence."""
@@ -856,6 +876,7 @@ def block():
         channel(),
         channel3d(),
         wall_trials(),
+        wall_trials_2d(),
         channel_glm(),
         lagrangian(),
         peer(),
