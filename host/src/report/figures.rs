@@ -250,22 +250,26 @@ fn lower_half(r: &Row) -> Vec<(f64, [f64; 5])> {
 }
 
 /// The first run's reference table named by its summary's `statistics.<key>.file` (as the run
-/// resolved it, relative to the folder it was started from) with its case's `<key>_columns`.
-fn statistics_reference(ok: &[&Row], key: &str) -> Option<Vec<Vec<f64>>> {
+/// resolved it, relative to the folder it was started from) with its case's `<key>_columns`,
+/// and the file's name for the legend.
+fn statistics_reference(ok: &[&Row], key: &str) -> Option<(Vec<Vec<f64>>, String)> {
     ok.iter().find_map(|r| {
         let s = r.summary.as_ref()?;
-        let file = s.statistics.as_ref()?.reference.get("file");
-        let file = if key == "reference" {
-            file
+        let st = s.statistics.as_ref()?;
+        let entry = if key == "reference" {
+            &st.reference
         } else {
-            s.statistics.as_ref()?.reference_stress.get("file")
-        }?;
+            &st.reference_stress
+        };
+        let file = Path::new(entry.get("file")?.as_str()?);
         let cols: Vec<usize> = s.effective_case["statistics"][format!("{key}_columns")]
             .as_array()?
             .iter()
             .map(|v| v.as_u64().map(|c| c as usize))
             .collect::<Option<_>>()?;
-        crate::analysis::statistics::read_table(Path::new(file.as_str()?), &cols).ok()
+        let t = crate::analysis::statistics::read_table(file, &cols).ok()?;
+        let name = file.file_name()?.to_string_lossy().into_owned();
+        Some((t, name))
     })
 }
 
@@ -290,9 +294,9 @@ fn profiles_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
         return None;
     }
     series.extend(crate::analysis::statistics::wall_laws(top));
-    if let Some(t) = statistics_reference(ok, "reference") {
+    if let Some((t, name)) = statistics_reference(ok, "reference") {
         series.push(Series {
-            label: "reference (DNS)".into(),
+            label: format!("reference {name}"),
             xy: t
                 .iter()
                 .filter(|c| c[0] > 0.0)
@@ -319,7 +323,7 @@ fn profiles_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
 /// lower half with the reference's (the energetic and the shear stress; v'v'⁺ and w'w'⁺ are
 /// in each run's own `stresses.png`).
 fn stresses_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
-    let t = statistics_reference(ok, "reference_stress")?;
+    let (t, file) = statistics_reference(ok, "reference_stress")?;
     let mut series: Vec<Series> = Vec::new();
     for r in ok {
         let lh = lower_half(r);
@@ -334,7 +338,7 @@ fn stresses_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
     // The reference table's columns: y⁺, uu, vv, ww, uv.
     for (c, name, sign) in [(1, "u'u'+", 1.0), (4, "-u'v'+", -1.0)] {
         series.push(Series {
-            label: format!("DNS {name}"),
+            label: format!("{file} {name}"),
             xy: t
                 .iter()
                 .filter(|r| r[0] > 0.0)
