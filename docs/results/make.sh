@@ -117,6 +117,9 @@ step channel $T run cases/channel2d-mixing-length.toml --set resolution=90 --set
 step channel $T run cases/channel2d-k-epsilon.toml --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re1000 --force --quiet
 # The same at Re_τ 590 (first layer at y⁺ = 29.5) against the MKM 1999 DNS profile.
 step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set 'statistics.reference="../reference/channel/mkm1999/chan590.means"' --set t_end=40 --set statistics.start=35 $NOSNAP --out $R/channel/k-epsilon-re590 --force --quiet
+# Every RANS closure's U⁺(y⁺) on one plot (profiles.png) and in one table (issue 10).
+ML=eddy_viscosity_wall_van_driest_u_tau_1_mixing_length_1000
+step channel $T collect "$R/channel/re180-dy2/$ML=mixing length, Re_τ 180, Δy⁺ 2" "$R/channel/re180-dy4=mixing length, Re_τ 180, Δy⁺ 4" "$R/channel/re180-dy2/glm_wall_van_driest_u_tau_1_mixing_length_1000=GLM, Re_τ 180, Δy⁺ 2" "$R/channel/k-epsilon-re590=k–ε, Re_τ 590" "$R/channel/k-epsilon-re1000=k–ε, Re_τ 1000" "$R/channel/re180-dy2/none=none, Re_τ 180, Δy⁺ 2" --out $R/channel/all --force
 # The 3D channel at Re_τ 180 (issue 10), 14 across (Δx⁺ 25.7), t = 8 δ/u_τ, statistics over
 # [4, 8], against MKM 1999: no closure (about an hour alone on the 2-core machine; each LES
 # closure costs more, run them with `--closure sps --closure delta_les` added).

@@ -12,6 +12,9 @@
 //!              S^d = ½(g² + g²ᵀ) − ⅓ tr(g²) I,  g = ∇u                  (Nicoud & Ducros 1999 eq. 13)
 //! σ-model      ν_t = (C_σ Δ)² σ3 (σ1 − σ2)(σ2 − σ3) / σ1²,  σ1 ≥ σ2 ≥ σ3 the singular values of g
 //!                                                                     (Nicoud et al. 2011 eq. 14)
+//! wall = "van_driest" (Smagorinsky only): C_sΔ → L = min(κ y (1 − exp(−y⁺/A⁺)), C_sΔ),
+//!              y⁺ = y u_τ/ν, in ν_t and k_I            (van Driest 1956; the mixing length of
+//!              `eddy_viscosity`, capped by the filter length; OpenFOAM's vanDriest delta)
 //! ```
 //! The models are evaluated on the 3×3 gradient (a 2D gradient padded with zeros), as their
 //! papers define them: WALE vanishes in pure shear, σ in pure shear, solid rotation and every
@@ -21,6 +24,10 @@
 //! `pair`, so the pair term is antisymmetric and conserves momentum. The host's laminar viscous
 //! operator stays (molecular ν); ν_t is reported to the host for the viscous time-step limit and
 //! the model-dissipation diagnostic, not added to its operator.
+//!
+//! Without damping, Smagorinsky's ν_t at a no-slip wall is (C_sΔ)² times the wall shear, not
+//! zero: with a wall shear u_τ²/ν it is (C_sΔ⁺)² ν at the wall, 9.5 ν for the channel at Re_τ
+//! 180 and 14 particles across (Δ⁺ = 25.7). WALE and σ vanish there by construction and take no damping.
 //!
 //! Choices where the issue and the papers are silent: `k_I` for WALE and σ follows the
 //! Smagorinsky k–ν_t relation (above) rather than D&R's |S|², which would make a model that must
@@ -45,6 +52,10 @@
 //! | `delta`    | "dx"           | -/m  | filter width: "dx" (D&R, GPUSPH), "dx_over_sqrt_d" (DualSPHysics) or metres |
 //! | `gradient` | "plain"        | -    | velocity gradient: "plain" or "corrected" (Bonet & Lok 1999) |
 //! | `dualsphysics` | false      | -    | ⅔ on the whole shear stress, as DualSPHysics v5.4         |
+//! | `wall`     | "none"         | -    | "none" or "van_driest" (Smagorinsky's length damped at walls) |
+//! | `kappa`    | 0.41           | -    | von Kármán constant (`van_driest`)                        |
+//! | `a_plus`   | 26             | -    | van Driest's A⁺ (`van_driest`)                            |
+//! | `u_tau`    | 0              | m/s  | friction velocity for y⁺ (`van_driest`; required, > 0)     |
 //!
 //! ```toml
 //! [closure]
@@ -89,6 +100,14 @@ pub struct Params {
     pub gradient: String,
     /// DualSPHysics' ⅔ on the shear stress.
     pub dualsphysics: bool,
+    /// "none" or "van_driest" (Smagorinsky's length damped at walls).
+    pub wall: String,
+    /// von Kármán constant (`van_driest`).
+    pub kappa: f64,
+    /// van Driest's A⁺ (`van_driest`).
+    pub a_plus: f64,
+    /// Friction velocity for y⁺ (m/s, `van_driest`).
+    pub u_tau: f64,
 }
 
 impl Default for Params {
@@ -102,6 +121,10 @@ impl Default for Params {
             delta: Width::Named("dx".into()),
             gradient: "plain".into(),
             dualsphysics: false,
+            wall: "none".into(),
+            kappa: 0.41,
+            a_plus: 26.0,
+            u_tau: 0.0,
         }
     }
 }
@@ -129,6 +152,8 @@ pub struct Sps {
     /// Factor on the shear stress (1, or ⅔ for DualSPHysics).
     shear: f64,
     gradient: Gradient,
+    /// Smagorinsky's length near walls, min(κy(1 − e^{−y⁺/A⁺}), C_sΔ) (`wall = "van_driest"`).
+    wall: Option<tsph_sdk::eddy::WallMixingLength>,
 }
 
 /// A gradient `∂u_α/∂x_β` as a 3×3 array, a 2D one padded with zeros.
@@ -233,23 +258,37 @@ impl Sps {
     /// Eddy viscosity of the chosen model for gradient `g` (m²/s), before the DualSPHysics ⅔.
     #[inline(always)]
     pub fn nu_t<D: Dim>(&self, g: &D::M) -> f64 {
+        self.nu_t_with::<D>(g, self.c_delta2)
+    }
+
+    /// [`Sps::nu_t`] with `c2` in place of the model's (CΔ)².
+    #[inline(always)]
+    fn nu_t_with<D: Dim>(&self, g: &D::M, c2: f64) -> f64 {
         match self.model {
             Model::Smagorinsky => {
                 let s = g.sym();
-                self.c_delta2 * (2.0 * s.ddot(&s)).sqrt()
+                c2 * (2.0 * s.ddot(&s)).sqrt()
             }
-            Model::Wale => self.c_delta2 * wale_operator(&embed::<D>(g)),
-            Model::Sigma => self.c_delta2 * sigma_operator(&embed::<D>(g)),
+            Model::Wale => c2 * wale_operator(&embed::<D>(g)),
+            Model::Sigma => c2 * sigma_operator(&embed::<D>(g)),
         }
     }
 
     /// The kinematic SPS stress τ/ρ (m²/s²) and ν_t for gradient `g`.
     #[inline(always)]
     pub fn stress<D: Dim>(&self, g: &D::M) -> (D::M, f64) {
+        self.stress_with::<D>(g, self.c_delta2)
+    }
+
+    /// [`Sps::stress`] with the length `(C_sΔ)²` replaced by `c2` (the wall-damped length's
+    /// square): ν_t and, for Smagorinsky, k_I = (C_I/C_s²) c2 |S|² scale together.
+    #[inline(always)]
+    fn stress_with<D: Dim>(&self, g: &D::M, c2: f64) -> (D::M, f64) {
         let s = g.sym();
-        let nu = self.nu_t::<D>(g);
+        let nu = self.nu_t_with::<D>(g, c2);
         let k = match self.model {
-            Model::Smagorinsky => self.iso * 2.0 * s.ddot(&s),
+            Model::Smagorinsky if c2 == self.c_delta2 => self.iso * 2.0 * s.ddot(&s),
+            Model::Smagorinsky => self.iso * (c2 / self.c_delta2) * 2.0 * s.ddot(&s),
             _ => self.iso * nu * nu,
         };
         let tr = s.trace_();
@@ -337,6 +376,9 @@ impl Closure for Sps {
                 "2/3 on the whole shear stress (DualSPHysics v5.4)",
             ),
         ]
+        .into_iter()
+        .chain(tsph_sdk::eddy::WallMixingLength::param_docs())
+        .collect()
     }
 
     fn new(p: Params, scene: &Scene) -> Result<Self, String> {
@@ -371,12 +413,27 @@ impl Closure for Sps {
                 ))
             }
         };
+        let wall = tsph_sdk::eddy::WallMixingLength::new(
+            &p.wall,
+            p.kappa,
+            p.a_plus,
+            p.u_tau,
+            p.c_s * delta,
+            scene,
+        )?;
+        if wall.is_some() && model != Model::Smagorinsky {
+            return Err(format!(
+                "wall = \"van_driest\" damps the Smagorinsky length only; model = \"{}\" vanishes at a wall by construction",
+                p.model
+            ));
+        }
         Ok(Sps {
             model,
             c_delta2: (c * delta).powi(2),
             iso,
             shear: if p.dualsphysics { 2.0 / 3.0 } else { 1.0 },
             gradient,
+            wall,
         })
     }
 
@@ -384,6 +441,7 @@ impl Closure for Sps {
         Spec {
             needs: Needs {
                 velocity_gradient: self.gradient,
+                wall_distance: self.wall.is_some(),
                 ..Needs::default()
             },
             fields: vec![FieldDecl::computed(
@@ -400,7 +458,11 @@ impl Closure for Sps {
 
     #[inline(always)]
     fn pre<D: Dim>(&self, i: &Particle<'_, D>, out: &mut Out<D>) {
-        let (t, nu) = self.stress::<D>(&i.grad_v());
+        let c2 = match &self.wall {
+            None => self.c_delta2,
+            Some(w) => w.at(i).powi(2),
+        };
+        let (t, nu) = self.stress_with::<D>(&i.grad_v(), c2);
         out.set_sym(TAU, t);
         out.nu_t = nu;
     }

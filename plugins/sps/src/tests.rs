@@ -216,3 +216,72 @@ fn bad_parameters_are_errors_naming_the_key() {
         assert!(e.contains(key), "{p}: {e}");
     }
 }
+
+/// `wall = "van_driest"`: in pure shear ∂u/∂y = a near a wall, ν_t = L² a with L = min(κy(1 −
+/// e^{−y⁺/A⁺}), C_sΔ): the undamped Smagorinsky value far from the wall (y⁺ = 500), the damped
+/// κy length in the buffer layer (y⁺ = 2.5, where κy < C_sΔ), ≈ 0 deep in the sublayer, 0 on a
+/// wall particle; τ scales with it. Refused without walls, without u_τ and for WALE and σ
+/// (which vanish at a wall by construction). Catches an undamped length at the wall (ν_t there
+/// is then (C_sΔ)²a, the over-dissipation the damping exists to remove) and a cap other than
+/// C_sΔ.
+#[test]
+fn van_driest_damps_the_smagorinsky_length_at_walls() {
+    use tsph_sdk::testkit;
+    let (dx, nu, u_tau, a) = (0.01, 1e-3, 0.5, 2.0);
+    let scene = Scene {
+        dim: 2,
+        dx,
+        nu,
+        walls: true,
+        ..Scene::default()
+    };
+    let js = serde_json::to_string(&scene).unwrap();
+    let obj = tsph_sdk::create::<Sps>("wall = \"van_driest\"\nu_tau = 0.5", &js).unwrap();
+    // y⁺ = y u_τ/ν = 500 y: y = 1 (y⁺ 500), 0.005 (y⁺ 2.5), 2e-4 (y⁺ 0.1), a wall particle.
+    let ys = [1.0, 0.005, 2e-4, -0.005];
+    let mut inp = testkit::Inputs::<D2>::new(4);
+    inp.grad_v = vec![tsph_sdk::glam::DMat2::from_cols_array(&[0.0, 0.0, a, 0.0]); 4];
+    inp.kind = vec![0, 0, 0, 1];
+    inp.wall = ys.iter().flat_map(|&y| [y, 0.0, 1.0]).collect();
+    let out = run_phase(&obj, &inp, phase::PRE).unwrap();
+    let cap = 0.12 * dx;
+    let damped = |y: f64| (0.41 * y * (1.0 - (-y * u_tau / (26.0 * nu)).exp())).min(cap);
+    assert!(
+        (out.nu_t[0] / (cap * cap * a) - 1.0).abs() < 1e-12,
+        "{:?}",
+        out.nu_t
+    );
+    assert!(
+        damped(0.005) < 0.5 * cap,
+        "the buffer-layer point must be damped"
+    );
+    assert!((out.nu_t[1] / (damped(0.005).powi(2) * a) - 1.0).abs() < 1e-12);
+    assert!(out.nu_t[2] < 1e-4 * cap * cap * a, "{:?}", out.nu_t);
+    assert_eq!(out.nu_t[3], 0.0);
+    // τ (incl. its isotropic k_I) scales with L²: particle 1's is particle 0's times the ratio.
+    let (tau, m) = (&out.fields[TAU], out.fields[TAU].len() / 4);
+    let r = out.nu_t[1] / out.nu_t[0];
+    for c in 0..m {
+        assert!(
+            (tau[m + c] - r * tau[c]).abs() <= 1e-12 * tau[c].abs().max(1e-30),
+            "{tau:?}"
+        );
+    }
+    assert!(tau[..m].iter().any(|x| *x != 0.0));
+    let bad = |p: &str, s: &Scene| {
+        tsph_sdk::create::<Sps>(p, &serde_json::to_string(s).unwrap())
+            .err()
+            .unwrap()
+    };
+    let open = Scene {
+        walls: false,
+        ..scene.clone()
+    };
+    assert!(bad("wall = \"van_driest\"\nu_tau = 0.5", &open).contains("walls"));
+    assert!(bad("wall = \"van_driest\"", &scene).contains("u_tau"));
+    let e = bad(
+        "wall = \"van_driest\"\nu_tau = 0.5\nmodel = \"wale\"",
+        &scene,
+    );
+    assert!(e.contains("wale"), "{e}");
+}
