@@ -55,6 +55,8 @@ fresh les-200
 step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200 --force
 # … and the other closures of the 100² table at 200² (about an hour here for the six).
 step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure sps --closure sps:model=wale --closure sps:model=sigma --closure msph --closure eddy_viscosity --closure glm $NOSNAP --out $R/les-200/others --force
+# … and at Re 10⁴ for the default scheme and δ-LES-SPH (about 30 min here).
+step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200/re1e4 --force
 # The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
 # in every 2D flow, so 3D is the only place it acts.
 if [ -z "${SKIP_3D:-}" ]; then

@@ -147,19 +147,21 @@ def les_2d():
     return high_re_2d("les/tgv2d-re1e4", "les/tgv2d-re1e5", "LES closures")
 
 
-def les_200():
-    """Re 10⁵ at 100² and 200² for the closures run at both (`les-200`)."""
-    lo = {r["label"]: r for r in rows("les/tgv2d-re1e5/compare.csv") or []}
-    parts = [f for f in ["les-200", "les-200/others"] if rows(f + "/compare.csv")]
+def les_200(re="1e5", parts=("les-200", "les-200/others")):
+    """The single-mode vortex at Re `re`, 100² and 200², for the closures run at both."""
+    lo = {r["label"]: r for r in rows(f"les/tgv2d-re{re}/compare.csv") or []}
+    parts = [f for f in parts if rows(f + "/compare.csv")]
     hi = [r for f in parts for r in rows(f + "/compare.csv")]
     if not hi:
         return ""
     files = ", ".join(f"`{f}/compare.csv`" for f in parts)
+    e = energy_series(f"{parts[0]}/{run_folder(hi[0]['label'])}", "kinetic_energy_exact") or [(1.0,)]
     body = [[r["label"], pct(num(lo.get(r["label"], {}), "error_kinetic_energy")),
              pct(num(lo.get(r["label"], {}), "error_velocity_l2"), False), pct(num(r, "error_kinetic_energy")),
              pct(num(r, "error_velocity_l2"), False)] for r in hi]
-    return ("The single-mode vortex at Re 10⁵, t = 2, at 100² (`les/tgv2d-re1e5/compare.csv`) and 200² "
-            f"({files}; the exact E(2)/E(0) is 0.9968; the 200² runs shared the machine, so "
+    exp = {"1e5": "10⁵", "1e4": "10⁴"}.get(re, re)
+    return (f"The single-mode vortex at Re {exp}, t = 2, at 100² (`les/tgv2d-re{re}/compare.csv`) and 200² "
+            f"({files}; the exact E(2)/E(0) is {e[-1][0] / e[0][0]:.4f}; the 200² runs shared the machine, so "
             "their wall times in that file are not a cost figure):\n\n" + table(
                 ["variant", "E(2) error, 100²", "velocity L2, 100²", "E(2) error, 200²", "velocity L2, 200²"],
                 body))
@@ -863,6 +865,7 @@ def block():
         tgv3d(),
         les_2d(),
         les_200(),
+        les_200("1e4", ("les-200/re1e4",)),
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
