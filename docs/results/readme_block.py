@@ -812,13 +812,13 @@ def wall_trials_2d():
 def channel3d():
     """The 3D channel at Re_τ 180 against MKM 1999: U⁺ and Reynolds-stress errors, and the
     near-wall peak of u'u'⁺ against the DNS's (7.0 at y⁺ ≈ 15) as the sign of turbulence."""
-    rs = rows("channel3d/compare.csv")
+    rs = [(r, f"channel3d/{run_folder(r['label'])}") for r in rows("channel3d/compare.csv") or []]
+    rs += [(r, f"channel3d/les/{run_folder(r['label'])}") for r in rows("channel3d/les/compare.csv") or []]
     if not rs:
         return ""
     f = lambda x, fmt: fmt.format(x) if isinstance(x, (int, float)) else "–"
     body = []
-    for r in rs:
-        d = f"channel3d/{run_folder(r['label'])}"
+    for r, d in rs:
         s = run_summary(d)
         e, w = s.get("errors", {}), s.get("walls") or {}
         st = (s.get("statistics") or {}).get("reference_stress") or {}
@@ -826,28 +826,31 @@ def channel3d():
         uc = max((num(p, "U_plus") for p in prof), default=None)
         ut = (s.get("statistics") or {}).get("u_tau_force") or 1.0
         peak = max(((num(p, "uu") / ut ** 2, num(p, "y_plus")) for p in prof), default=None)
+        fl = s.get("effective_case", {}).get("flow", {})
+        nu = fl.get("velocity", 1.0) * fl.get("length", 1.0) / fl.get("reynolds", float("nan"))
+        nut = num(prof[0], "nu_t") / nu if prof else None
         body.append([r["label"], r["status"], f(e.get("u_plus_reference"), "{:.3f}"),
                      f(e.get("reynolds_stress"), "{:.3f}"),
                      " / ".join(f(st.get(k), "{:.2f}") for k in ("uu", "vv", "ww", "uv")),
                      f(e.get("log_law"), "{:.3f}"), f(uc, "{:.1f}"),
-                     f"{peak[0]:.2f} at y⁺ {peak[1]:.0f}" if peak else "–",
+                     f"{peak[0]:.2f} at y⁺ {peak[1]:.0f}" if peak else "–", f(nut, "{:.2f}"),
                      f(w.get("u_tau"), "{:.3f}"), sci(num(r, "particle_steps_per_s")), f(s.get("wall_seconds"), "{:.0f}")])
     def table_of(name):
         with open(os.path.join(ROOT, "reference/channel/mkm1999", name)) as fh:
             return [list(map(float, l.split())) for l in fh if l.strip() and not l.startswith("#")]
     uc_dns = max(r[2] for r in table_of("chan180.means"))
     uu_dns = max((r[2], r[1]) for r in table_of("chan180.reystress"))
-    c = run_summary(f"channel3d/{run_folder(rs[0]['label'])}").get("effective_case", {})
+    c = run_summary(rs[0][1]).get("effective_case", {})
     re_tau, res = c.get("flow", {}).get("reynolds", float("nan")), c.get("resolution", float("nan"))
     return (f"Turbulent channel in 3D, Re_τ = {re_tau:.0f}, 2πδ × 2δ × πδ, {res} particles across 2δ "
             f"(Δx⁺ = Δy⁺ = Δz⁺ = {2 * re_tau / res:.1f}), t = {c.get('t_end', float('nan')):g} δ/u_τ, "
             f"profiles averaged over [{c.get('statistics', {}).get('start', float('nan')):g}, "
             f"{c.get('t_end', float('nan')):g}], against Moser, Kim & Mansour 1999 "
-            "(`channel3d/compare.csv`; relative L2 errors over the bins inside the DNS's y⁺ range; MKM: "
+            "(`channel3d/compare.csv`, `channel3d/les/compare.csv`, both on one plot in `channel3d/all/`; relative L2 errors over the bins inside the DNS's y⁺ range; MKM: "
             f"U_c⁺ {uc_dns:.1f}, peak u'u'⁺ {uu_dns[0]:.2f} at y⁺ {uu_dns[1]:.0f}; u_τ from the wall force, "
             "imposed 1):\n\n" + table(
                 ["closure", "status", "U⁺ vs DNS", "stresses vs DNS", "uu / vv / ww / uv", "log_law",
-                 "U_c⁺", "peak u'u'⁺", "u_τ (walls)", "particle-steps/s", "wall s"], body))
+                 "U_c⁺", "peak u'u'⁺", "ν_t/ν, first bin", "u_τ (walls)", "particle-steps/s", "wall s"], body))
 
 
 def block():

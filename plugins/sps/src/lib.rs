@@ -27,7 +27,9 @@
 //!
 //! Without damping, Smagorinsky's ν_t at a no-slip wall is (C_sΔ)² times the wall shear, not
 //! zero: with a wall shear u_τ²/ν it is (C_sΔ⁺)² ν at the wall, 9.5 ν for the channel at Re_τ
-//! 180 and 14 particles across (Δ⁺ = 25.7). WALE and σ vanish there by construction and take no damping.
+//! 180 and 14 particles across (Δ⁺ = 25.7). Run there undamped (docs/results/channel3d/les) its
+//! first bin's mean ν_t is 2.8 ν, the walls drag 25 % over the driving force and the flow slows
+//! (U_c⁺ 13.1 against the DNS's 18.3). WALE and σ vanish there by construction and take no damping.
 //!
 //! Choices where the issue and the papers are silent: `k_I` for WALE and σ follows the
 //! Smagorinsky k–ν_t relation (above) rather than D&R's |S|², which would make a model that must
