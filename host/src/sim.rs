@@ -137,6 +137,9 @@ pub struct Sim<D: Dim> {
     pub scheme: &'static dyn crate::scheme::Scheme<D>,
     /// Output buffers of the closure's step phase (acc = Δv, drho, shift), kept between steps.
     pub(crate) step_scratch: (Vec<D::V>, Vec<f64>, Vec<D::V>),
+    /// Copies a closure phase works on, kept between calls so that no phase allocates
+    /// (`closures::phases`).
+    pub(crate) phase_scratch: crate::closures::PhaseScratch<D>,
     /// Where the particles are: lattice, fluid region, box, walls.
     pub layout: flow::Layout,
     /// Particle kinds (`walls::FLUID`, `walls::WALL`); empty when the scene has no walls.
@@ -380,6 +383,7 @@ impl<D: Dim> Sim<D> {
             initialised: false,
             scheme: crate::scheme::of::<D>(case),
             step_scratch: Default::default(),
+            phase_scratch: Default::default(),
             body_force: D::V::from_slice_(&flow::of(case).body_force(case)),
             layout: lay,
             wall_index: crate::walls::index(&kind),

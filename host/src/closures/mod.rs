@@ -12,6 +12,7 @@ use tsph_sdk::abi::{ChunkIn, ChunkOut, ClosureBox, ClosureLib_Ref, StepInfo};
 use tsph_sdk::{FieldMode, Info, Scene, Spec};
 
 mod phases;
+pub use phases::PhaseScratch;
 
 /// Where plugins are searched, in order.
 #[derive(Clone, Debug, Default)]

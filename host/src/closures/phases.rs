@@ -117,25 +117,32 @@ impl<D: Dim> Sim<D> {
         let reductions = inst.reductions(&self.fields);
         let dim = D::D;
         let nc = inst.ncomp(dim);
-        let host_acc: Vec<D::V> = if info.phase == phase::POST || info.phase == phase::DT {
-            self.acc.clone()
+        // Copies into buffers kept between calls (`PhaseScratch`): no phase allocates.
+        let mut scratch = std::mem::take(&mut self.phase_scratch);
+        let PhaseScratch {
+            acc: host_acc,
+            fields: computed_out,
+            nu_t: nu_t_out,
+        } = &mut scratch;
+        if info.phase == phase::POST || info.phase == phase::DT {
+            host_acc.clone_from(&self.acc);
         } else {
-            Vec::new()
-        };
+            host_acc.clear();
+        }
         // Outputs of computed fields start from their current value and replace it after the
         // phase; integrated fields accumulate into their rates.
         // In the step and init phases every field's value is offered and replaced.
         let values = info.phase == phase::STEP || info.phase == phase::INIT;
-        let mut computed_out: Vec<Option<Vec<f64>>> = (0..nc.len())
-            .map(|k| {
-                if inst.integrated(k) && !values {
-                    None
-                } else {
-                    Some(self.fields[k].clone())
-                }
-            })
+        let computed: Vec<bool> = (0..nc.len())
+            .map(|k| !inst.integrated(k) || values)
             .collect();
-        let mut nu_t_out = self.nu_t.clone();
+        computed_out.resize_with(nc.len(), Vec::new);
+        for (k, out) in computed_out.iter_mut().enumerate() {
+            if computed[k] {
+                out.clone_from(&self.fields[k]);
+            }
+        }
+        nu_t_out.clone_from(&self.nu_t);
         let dt_min;
         {
             let inp = PhaseIn {
@@ -147,7 +154,7 @@ impl<D: Dim> Sim<D> {
                 p: &self.p,
                 mass: &self.mass,
                 nu_t: &self.nu_t,
-                acc: bytemuck::cast_slice(&host_acc),
+                acc: bytemuck::cast_slice(host_acc.as_slice()),
                 nbr_start: &self.nb.astart,
                 nbr_end: &self.nb.aend,
                 nbr_j: &self.nb.aj,
@@ -174,9 +181,13 @@ impl<D: Dim> Sim<D> {
                 .iter_mut()
                 .zip(self.rates.iter_mut())
                 .zip(&nc)
-                .map(|((co, rate), &c)| match co {
-                    Some(v) => v.chunks_mut(CHUNK * c),
-                    None => rate.chunks_mut(CHUNK * c),
+                .zip(&computed)
+                .map(|(((co, rate), &c), &on)| {
+                    if on {
+                        co.chunks_mut(CHUNK * c)
+                    } else {
+                        rate.chunks_mut(CHUNK * c)
+                    }
                 })
                 .collect();
             let mut work = Vec::with_capacity(nchunks);
@@ -203,12 +214,13 @@ impl<D: Dim> Sim<D> {
             }
             dt_min = m;
         }
-        for (k, co) in computed_out.into_iter().enumerate() {
-            if let Some(v) = co {
-                self.fields[k] = v;
+        for (k, co) in computed_out.iter_mut().enumerate() {
+            if computed[k] {
+                std::mem::swap(&mut self.fields[k], co);
             }
         }
-        self.nu_t = nu_t_out;
+        std::mem::swap(&mut self.nu_t, nu_t_out);
+        self.phase_scratch = scratch;
         Ok(dt_min)
     }
 
@@ -291,5 +303,24 @@ impl<D: Dim> Sim<D> {
             .map(|m| red[m.reduction])
             .collect();
         (e, mon)
+    }
+}
+
+/// What a closure phase copies (the host's acceleration for `post` and `dt`, the computed
+/// fields and ν_t it replaces), kept in [`Sim`] between calls: `clone_from` reuses the
+/// buffers, and the swaps at the end hand the old arrays back for the next call.
+pub struct PhaseScratch<D: Dim> {
+    acc: Vec<D::V>,
+    fields: Vec<Vec<f64>>,
+    nu_t: Vec<f64>,
+}
+
+impl<D: Dim> Default for PhaseScratch<D> {
+    fn default() -> Self {
+        PhaseScratch {
+            acc: Vec::new(),
+            fields: Vec::new(),
+            nu_t: Vec::new(),
+        }
     }
 }
