@@ -101,6 +101,61 @@ fn axis_ranges(
     Some((x0, x1, y0, y1))
 }
 
+/// The corner of the plot area where the legend box covers the fewest plotted points (ties in
+/// the order upper right, upper left, lower right, lower left): a fixed corner hid the curves
+/// where they end (the profiles' outer layer, the energy plots' start). The box is sized from
+/// the labels as plotters draws them (about 8 px per character, 22 px per row) on the
+/// 900 × 620 image's plot area of about 790 × 520 px.
+fn legend_corner(
+    series: &[Series],
+    ok: &dyn Fn(&(f64, f64)) -> bool,
+    (x0, x1, y0, y1): (f64, f64, f64, f64),
+    logx: bool,
+    logy: bool,
+) -> SeriesLabelPosition {
+    let chars = series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    let w = ((chars * 8 + 50) as f64 / 790.0).min(1.0);
+    let h = ((series.len() * 22 + 16) as f64 / 520.0).min(1.0);
+    let unit = |v: f64, a: f64, b: f64, log: bool| {
+        if log {
+            (v.ln() - a.ln()) / (b.ln() - a.ln())
+        } else {
+            (v - a) / (b - a)
+        }
+    };
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.xy.iter().copied().filter(|p| ok(p)))
+        .map(|(x, y)| (unit(x, x0, x1, logx), unit(y, y0, y1, logy)))
+        .collect();
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let covered = |right: bool, upper: bool| {
+        pts.iter()
+            .filter(|&&(u, v)| {
+                (if right { u >= 1.0 - w } else { u <= w })
+                    && (if upper { v >= 1.0 - h } else { v <= h })
+            })
+            .count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, right, upper) in corners {
+        let c = covered(right, upper);
+        if c < best.0 {
+            best = (c, pos);
+        }
+    }
+    best.1
+}
+
 /// Draws an x–y plot with optional log axes, axis labels and a legend, to a PNG file.
 pub fn xy_plot(
     path: &Path,
@@ -118,6 +173,7 @@ pub fn xy_plot(
     let Some((x0, x1, y0, y1)) = axis_ranges(series, &ok, logx, logy) else {
         return Err(format!("{}: nothing to plot", path.display()));
     };
+    let corner = legend_corner(series, &ok, (x0, x1, y0, y1), logx, logy);
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -192,7 +248,7 @@ pub fn xy_plot(
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 15))
-                .position(SeriesLabelPosition::UpperRight)
+                .position(corner.clone())
                 .draw()
                 .map_err(|e| err(&e))?;
         }};
@@ -205,4 +261,54 @@ pub fn xy_plot(
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(label: &str, xy: Vec<(f64, f64)>) -> Series {
+        Series {
+            label: label.into(),
+            xy,
+            style: Style::Line,
+        }
+    }
+
+    /// A rising curve fills the lower-left and upper-right corners: the legend goes to the
+    /// upper left; a falling one (an energy decay) leaves the upper right free; on log axes the
+    /// corners are taken in log coordinates (U⁺ against y⁺).
+    #[test]
+    fn the_legend_takes_the_emptiest_corner() {
+        let ok = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+        let rising: Vec<_> = (0..=100).map(|k| (k as f64, k as f64)).collect();
+        let falling: Vec<_> = rising.iter().map(|&(x, y)| (x, 100.0 - y)).collect();
+        let r = (0.0, 100.0, 0.0, 100.0);
+        let pos = |s: &[Series], r, logx| legend_corner(s, &ok, r, logx, false);
+        assert_eq!(
+            pos(&[line("a", rising.clone())], r, false),
+            SeriesLabelPosition::UpperLeft
+        );
+        assert_eq!(
+            pos(&[line("a", falling)], r, false),
+            SeriesLabelPosition::UpperRight
+        );
+        // U⁺ = y⁺ then the log law, y⁺ from 0.1 to 1000: rising in log x.
+        let profile: Vec<_> = (0..=400)
+            .map(|k| {
+                let yp = 0.1 * 10f64.powf(k as f64 / 100.0);
+                (yp, if yp < 11.0 { yp } else { yp.ln() / 0.41 + 5.2 })
+            })
+            .collect();
+        assert_eq!(
+            pos(&[line("U⁺", profile)], (0.1, 1000.0, 0.0, 22.0), true),
+            SeriesLabelPosition::UpperLeft
+        );
+        // With every corner covered the default stays.
+        let all: Vec<_> = [(0.0, 0.0), (0.0, 100.0), (100.0, 0.0), (100.0, 100.0)].into();
+        assert_eq!(
+            pos(&[line("a", all)], r, false),
+            SeriesLabelPosition::UpperRight
+        );
+    }
 }
