@@ -129,7 +129,9 @@ fresh channel3d
 step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out $R/channel3d --force
 # The Smagorinsky SPS closure on it (6758 s here beside other runs; about 2 h), and both on one plot.
 step channel3d $T compare cases/channel3d-180.toml --closure sps $NOSNAP --out $R/channel3d/les --force
-step channel3d $T collect "$R/channel3d/none=none" "$R/channel3d/les/sps=sps (Smagorinsky)" --out $R/channel3d/all --force
+# WALE, which vanishes in pure shear and so at a no-slip wall (about 2 h here).
+step channel3d $T compare cases/channel3d-180.toml --closure sps:model=wale $NOSNAP --out $R/channel3d/wale --force
+step channel3d $T collect "$R/channel3d/none=none" "$R/channel3d/les/sps=sps (Smagorinsky)" "$R/channel3d/wale/sps_model_wale=sps (WALE)" --out $R/channel3d/all --force
 # The wall neighbours' continuity form in the same channel (issue 10), the first 0.6 δ/u_τ:
 # ghost velocity, its wall-normal part, the free-slip mirror (about 15 min here for the three).
 fresh wall-trials
