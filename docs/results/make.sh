@@ -57,6 +57,8 @@ step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure no
 step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure sps --closure sps:model=wale --closure sps:model=sigma --closure msph --closure eddy_viscosity --closure glm $NOSNAP --out $R/les-200/others --force
 # … and at Re 10⁴ for the default scheme and δ-LES-SPH (about 30 min here).
 step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200/re1e4 --force
+# … and mSPH and WALE at Re 10⁴ (about 25 min here).
+step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure msph --closure sps:model=wale $NOSNAP --out $R/les-200/re1e4-others --force
 # The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
 # in every 2D flow, so 3D is the only place it acts.
 if [ -z "${SKIP_3D:-}" ]; then

@@ -869,7 +869,7 @@ def block():
         tgv3d(),
         les_2d(),
         les_200(),
-        les_200("1e4", ("les-200/re1e4",)),
+        les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others")),
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
