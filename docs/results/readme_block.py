@@ -830,11 +830,13 @@ def channel3d():
         fl = s.get("effective_case", {}).get("flow", {})
         nu = fl.get("velocity", 1.0) * fl.get("length", 1.0) / fl.get("reynolds", float("nan"))
         nut = num(prof[0], "nu_t") / nu if prof else None
+        nut_max = max(((num(p, "nu_t") / nu, num(p, "y_plus")) for p in prof), default=None)
         body.append([r["label"], r["status"], f(e.get("u_plus_reference"), "{:.3f}"),
                      f(e.get("reynolds_stress"), "{:.3f}"),
                      " / ".join(f(st.get(k), "{:.2f}") for k in ("uu", "vv", "ww", "uv")),
                      f(e.get("log_law"), "{:.3f}"), f(uc, "{:.1f}"),
-                     f"{peak[0]:.2f} at y⁺ {peak[1]:.0f}" if peak else "–", f(nut, "{:.2f}"),
+                     f"{peak[0]:.2f} at y⁺ {peak[1]:.0f}" if peak else "–", f(nut, "{:.2g}"),
+                     f"{nut_max[0]:.2g} at y⁺ {nut_max[1]:.0f}" if nut_max else "–",
                      f(w.get("u_tau"), "{:.3f}"), sci(num(r, "particle_steps_per_s")), f(s.get("wall_seconds"), "{:.0f}")])
     def table_of(name):
         with open(os.path.join(ROOT, "reference/channel/mkm1999", name)) as fh:
@@ -851,7 +853,7 @@ def channel3d():
             f"U_c⁺ {uc_dns:.1f}, peak u'u'⁺ {uu_dns[0]:.2f} at y⁺ {uu_dns[1]:.0f}; u_τ from the wall force, "
             "imposed 1):\n\n" + table(
                 ["closure", "status", "U⁺ vs DNS", "stresses vs DNS", "uu / vv / ww / uv", "log_law",
-                 "U_c⁺", "peak u'u'⁺", "ν_t/ν, first bin", "u_τ (walls)", "particle-steps/s", "wall s"], body))
+                 "U_c⁺", "peak u'u'⁺", "ν_t/ν, first bin", "max ν_t/ν", "u_τ (walls)", "particle-steps/s", "wall s"], body))
 
 
 def block():

@@ -137,8 +137,8 @@ pub struct Sim<D: Dim> {
     pub scheme: &'static dyn crate::scheme::Scheme<D>,
     /// Output buffers of the closure's step phase (acc = Δv, drho, shift), kept between steps.
     pub(crate) step_scratch: (Vec<D::V>, Vec<f64>, Vec<D::V>),
-    /// Copies a closure phase works on, kept between calls so that no phase allocates
-    /// (`closures::phases`).
+    /// Copies a closure phase works on, kept between calls so that no phase allocates its
+    /// per-particle arrays afresh (`closures::phases`).
     pub(crate) phase_scratch: crate::closures::PhaseScratch<D>,
     /// Where the particles are: lattice, fluid region, box, walls.
     pub layout: flow::Layout,

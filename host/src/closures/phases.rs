@@ -117,7 +117,7 @@ impl<D: Dim> Sim<D> {
         let reductions = inst.reductions(&self.fields);
         let dim = D::D;
         let nc = inst.ncomp(dim);
-        // Copies into buffers kept between calls (`PhaseScratch`): no phase allocates.
+        // Copies into buffers kept between calls (`PhaseScratch`): no per-particle allocation.
         let mut scratch = std::mem::take(&mut self.phase_scratch);
         let PhaseScratch {
             acc: host_acc,
