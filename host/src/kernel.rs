@@ -73,56 +73,69 @@ impl Kernel {
     /// `(W, F)` at distance `r` (`F = (1/r) dW/dr`; defined for r > 0).
     #[inline(always)]
     pub fn eval(&self, r: f64) -> (f64, f64) {
-        let q = r * self.inv_h;
-        let (f, dfq) = match self.kind {
+        let (w, f) = self.eval_lanes([r]);
+        (w[0], f[0])
+    }
+
+    /// [`Kernel::eval`] at `L` distances at once, the same operations lane by lane (so the same
+    /// bits as `L` scalar calls): written branch-free so that the compiler packs the lanes into
+    /// SIMD registers, where one `sqrtpd`/`divpd` does the work of two or four scalar ones (the
+    /// divider, not the multipliers, bounds the geometry pass: `perf annotate` on the 2D default
+    /// case puts a quarter of that pass's samples behind its one division).
+    #[inline(always)]
+    pub fn eval_lanes<const L: usize>(&self, r: [f64; L]) -> ([f64; L], [f64; L]) {
+        let q = r.map(|r| r * self.inv_h);
+        let (mut f, mut dfq) = ([0.0; L], [0.0; L]);
+        match self.kind {
             KernelKind::Cubic => {
-                if q < 1.0 {
-                    (1.0 - 1.5 * q * q + 0.75 * q * q * q, -3.0 + 2.25 * q)
-                } else if q < 2.0 {
-                    let a = 2.0 - q;
-                    (0.25 * a * a * a, -0.75 * a * a / q)
-                } else {
-                    (0.0, 0.0)
+                for l in 0..L {
+                    (f[l], dfq[l]) = cubic(q[l]);
                 }
             }
             KernelKind::Quintic => {
-                // f = (3-q)^5 - 6(2-q)^5 + 15(1-q)^5, each term only where positive.
-                let a = (3.0 - q).max(0.0);
-                let b = (2.0 - q).max(0.0);
-                let c = (1.0 - q).max(0.0);
-                let (a2, b2, c2) = (a * a, b * b, c * c);
-                let (a4, b4, c4) = (a2 * a2, b2 * b2, c2 * c2);
-                (
-                    a4 * a - 6.0 * b4 * b + 15.0 * c4 * c,
-                    -5.0 * (a4 - 6.0 * b4 + 15.0 * c4) / q,
-                )
+                for l in 0..L {
+                    // f = (3-q)^5 - 6(2-q)^5 + 15(1-q)^5, each term only where positive.
+                    let q = q[l];
+                    let a = (3.0 - q).max(0.0);
+                    let b = (2.0 - q).max(0.0);
+                    let c = (1.0 - q).max(0.0);
+                    let (a2, b2, c2) = (a * a, b * b, c * c);
+                    let (a4, b4, c4) = (a2 * a2, b2 * b2, c2 * c2);
+                    f[l] = a4 * a - 6.0 * b4 * b + 15.0 * c4 * c;
+                    dfq[l] = -5.0 * (a4 - 6.0 * b4 + 15.0 * c4) / q;
+                }
             }
             KernelKind::WendlandC2 => {
-                if q < 2.0 {
+                for l in 0..L {
+                    let q = q[l];
                     let a = 1.0 - 0.5 * q;
                     let a3 = a * a * a;
                     // d/dq[(1-q/2)^4 (2q+1)] = -5 q (1-q/2)^3.
-                    (a3 * a * (2.0 * q + 1.0), -5.0 * a3)
-                } else {
-                    (0.0, 0.0)
+                    let inside = q < 2.0;
+                    f[l] = if inside {
+                        a3 * a * (2.0 * q + 1.0)
+                    } else {
+                        0.0
+                    };
+                    dfq[l] = if inside { -5.0 * a3 } else { 0.0 };
                 }
             }
             KernelKind::WendlandC4 => {
-                if q < 2.0 {
+                for l in 0..L {
+                    let q = q[l];
                     let a = 1.0 - 0.5 * q;
                     let a2 = a * a;
                     let a5 = a2 * a2 * a;
                     // d/dq[(1-q/2)^6 (35/12 q² + 3q + 1)] = -(14/3) q (1-q/2)^5 (1 + 2.5 q).
-                    (
-                        a5 * a * (35.0 / 12.0 * q * q + 3.0 * q + 1.0),
-                        -(14.0 / 3.0) * a5 * (1.0 + 2.5 * q),
-                    )
-                } else {
-                    (0.0, 0.0)
+                    let inside = q < 2.0;
+                    let w = a5 * a * (35.0 / 12.0 * q * q + 3.0 * q + 1.0);
+                    let d = -(14.0 / 3.0) * a5 * (1.0 + 2.5 * q);
+                    f[l] = if inside { w } else { 0.0 };
+                    dfq[l] = if inside { d } else { 0.0 };
                 }
             }
-        };
-        (self.w_fac * f, self.f_fac * dfq)
+        }
+        (f.map(|f| self.w_fac * f), dfq.map(|d| self.f_fac * d))
     }
 
     /// `W(0)`, the self contribution.
@@ -132,6 +145,19 @@ impl Kernel {
             KernelKind::Quintic => self.w_fac * (243.0 - 6.0 * 32.0 + 15.0),
             _ => self.w_fac,
         }
+    }
+}
+
+/// The cubic spline's `(f, f'/q)` (branches: its lanes are evaluated one by one).
+#[inline(always)]
+fn cubic(q: f64) -> (f64, f64) {
+    if q < 1.0 {
+        (1.0 - 1.5 * q * q + 0.75 * q * q * q, -3.0 + 2.25 * q)
+    } else if q < 2.0 {
+        let a = 2.0 - q;
+        (0.25 * a * a * a, -0.75 * a * a / q)
+    } else {
+        (0.0, 0.0)
     }
 }
 

@@ -27,6 +27,62 @@ pub fn update_geometry<D: Dim>(grid: &Grid, kernel: &Kernel, pos: &[D::V], nb: &
     update_geometry_with::<D, ()>(grid, kernel, pos, nb, Vec::new(), |_, _, _| {});
 }
 
+/// Pairs per block of the geometry pass (two SSE2 or one AVX register of f64 per operation).
+const LANES: usize = 4;
+
+/// What the geometry pass reads: the kernel, the image offsets, the positions, the Verlet list.
+struct Src<'a, D: Dim> {
+    kernel: &'a Kernel,
+    table: [D::V; 27],
+    pos: &'a [D::V],
+    js: &'a [u32],
+    shifts: &'a [u8],
+}
+
+/// Writes the geometry of the `L` listed pairs `k..k + L` of the particle at `xi` at the
+/// cursor `o` of its chunk's part of the active list, and returns the cursor moved past those
+/// within the support.
+#[inline(always)]
+fn row_block<D: Dim, const L: usize>(
+    src: &Src<'_, D>,
+    xi: D::V,
+    k: usize,
+    aj: &mut [u32],
+    g: &mut [f64],
+    mut o: usize,
+) -> usize {
+    let Src {
+        kernel,
+        table,
+        pos,
+        js,
+        shifts,
+    } = src;
+    let stride = D::D + 3;
+    let r2max = kernel.support * kernel.support;
+    let d: [D::V; L] =
+        std::array::from_fn(|l| xi - pos[js[k + l] as usize] - table[shifts[k + l] as usize]);
+    let r2 = d.map(|d| d.norm2());
+    // The same operations as `Live::pair`, so the same bits.
+    let r = r2.map(f64::sqrt);
+    let (w, f) = kernel.eval_lanes(r);
+    for l in 0..L {
+        // Every pair is written at the cursor and the cursor moves on only for a pair within
+        // the support: no branch to mispredict on the skin's pairs, which lie scattered
+        // through the list (the slot is always inside the chunk's extent: o ≤ pairs seen).
+        aj[o] = js[k + l];
+        let out = &mut g[o * stride..(o + 1) * stride];
+        for c in 0..D::D {
+            out[c] = d[l].get(c);
+        }
+        out[D::D] = r[l];
+        out[D::D + 1] = w[l];
+        out[D::D + 2] = f[l];
+        o += (r2[l] < r2max) as usize;
+    }
+    o
+}
+
 /// One chunk's freshly written rows of the active list, as a pass reads them.
 pub struct Rows<'a> {
     first: usize,
@@ -62,13 +118,19 @@ pub fn update_geometry_with<D: Dim, T: Send>(
 ) {
     let n = pos.len();
     let stride = D::D + 3;
-    let r2max = kernel.support * kernel.support;
     let table = shift_table::<D>(grid);
     nb.astart.resize(n, 0);
     nb.aend.resize(n, 0);
     nb.aj.resize(nb.j.len(), 0);
     nb.geom.resize(nb.j.len() * stride, 0.0);
     let (start, js, shifts) = (&nb.start, &nb.j, &nb.shift);
+    let src = Src {
+        kernel,
+        table,
+        pos,
+        js,
+        shifts,
+    };
     let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
     let (mut j_rest, mut g_rest) = (&mut nb.aj[..], &mut nb.geom[..]);
     let ranges = nb.astart.chunks_mut(CHUNK).zip(nb.aend.chunks_mut(CHUNK));
@@ -91,24 +153,17 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 let i = a + l;
                 let xi = pos[i];
                 s0[l] = (base + o) as u32;
-                for k in start[i] as usize..start[i + 1] as usize {
-                    let d = xi - pos[js[k] as usize] - table[shifts[k] as usize];
-                    let r2 = d.norm2();
-                    // The same operations as `Live::pair`, so the same bits. Every pair is written
-                    // at the cursor and the cursor moves on only for a pair within the support: no
-                    // branch to mispredict on the skin's pairs, which lie scattered through the
-                    // list (the slot is always inside the chunk's extent: o ≤ pairs seen so far).
-                    let r = r2.sqrt();
-                    let (w, f) = kernel.eval(r);
-                    aj[o] = js[k];
-                    let out = &mut g[o * stride..(o + 1) * stride];
-                    for c in 0..D::D {
-                        out[c] = d.get(c);
-                    }
-                    out[D::D] = r;
-                    out[D::D + 1] = w;
-                    out[D::D + 2] = f;
-                    o += (r2 < r2max) as usize;
+                let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+                let mut k = k0;
+                // Blocks of LANES pairs, so that the kernel's square roots and divisions pack
+                // into SIMD instructions (the same bits as one pair at a time), then the rest.
+                while k + LANES <= k1 {
+                    o = row_block::<D, LANES>(&src, xi, k, aj, g, o);
+                    k += LANES;
+                }
+                while k < k1 {
+                    o = row_block::<D, 1>(&src, xi, k, aj, g, o);
+                    k += 1;
                 }
                 e0[l] = (base + o) as u32;
                 if let Some(p) = payload.as_mut() {
