@@ -59,6 +59,8 @@ step les-200 $T compare cases/tgv2d-re1e5.toml --set resolution=200 --closure sp
 step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure none --closure delta_les $NOSNAP --out $R/les-200/re1e4 --force
 # … and mSPH and WALE at Re 10⁴ (about 25 min here).
 step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure msph --closure sps:model=wale $NOSNAP --out $R/les-200/re1e4-others --force
+# … and the rest of the 100² table's closures at Re 10⁴ (about an hour here for the four).
+step les-200 $T compare cases/tgv2d-re1e4.toml --set resolution=200 --closure sps --closure sps:model=sigma --closure eddy_viscosity --closure glm $NOSNAP --out $R/les-200/re1e4-rest --force
 # The σ model in 3D (issue 11), its own step for time (about 15 min at 32³ here); σ vanishes
 # in every 2D flow, so 3D is the only place it acts.
 if [ -z "${SKIP_3D:-}" ]; then
@@ -87,10 +89,12 @@ if [ -z "${SKIP_3D:-}" ]; then
   step re3000 $T compare cases/tgv3d-re3000.toml --closure none --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re3000/glass --force
   step re3000 $T compare cases/tgv3d-re3000.toml --closure none --set sph.delta_sph=0 --set sph.shifting=0 $NOSNAP --out $R/re3000/plain --force
 fi
-# The 8×8 field at 128² for msph (about 15 min on the 2-core machine; delta_les at 128² takes
-# about 1 h here and was not run; 256² would take about 5 h).
+# The 8×8 field at 128² for msph (about 15 min on the 2-core machine; 256² would take 2–5 h
+# per closure).
 fresh les-8x8-128
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph $NOSNAP --out $R/les-8x8-128 --force
+# … and the default scheme, SPS and δ-LES-SPH at 128² (about 70 min here for the three).
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none --closure sps --closure delta_les $NOSNAP --out $R/les-8x8-128/rest --force
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

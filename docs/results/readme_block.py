@@ -170,8 +170,9 @@ def les_200(re="1e5", parts=("les-200", "les-200/others")):
 def eight_by_eight(folders, title, total=False):
     """`total`: add E_tot(10)/E_tot(0), kinetic + EOS + model energy, the inviscid invariant."""
     body = []
+    folders = [(f, res) for f, res in folders if rows(f + "/compare.csv")]
     for folder, res in folders:
-        for r in rows(folder + "/compare.csv") or []:
+        for r in rows(folder + "/compare.csv"):
             run = os.path.join(folder, run_folder(r["label"]))
             ratio = energy_ratio(run)
             slope = num(r, "spectrum_slope")
@@ -193,7 +194,8 @@ def eight_by_eight(folders, title, total=False):
 
 
 def les_8x8():
-    return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128", 128)], "LES closures")
+    return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128/rest", 128), ("les-8x8-128", 128)],
+                          "LES closures")
 
 
 def wall_cell(run_dir, r):
@@ -871,7 +873,7 @@ def block():
         tgv3d(),
         les_2d(),
         les_200(),
-        les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others")),
+        les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others", "les-200/re1e4-rest")),
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),

@@ -61,17 +61,21 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// The padded axis ranges of the plottable points (`ok`), or None if there are none.
-fn axis_ranges(
-    series: &[Series],
-    ok: &dyn Fn(&(f64, f64)) -> bool,
-    logx: bool,
-    logy: bool,
-) -> Option<(f64, f64, f64, f64)> {
-    let pts: Vec<(f64, f64)> = series
+/// Whether the axes can show `p`: finite, and positive on a log axis.
+fn shows(p: &(f64, f64), logx: bool, logy: bool) -> bool {
+    p.0.is_finite() && p.1.is_finite() && (!logx || p.0 > 0.0) && (!logy || p.1 > 0.0)
+}
+
+/// The points of `series` that the axes can show.
+fn plottable(series: &[Series], logx: bool, logy: bool) -> Vec<(f64, f64)> {
+    series
         .iter()
-        .flat_map(|s| s.xy.iter().copied().filter(|p| ok(p)))
-        .collect();
+        .flat_map(|s| s.xy.iter().copied().filter(|p| shows(p, logx, logy)))
+        .collect()
+}
+
+/// The padded axis ranges of the plottable points `pts`, or None if there are none.
+fn axis_ranges(pts: &[(f64, f64)], logx: bool, logy: bool) -> Option<(f64, f64, f64, f64)> {
     if pts.is_empty() {
         return None;
     }
@@ -81,7 +85,7 @@ fn axis_ranges(
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for p in &pts {
+    for p in pts {
         x0 = x0.min(p.0);
         x1 = x1.max(p.0);
         y0 = y0.min(p.1);
@@ -108,7 +112,7 @@ fn axis_ranges(
 /// 900 × 620 image's plot area of about 790 × 520 px.
 fn legend_corner(
     series: &[Series],
-    ok: &dyn Fn(&(f64, f64)) -> bool,
+    pts: &[(f64, f64)],
     (x0, x1, y0, y1): (f64, f64, f64, f64),
     logx: bool,
     logy: bool,
@@ -127,10 +131,9 @@ fn legend_corner(
             (v - a) / (b - a)
         }
     };
-    let pts: Vec<(f64, f64)> = series
+    let pts: Vec<(f64, f64)> = pts
         .iter()
-        .flat_map(|s| s.xy.iter().copied().filter(|p| ok(p)))
-        .map(|(x, y)| (unit(x, x0, x1, logx), unit(y, y0, y1, logy)))
+        .map(|&(x, y)| (unit(x, x0, x1, logx), unit(y, y0, y1, logy)))
         .collect();
     let corners = [
         (SeriesLabelPosition::UpperRight, true, true),
@@ -167,13 +170,12 @@ pub fn xy_plot(
     logy: bool,
 ) -> Result<(), String> {
     fonts();
-    let ok = |p: &(f64, f64)| {
-        p.0.is_finite() && p.1.is_finite() && (!logx || p.0 > 0.0) && (!logy || p.1 > 0.0)
-    };
-    let Some((x0, x1, y0, y1)) = axis_ranges(series, &ok, logx, logy) else {
+    let ok = |p: &(f64, f64)| shows(p, logx, logy);
+    let pts = plottable(series, logx, logy);
+    let Some((x0, x1, y0, y1)) = axis_ranges(&pts, logx, logy) else {
         return Err(format!("{}: nothing to plot", path.display()));
     };
-    let corner = legend_corner(series, &ok, (x0, x1, y0, y1), logx, logy);
+    let corner = legend_corner(series, &pts, (x0, x1, y0, y1), logx, logy);
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -280,11 +282,11 @@ mod tests {
     /// corners are taken in log coordinates (U⁺ against y⁺).
     #[test]
     fn the_legend_takes_the_emptiest_corner() {
-        let ok = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
         let rising: Vec<_> = (0..=100).map(|k| (k as f64, k as f64)).collect();
         let falling: Vec<_> = rising.iter().map(|&(x, y)| (x, 100.0 - y)).collect();
         let r = (0.0, 100.0, 0.0, 100.0);
-        let pos = |s: &[Series], r, logx| legend_corner(s, &ok, r, logx, false);
+        let pos =
+            |s: &[Series], r, logx| legend_corner(s, &plottable(s, logx, false), r, logx, false);
         assert_eq!(
             pos(&[line("a", rising.clone())], r, false),
             SeriesLabelPosition::UpperLeft
