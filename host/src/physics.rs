@@ -538,20 +538,22 @@ pub mod terms {
     }
 
     /// Morris, Fox & Zhu (1997) viscous term: the coefficient of u_ij,
-    /// `m_j (ρ_iν_i + ρ_jν_j)/(ρ_iρ_j) · r²F/(r² + η²)`.
+    /// `m_j (ρ_iν_i + ρ_jν_j)/(ρ_iρ_j) · r²F/(r² + η²)`, written `(ν_i V_j + ν_j m_j/ρ_i) ·
+    /// r²F/(r² + η²)` with `V_j = m_j/ρ_j` and `1/ρ_i` computed once per particle: one
+    /// division per pair instead of two (the divider bounds the force loop).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn viscosity_morris(
         mj: f64,
-        rhoi: f64,
+        vj: f64,
+        inv_rhoi: f64,
         nui: f64,
-        rhoj: f64,
         nuj: f64,
         r2: f64,
         f: f64,
         eta2: f64,
     ) -> f64 {
-        mj * (rhoi * nui + rhoj * nuj) / (rhoi * rhoj) * (r2 * f) / (r2 + eta2)
+        (nui * vj + nuj * (mj * inv_rhoi)) * (r2 * f) / (r2 + eta2)
     }
 
     /// Monaghan–Cleary–Gingold viscous term: the coefficient of ∇_i W_ij,
@@ -633,6 +635,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 }
                 let pd = &inp.particles[i];
                 let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
+                let inv_rhoi = 1.0 / rhoi;
                 let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
                 let gi = if has_grad_rho {
                     inp.grad_rho[i]
@@ -686,7 +689,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                             ViscosityForm::Morris => {
                                 a += dv
                                     * terms::viscosity_morris(
-                                        mj, rhoi, nui, rhoj, nuj, r2, f, eta2,
+                                        mj, vj, inv_rhoi, nui, nuj, r2, f, eta2,
                                     );
                             }
                             ViscosityForm::MonaghanCleary => {

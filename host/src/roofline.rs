@@ -197,13 +197,13 @@ pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
         (
             // Active pairs: read them; u_ij and F x_ij (2d), r² (1), continuity (2d), δ-SPH
             // diffusion (3d + 6), pressure (5), u_ij·x_ij (2d − 1), Morris (9 + 2d), the
-            // pressure coefficient times ∇W (2d), shifting (6 + 2d): 14d + 26; divisions:
-            // p_j/ρ_j², m_j/ρ_j, Morris's two.
+            // pressure coefficient times ∇W (2d), shifting (6 + 2d): 14d + 26; one division,
+            // Morris's 1/(r² + η²) (p_j/ρ_j², m_j/ρ_j and 1/ρ_i are computed per particle).
             "forces",
             PassModel {
                 bytes: active * stored,
                 flops: active * (14.0 * d + 26.0),
-                divsqrt: active * 4.0,
+                divsqrt: active,
             },
         ),
     ]
