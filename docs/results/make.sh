@@ -137,7 +137,9 @@ step channel3d $T compare cases/channel3d-180.toml --closure none $NOSNAP --out 
 step channel3d $T compare cases/channel3d-180.toml --closure sps $NOSNAP --out $R/channel3d/les --force
 # WALE, which vanishes in pure shear and so at a no-slip wall (about 2 h here).
 step channel3d $T compare cases/channel3d-180.toml --closure sps:model=wale $NOSNAP --out $R/channel3d/wale --force
-step channel3d $T collect "$R/channel3d/none=none" "$R/channel3d/les/sps=sps (Smagorinsky)" "$R/channel3d/wale/sps_model_wale=sps (WALE)" --out $R/channel3d/all --force
+# Smagorinsky with its length damped at the walls (van Driest, u_τ the imposed 1; about 2 h here).
+step channel3d $T compare cases/channel3d-180.toml --closure sps:wall=van_driest,u_tau=1 $NOSNAP --out $R/channel3d/van-driest --force
+step channel3d $T collect "$R/channel3d/none=none" "$R/channel3d/les/sps=sps (Smagorinsky)" "$R/channel3d/wale/sps_model_wale=sps (WALE)" "$R/channel3d/van-driest/sps_wall_van_driest_u_tau_1=sps (Smagorinsky, van Driest)" --out $R/channel3d/all --force
 # The wall neighbours' continuity form in the same channel (issue 10), the first 0.6 δ/u_τ:
 # ghost velocity, its wall-normal part, the free-slip mirror (about 15 min here for the three).
 fresh wall-trials

@@ -815,7 +815,8 @@ def channel3d():
     """The 3D channel at Re_τ 180 against MKM 1999: U⁺ and Reynolds-stress errors, and the
     near-wall peak of u'u'⁺ against the DNS's (7.0 at y⁺ ≈ 15) as the sign of turbulence."""
     rs = [(r, f"channel3d/{run_folder(r['label'])}") for r in rows("channel3d/compare.csv") or []]
-    for sub in ("les", "wale"):
+    subs = [sub for sub in ("les", "wale", "van-driest") if rows(f"channel3d/{sub}/compare.csv")]
+    for sub in subs:
         rs += [(r, f"channel3d/{sub}/{run_folder(r['label'])}") for r in rows(f"channel3d/{sub}/compare.csv") or []]
     if not rs:
         return ""
@@ -851,7 +852,8 @@ def channel3d():
             f"(Δx⁺ = Δy⁺ = Δz⁺ = {2 * re_tau / res:.1f}), t = {c.get('t_end', float('nan')):g} δ/u_τ, "
             f"profiles averaged over [{c.get('statistics', {}).get('start', float('nan')):g}, "
             f"{c.get('t_end', float('nan')):g}], against Moser, Kim & Mansour 1999 "
-            "(`channel3d/compare.csv`, `channel3d/les/compare.csv`, `channel3d/wale/compare.csv`, all on one plot in `channel3d/all/`; relative L2 errors over the bins inside the DNS's y⁺ range; MKM: "
+            "(" + ", ".join(f"`channel3d/{sub + '/' if sub else ''}compare.csv`" for sub in [""] + subs)
+            + ", all on one plot in `channel3d/all/`; relative L2 errors over the bins inside the DNS's y⁺ range; MKM: "
             f"U_c⁺ {uc_dns:.1f}, peak u'u'⁺ {uu_dns[0]:.2f} at y⁺ {uu_dns[1]:.0f}; u_τ from the wall force, "
             "imposed 1):\n\n" + table(
                 ["closure", "status", "U⁺ vs DNS", "stresses vs DNS", "uu / vv / ww / uv", "log_law",
