@@ -800,15 +800,24 @@ def wall_trials_2d():
             s = run_summary(f"{d}/run{k:03d}")
             e, w = s.get("errors", {}), s.get("walls") or {}
             form = next((x.split("=", 1)[1] for x in r["label"].split() if x.startswith("walls.continuity=")), "?")
+            # Near the wall (y⁺ < 10): the particles' fluctuation energy in wall units, and the
+            # mean pressure against the channel's mean (the profiles are plane and time averages).
+            prof = rows(f"{d}/run{k:03d}/profiles.csv") or []
+            near = [p for p in prof if num(p, "y_plus") < 10]
+            mean = lambda ps, c: sum(num(p, c) for p in ps) / len(ps) if ps else float("nan")
+            ut = (s.get("statistics") or {}).get("u_tau_force") or 1.0
             body.append([dy, form.strip('"'), r["status"], f"{e.get('u_plus', float('nan')):.2e}",
                          f"{w.get('force_balance', float('nan')):+.3f}", f"{w.get('u_tau', float('nan')):.3f}",
-                         f"{e.get('log_law', float('nan')):.4f}"])
+                         f"{e.get('log_law', float('nan')):.4f}", f"{mean(near, 'k') / ut ** 2:.3f}",
+                         f"{mean(near, 'p') / mean(prof, 'p') - 1:+.4f}"])
     if not body:
         return ""
     return ("The same choice in the 2D mixing-length channel, Re_τ 180, t = 1 δ/u_τ from the model's exact "
             "solution (`wall-trials/channel2d-dy*/sweep.csv`; u_plus: L2 of U⁺ against that solution; force "
-            "balance: the walls' drag against the body force, 0 when they balance):\n\n" + table(
-                ["Δy⁺", "continuity form", "status", "u_plus", "force balance", "u_τ (walls)", "log_law"], body))
+            "balance: the walls' drag against the body force, 0 when they balance; near-wall k⁺ and p: the "
+            "profiles' mean over y⁺ < 10, p against the channel's mean):\n\n" + table(
+                ["Δy⁺", "continuity form", "status", "u_plus", "force balance", "u_τ (walls)", "log_law",
+                 "near-wall k⁺", "near-wall p / mean − 1"], body))
 
 
 def channel3d():
