@@ -95,6 +95,8 @@ fresh les-8x8-128
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure msph $NOSNAP --out $R/les-8x8-128 --force
 # … and SPS and δ-LES-SPH at 128² (about an hour here for the two).
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure sps --closure delta_les $NOSNAP --out $R/les-8x8-128/rest --force
+# … and no closure at 128² (about 15 min here).
+step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none $NOSNAP --out $R/les-8x8-128/none --force
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force
