@@ -292,3 +292,37 @@ fn a_missing_reference_file_is_an_error() {
         assert!(!out.join("summary.json").exists());
     }
 }
+
+/// A run that leaves the weakly compressible regime is not passed off as a clean result: at
+/// c0 = 2 U the Taylor–Green vortex starts at Mach U/c0 = 0.5, above `MACH_WARN` (0.3), and
+/// `tsph run` ends with a warning on stderr and in summary.json, which records the largest Mach
+/// number (within 2 % of U/c0); at c0 = 10 U (Mach 0.1) there is no warning. Catches: the Mach
+/// monitor lost, or a threshold that flags every run (or none).
+#[test]
+fn a_run_above_the_weakly_compressible_mach_limit_is_warned_about() {
+    let dir = tmp("mach-warning");
+    let case = write_case(&dir, "m.toml", &small_tgv2d(""));
+    for (c0, warned) in [(2.0, true), (10.0, false)] {
+        let out = dir.join(format!("out-{c0}"));
+        let set = format!("sph.c0={c0}");
+        let o = tsph_run(
+            &[
+                "run",
+                case.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--set",
+                &set,
+            ],
+            &[],
+        );
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{err}");
+        let s = summary(&out);
+        let mach = s["conservation"]["max_mach"].as_f64().unwrap();
+        assert!((mach * c0 - 1.0).abs() < 0.02, "c0 {c0}: max Mach {mach}");
+        let w = s["warnings"].as_array().unwrap();
+        assert_eq!(!w.is_empty(), warned, "c0 {c0}: {w:?}");
+        assert_eq!(err.contains("warning: max Mach"), warned, "c0 {c0}: {err}");
+    }
+}

@@ -314,6 +314,9 @@ fn cmd_run(
                 },
                 out.display()
             );
+            for w in &s.warnings {
+                eprintln!("tsph: warning: {w}");
+            }
             ExitCode::SUCCESS
         }
         Err(RunError::Input(e)) => fail(&e, 1),

@@ -252,6 +252,7 @@ impl<D: Dim> Driver<'_, D> {
         };
         let per_second = |x: f64| if wall > 0.0 { x / wall } else { 0.0 };
         let peak = crate::io::process_memory("VmHWM:");
+        let cons = conservation(&self.rows, sim.fluid_mass(), case.flow.velocity);
         Summary {
             case: case.name.clone(),
             case_file: lc.path.display().to_string(),
@@ -280,7 +281,8 @@ impl<D: Dim> Driver<'_, D> {
             phase_seconds: sim.times.clone(),
             errors,
             reference_unreadable,
-            conservation: conservation(&self.rows, sim.fluid_mass(), case.flow.velocity),
+            warnings: warnings(&cons),
+            conservation: cons,
             closure_monitors: monitors_summary(sim, &self.rows),
             walls: walls_summary(sim),
             relaxation: sim.relaxed,
@@ -355,10 +357,28 @@ fn conservation(rows: &[Diag], total_mass: f64, u: f64) -> Conservation {
         .fold(0.0, f64::max)
         / e0;
     let finite = |x: f64| x.is_finite().then_some(x);
+    let mach = rows
+        .iter()
+        .filter(|r| r.max_mach.is_finite())
+        .max_by(|a, b| a.max_mach.total_cmp(&b.max_mach));
     Conservation {
         momentum_drift: finite(drift / (total_mass * u)),
         // Kinetic + EOS + model energy, the invariant of an inviscid run (none from rest).
         total_energy_drift: if e0 > 0.0 { finite(e_drift) } else { None },
+        max_mach: mach.map(|r| r.max_mach),
+        max_mach_t: mach.map(|r| r.t),
+    }
+}
+
+/// The summary's warnings from its conservation figures.
+fn warnings(c: &Conservation) -> Vec<String> {
+    match (c.max_mach, c.max_mach_t) {
+        (Some(m), Some(t)) if m > MACH_WARN => vec![format!(
+            "max Mach {m:.2} at t = {t:.3} exceeds {}: the density varies by about Ma², so \
+             the weakly compressible model no longer holds; raise sph.c0",
+            MACH_WARN
+        )],
+        _ => Vec::new(),
     }
 }
 

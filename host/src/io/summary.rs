@@ -85,6 +85,10 @@ pub struct Summary {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_unreadable: Option<String>,
     pub conservation: Conservation,
+    /// What makes a complete run's results doubtful though nothing stopped it (printed at the
+    /// end of `tsph run` too): today a Mach number above [`MACH_WARN`].
+    #[serde(default)]
+    pub warnings: Vec<String>,
     /// The closure's monitors (`Spec::monitors`): last and largest value over the energy rows.
     pub closure_monitors: BTreeMap<String, MonitorSummary>,
     pub walls: Option<WallsSummary>,
@@ -153,6 +157,12 @@ pub struct Provenance {
     pub closure: Option<ClosureReport>,
 }
 
+/// The Mach number above which a run is warned about: weak compressibility wants Ma ≲ 0.1
+/// (density varies by about Ma², 1 %); at 0.3 it varies by about 10 % and the flow's
+/// compressional energy is no longer small (the 8×8 field at Re = ∞ without a closure passes
+/// Ma 1 at 128²), so the results describe a compressible flow the case did not ask for.
+pub const MACH_WARN: f64 = 0.3;
+
 /// Drifts of the invariants over the energy rows.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Conservation {
@@ -160,6 +170,11 @@ pub struct Conservation {
     pub momentum_drift: Option<f64>,
     /// max_t |E_tot(t) − E_tot(0)| / E_tot(0), kinetic + EOS + model energy (null from rest).
     pub total_energy_drift: Option<f64>,
+    /// The largest Mach number |u|_max / c0 over the energy rows, and its time.
+    #[serde(default)]
+    pub max_mach: Option<f64>,
+    #[serde(default)]
+    pub max_mach_t: Option<f64>,
 }
 
 /// One closure monitor over a run.

@@ -297,6 +297,14 @@ pub fn write_tables(
         if !reason.is_empty() {
             notes.push(reason.clone());
         }
+        // The run's warnings (summary.json has the full text), short: the table is for scanning.
+        let mach = r.summary.as_ref().and_then(|s| s.conservation.max_mach);
+        if let Some(m) = mach.filter(|&m| m > crate::io::summary::MACH_WARN) {
+            notes.push(format!(
+                "max Mach {m:.2} > {}",
+                crate::io::summary::MACH_WARN
+            ));
+        }
         md.rows.push(cells.clone());
         md.rows
             .last_mut()
