@@ -178,8 +178,11 @@ def eight_by_eight(folders, title, total=False):
             slope = num(r, "spectrum_slope")
             sp = run_summary(run).get("spectrum") or {}
             fit = f'{sp["k_min"]:g}–{sp["k_max"]:g}' if sp.get("k_min") is not None else "–"
+            # The largest Mach number: a run can end "complete" far outside weak compressibility.
+            mach = max((m for (m,) in energy_series(run, "max_mach") or []), default=None)
             row = [r["label"], f"{res}²", r["status"], f"{ratio:.3f}" if ratio else "–",
-                   f"{slope:+.2f}" if slope is not None else "–", fit]
+                   f"{slope:+.2f}" if slope is not None else "–", fit,
+                   f"{mach:.2f}" if mach is not None else "–"]
             if total:
                 e = energy_series(run, "total_energy")
                 row.append(f"{e[-1][0] / e[0][0]:.3f}")
@@ -190,7 +193,7 @@ def eight_by_eight(folders, title, total=False):
     return (f"{title} on the 8×8 vortices, Re = ∞, t = 10 ({names}; the exact solution keeps "
             "E(10) = E(0)):\n\n"
             + table(["variant", "resolution", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)",
-                     "fit range k"] + (["E_tot(10)/E_tot(0)"] if total else []), body))
+                     "fit range k", "max Mach"] + (["E_tot(10)/E_tot(0)"] if total else []), body))
 
 
 def les_8x8():
