@@ -511,6 +511,20 @@ fn collect_tabulates_finished_runs_with_their_own_figures() {
         "earlier tables overwritten without --force"
     );
     assert!(collect(&["--force"]).status.success());
+    // A summary written before walls and closure monitors existed (fields added since then
+    // missing) is still collected, with its own figures.
+    let path = std::path::Path::new(&b).join("summary.json");
+    let mut old: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    for key in ["fluid_particles", "closure_monitors", "warnings"] {
+        assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&old).unwrap()).unwrap();
+    let o = collect(&["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(table.join("compare.csv")).unwrap();
+    let line = csv.lines().map(csv_record).nth(2).unwrap();
+    assert_eq!(line[col].parse::<f64>().unwrap(), eb, "{csv}");
     let missing = dir.join("no_run");
     let o = tsph_cmd(
         &[

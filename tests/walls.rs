@@ -185,6 +185,8 @@ fn bad_wall_set_ups_are_refused_with_the_key() {
     assert!(e.contains("flow.periodic_length"), "{e}");
     let e = refused(&base("couette_2d", "[walls]\nslip = \"sticky\"\n", 20));
     assert!(e.contains("sticky") || e.contains("slip"), "{e}");
+    let e = refused(&base("taylor_green_2d", "start = \"rest\"\n", 20));
+    assert!(e.contains("flow.start") && e.contains("channel_2d"), "{e}");
     let e = refused(&base("poiseuille_2d", "relax = 10\n", 20));
     assert!(e.contains("flow.relax") && e.contains("periodic"), "{e}");
 }
@@ -305,6 +307,32 @@ fn k_epsilon_channel_holds_the_log_law() {
     assert!(err(&s, "log_law") < 0.05, "{s}");
     let fb = s["walls"]["force_balance"].as_f64().unwrap();
     assert!(fb.abs() < 0.1, "force balance {fb}: {}", s["walls"]);
+}
+
+/// `flow.start = "rest"`: the k–ε channel (k, ε at their small uniform defaults) started from
+/// rest accelerates as a plug away from the walls, U = g t: the ten centre bins' U averaged
+/// over t in [0.4, 0.5] within 0.1 % of g·0.45 (measured 1e-8; the first bin 0.6 % low) (g = u_τ²/δ = 1; laminar diffusion reaches
+/// √(νt) ≈ 0.02 δ from a wall by then, the first bin's centre is at 0.05 δ). A start from the
+/// mixing-length solution (U_c⁺ ≈ 20) or a lost body force fails it. That the run reaches the
+/// solution-started steady state is docs/results/channel/from-rest (t = 150, too long here).
+#[test]
+fn a_channel_started_from_rest_accelerates_as_a_plug() {
+    let s = run(
+        "channel2d-k-epsilon.toml",
+        "rest",
+        &[
+            "flow.start=\"rest\"",
+            "closure.params.equilibrium=false",
+            "t_end=0.5",
+            "statistics.start=0.4",
+        ],
+    );
+    assert_eq!(s["effective_case"]["flow"]["start"], "rest", "{s}");
+    let u = column(&tmp_dir("walls-rest").join("profiles.csv"), "U");
+    assert_eq!(u.len(), 20);
+    for (b, u) in u.iter().enumerate().take(15).skip(5) {
+        assert!((u / 0.45 - 1.0).abs() < 1e-3, "bin {b}: U = {u}, g t = 0.45");
+    }
 }
 
 /// Fluid at rest between walls under gravity across the channel (Adami et al. 2012 §6's

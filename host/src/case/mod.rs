@@ -199,6 +199,21 @@ pub struct Flow {
     /// A constant body force (acceleration, m/s²) added to the flow's own (absent: none).
     #[serde(default)]
     pub body_force: Option<[f64; 3]>,
+    /// Where a flow with a known steady state starts: `solution` (its own initial field) or
+    /// `rest` (zero mean velocity: the channels, to test that a run reaches its steady state).
+    #[serde(default)]
+    pub start: FlowStart,
+}
+
+/// `flow.start`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlowStart {
+    /// The flow's own initial field (for the channels, the mixing-length solution).
+    #[default]
+    Solution,
+    /// Zero mean velocity (the 3D channel keeps its divergence-free disturbance).
+    Rest,
 }
 
 fn unit() -> f64 {

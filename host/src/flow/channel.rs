@@ -342,7 +342,13 @@ impl Flow for Channel2d {
     fn sets_body_force(&self) -> bool {
         true
     }
+    fn starts_at_rest(&self) -> bool {
+        true
+    }
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64) {
+        if case.flow.start == crate::case::FlowStart::Rest {
+            return ([0.0; 3], 0.0);
+        }
         let table = profile_at(case.flow.reynolds);
         let u = interp(&table, Self::wall_units(case, x[1])) * case.flow.velocity;
         ([u, 0.0, 0.0], 0.0)

@@ -90,6 +90,10 @@ impl Flow for Channel3d {
     fn sets_body_force(&self) -> bool {
         Channel2d.sets_body_force()
     }
+    fn starts_at_rest(&self) -> bool {
+        true
+    }
+    /// The mixing-length profile (or rest) plus the disturbance, scaled by the profile's U_c.
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64) {
         let (u, _) = Channel2d.initial(case, x);
         let table = profile_at(case.flow.reynolds);

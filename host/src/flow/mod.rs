@@ -135,6 +135,10 @@ pub trait Flow: Sync {
     fn body_force(&self, case: &Case) -> [f64; 3] {
         case.flow.body_force.unwrap_or([0.0; 3])
     }
+    /// Whether `flow.start = "rest"` means something for this flow (default: no).
+    fn starts_at_rest(&self) -> bool {
+        false
+    }
     /// Velocity and pressure at `x` at t = 0.
     fn initial(&self, case: &Case, x: [f64; 3]) -> ([f64; 3], f64);
     /// Kinetic energy per unit mass at time `t`, where an exact solution is known.
@@ -177,6 +181,12 @@ pub fn validate(case: &Case) -> Result<(), String> {
     if case.flow.body_force.is_some() && f.sets_body_force() {
         return Err(format!(
             "key `flow.body_force`: flow `{}` sets its own body force from `flow.velocity` and `flow.reynolds`; remove the key",
+            kind_name(case)
+        ));
+    }
+    if case.flow.start == crate::case::FlowStart::Rest && !f.starts_at_rest() {
+        return Err(format!(
+            "key `flow.start` = \"rest\": flow `{}` has no start other than its own field (rest is for channel_2d and channel_3d); remove the key",
             kind_name(case)
         ));
     }

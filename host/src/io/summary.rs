@@ -60,6 +60,8 @@ pub struct Summary {
     pub dimension: usize,
     pub particles: usize,
     /// Wall particles are listed and sorted but get no force pass; throughput counts all.
+    /// (Absent from files written before walls existed: read as `particles`.)
+    #[serde(default)]
     pub fluid_particles: usize,
     pub steps: u64,
     /// The time reached.
@@ -90,6 +92,7 @@ pub struct Summary {
     #[serde(default)]
     pub warnings: Vec<String>,
     /// The closure's monitors (`Spec::monitors`): last and largest value over the energy rows.
+    #[serde(default)]
     pub closure_monitors: BTreeMap<String, MonitorSummary>,
     pub walls: Option<WallsSummary>,
     /// The particle relaxation before the run (`flow.relax`; absent when not run, and on a
@@ -233,11 +236,17 @@ pub struct StatisticsSummary {
 }
 
 impl Summary {
-    /// Reads a `summary.json`.
+    /// Reads a `summary.json`, also one written by an earlier tsph (the fields added since
+    /// read as their defaults; a file without walls has only fluid particles).
     pub fn read(path: &Path) -> Result<Summary, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+        let mut s: Summary =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        if s.fluid_particles == 0 {
+            s.fluid_particles = s.particles;
+        }
+        Ok(s)
     }
 
     /// Writes it atomically.

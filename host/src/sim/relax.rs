@@ -42,7 +42,8 @@ pub struct RelaxReport {
     /// max_i |Σ_j V0 ∇W_ij| h before and after (0 on a perfect lattice).
     pub residual_before: f64,
     pub residual_after: f64,
-    /// Wall time of the relaxation and the resampling.
+    /// Wall time of the relaxation and the resampling (absent from early files: 0).
+    #[serde(default)]
     pub seconds: f64,
 }
 
