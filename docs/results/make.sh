@@ -6,7 +6,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, bench, bench-closures, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -130,6 +130,15 @@ step channel $T run cases/channel2d-k-epsilon.toml --set flow.reynolds=590 --set
 # Every RANS closure's U⁺(y⁺) on one plot (profiles.png) and in one table (issue 10).
 ML=eddy_viscosity_wall_van_driest_u_tau_1_mixing_length_1000
 step channel $T collect "$R/channel/re180-dy2/$ML=mixing length, Re_τ 180, Δy⁺ 2" "$R/channel/re180-dy4=mixing length, Re_τ 180, Δy⁺ 4" "$R/channel/re180-dy2/glm_wall_van_driest_u_tau_1_mixing_length_1000=GLM, Re_τ 180, Δy⁺ 2" "$R/channel/k-epsilon-re590=k–ε, Re_τ 590" "$R/channel/k-epsilon-re1000=k–ε, Re_τ 1000" "$R/channel/re180-dy2/none=none, Re_τ 180, Δy⁺ 2" --out $R/channel/all --force
+# The same channels from rest (flow.start = "rest", issue 10): k–ε at Re_τ 1000 with small
+# uniform k, ε (the plugin's k0, eps0) and with the log-layer equilibrium k, ε, to t = 150
+# δ/u_τ (about 12 min each alone); the mixing length at Δy⁺ = 4 to t = 60 (about 80 min).
+# readme_block's channel_rest sets them beside the solution-started runs of the channel step.
+fresh channel-rest
+step channel-rest $T run cases/channel2d-k-epsilon.toml --set flow.start='"rest"' --set closure.params.equilibrium=false --set t_end=150 --set statistics.start=140 $NOSNAP --out $R/channel-rest/k-epsilon --force --quiet
+step channel-rest $T run cases/channel2d-k-epsilon.toml --set flow.start='"rest"' --set t_end=150 --set statistics.start=140 $NOSNAP --out $R/channel-rest/k-epsilon-eq --force --quiet
+step channel-rest $T run cases/channel2d-mixing-length.toml --set flow.start='"rest"' --set resolution=90 --set flow.periodic_length=0.16 --set t_end=60 --set statistics.start=55 $NOSNAP --out $R/channel-rest/mixing-length-dy4 --force --quiet
+step channel-rest $T collect "$R/channel/k-epsilon-re1000=k–ε, from the solution" "$R/channel-rest/k-epsilon=k–ε, from rest" "$R/channel-rest/k-epsilon-eq=k–ε, from rest, equilibrium k, ε" "$R/channel-rest/mixing-length-dy4=mixing length, Δy⁺ 4, from rest" --out $R/channel-rest/all --force
 # The 3D channel at Re_τ 180 (issue 10), 14 across (Δx⁺ 25.7), t = 8 δ/u_τ, statistics over
 # [4, 8], against MKM 1999: no closure (about an hour alone on the 2-core machine; each LES
 # closure costs more, run them with `--closure sps --closure delta_les` added).
@@ -192,6 +201,11 @@ step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair
 # per setting, so that the table's medians are not one run's noise.
 step geometry $T sweep cases/tgv2d.toml --set resolution=50,100 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.5 $NOSNAP --out $R/geometry/fusion-2d --force
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,32 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.3 --set spectrum.times=[] $NOSNAP --out $R/geometry/fusion-3d --force
+# The kernel and h/Δx against speed and accuracy (issue 13: fewer neighbours is the largest
+# speed lever; what does it cost?): the default 2D case, and 3D Re 400 at 24³ (about 20 min).
+fresh kernels
+step kernels $T sweep cases/tgv2d.toml --set sph.kernel=quintic,wendland_c2,wendland_c4,cubic --set sph.h_over_dx=1.0,1.2,1.3,1.5 $NOSNAP --out $R/kernels/2d --force
+step kernels $T sweep cases/tgv3d-re400.toml --set resolution=24 --set sph.kernel=quintic,wendland_c2,cubic,wendland_c4 --set sph.h_over_dx=1.0,1.3 $NOSNAP --out $R/kernels/3d --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
 if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/boundary.json; fi
 bench() {

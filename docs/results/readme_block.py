@@ -593,6 +593,36 @@ def geometry():
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
 
+def kernels():
+    """Kernel and h/Δx against speed and accuracy (`kernels/2d`, `kernels/3d`: tsph sweep)."""
+    out = []
+    for dim, title, keys in (
+            ("2d", "2D Taylor–Green, Re 100, 50², t = 2 (the default case)",
+             ["error_kinetic_energy", "error_velocity_l2"]),
+            ("3d", "3D Taylor–Green, Re 400, 24³, t = 10, against the pseudo-spectral ε(t)",
+             ["error_dissipation_l2", "error_dissipation_peak"])):
+        rs = rows(f"kernels/{dim}/sweep.csv")
+        if not rs:
+            continue
+        base = None
+        body = []
+        for idx, r in enumerate(rs):
+            kv = label_keys(r)
+            s = run_summary(f"kernels/{dim}/run{idx:03d}")
+            pps = num(r, "particle_steps_per_s")
+            if kv["sph.kernel"] == "quintic" and float(kv["sph.h_over_dx"]) == 1.0:
+                base = pps
+            pairs = s["pairs_per_step"] / s["particles"] if s.get("particles") else None
+            body.append([kv["sph.kernel"], kv["sph.h_over_dx"], f"{pairs:.1f}" if pairs else "–",
+                         f"{num(r, 'steps'):.0f}", r["status"], sci(pps), pps] + [pct(num(r, k)) for k in keys])
+        for row in body:
+            row[6] = f"{row[6] / base:.2f}" if base and row[6] else "–"
+        out.append(title + f" (`kernels/{dim}/sweep.csv`):\n\n" + table(
+            ["kernel", "h/Δx", "listed pairs per particle", "steps", "status", "particle-steps/s",
+             "÷ quintic, h = Δx"] + [k.replace("error_", "") for k in keys], body))
+    return "\n\n".join(out)
+
+
 def fusion():
     """The derived fields fused into the geometry pass or not (same bits): sets `fuse_derived = auto`."""
     body = []
@@ -777,6 +807,55 @@ def channel():
             + ke_part)
 
 
+def settle_time(run_dir, t_from, tol=0.01):
+    """The first energy row's t from which E stays within `tol` of its mean over t ≥ t_from."""
+    es = energy_series(run_dir, "t", "kinetic_energy")
+    if not es:
+        return None
+    tail = [e for t, e in es if t >= t_from]
+    mean = sum(tail) / len(tail)
+    settled = None
+    for t, e in es:
+        if abs(e / mean - 1.0) >= tol:
+            settled = None
+        elif settled is None:
+            settled = t
+    return settled
+
+
+def channel_rest():
+    """The 2D channels started from rest (`flow.start = "rest"`) against the same started from
+    the mixing-length solution: does a run reach the same steady state?"""
+    runs = [("k–ε, Re_τ 1000", "mixing-length U, log-layer k, ε", "channel/k-epsilon-re1000"),
+            ("k–ε, Re_τ 1000", "rest, k = ε = 10⁻⁴", "channel-rest/k-epsilon"),
+            ("k–ε, Re_τ 1000", "rest, log-layer k, ε", "channel-rest/k-epsilon-eq"),
+            ("mixing length, Re_τ 180, Δy⁺ 4", "exact solution", "channel/re180-dy4"),
+            ("mixing length, Re_τ 180, Δy⁺ 4", "rest", "channel-rest/mixing-length-dy4")]
+    body = []
+    f = lambda x, fmt: fmt.format(x) if isinstance(x, (int, float)) else "–"
+    for closure, start, d in runs:
+        s = run_summary(d)
+        if not s:
+            continue
+        t_from = s["effective_case"]["statistics"]["start"]
+        e, w = s.get("errors", {}), s.get("walls") or {}
+        prof = rows(f"{d}/profiles.csv") or []
+        uc = max((num(r, "U_plus") for r in prof), default=None)
+        body.append([closure, start, s.get("status", "–"), f(s.get("t_end"), "{:.0f}"),
+                     f(settle_time(d, t_from), "{:.1f}"), f(uc, "{:.2f}"), f(e.get("u_plus"), "{:.4f}"),
+                     f(e.get("log_law"), "{:.4f}"), f(w.get("u_tau"), "{:.4f}"),
+                     f(w.get("force_balance"), "{:+.3f}"), f(s.get("wall_seconds"), "{:.0f}")])
+    if not any(run_summary(d) for _, start, d in runs if start.startswith("rest")):
+        return ""
+    return ("The 2D channels from rest (`flow.start = \"rest\"`, `channel-rest/`) beside the same "
+            "started from the mixing-length solution (t in δ/u_τ; settled by: the first t from which the "
+            "kinetic energy stays within 1 % of its mean over the profiles' averaging window, "
+            "statistics.start to t_end; U_c⁺: the largest bin of profiles.csv; u_plus: L2 against the exact "
+            "mixing-length solution; the errors and wall figures are the last state's):\n\n"
+            + table(["closure", "start", "status", "t_end", "settled by", "U_c⁺", "u_plus", "log_law",
+                     "u_τ (walls)", "force balance", "wall s"], body))
+
+
 def wall_trials():
     """The wall neighbours' continuity form in the 3D channel's first 0.6 δ/u_τ (`wall-trials`)."""
     rs = rows("wall-trials/sweep.csv")
@@ -900,6 +979,7 @@ def block():
         msph_start_2d(),
         walls(),
         channel(),
+        channel_rest(),
         channel3d(),
         wall_trials(),
         wall_trials_2d(),
@@ -911,6 +991,7 @@ def block():
         scaling(),
         geometry(),
         fusion(),
+        kernels(),
         bench_closures(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"
