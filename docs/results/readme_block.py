@@ -808,19 +808,14 @@ def channel():
 
 
 def settle_time(run_dir, t_from, tol=0.01):
-    """The first energy row's t from which E stays within `tol` of its mean over t ≥ t_from."""
+    """The first energy row's t at which E is within `tol` of its mean over t ≥ t_from."""
     es = energy_series(run_dir, "t", "kinetic_energy")
     if not es:
         return None
     tail = [e for t, e in es if t >= t_from]
     mean = sum(tail) / len(tail)
-    settled = None
-    for t, e in es:
-        if abs(e / mean - 1.0) >= tol:
-            settled = None
-        elif settled is None:
-            settled = t
-    return settled
+    return (next((t for t, e in es if abs(e / mean - 1.0) < tol), None),
+            max(abs(e / mean - 1.0) for e in tail))
 
 
 def channel_rest():
@@ -841,18 +836,19 @@ def channel_rest():
         e, w = s.get("errors", {}), s.get("walls") or {}
         prof = rows(f"{d}/profiles.csv") or []
         uc = max((num(r, "U_plus") for r in prof), default=None)
+        reached, spread = settle_time(d, t_from) or (None, None)
         body.append([closure, start, s.get("status", "–"), f(s.get("t_end"), "{:.0f}"),
-                     f(settle_time(d, t_from), "{:.1f}"), f(uc, "{:.2f}"), f(e.get("u_plus"), "{:.4f}"),
+                     f(reached, "{:.1f}"), pct(spread, signed=False), f(uc, "{:.2f}"), f(e.get("u_plus"), "{:.4f}"),
                      f(e.get("log_law"), "{:.4f}"), f(w.get("u_tau"), "{:.4f}"),
                      f(w.get("force_balance"), "{:+.3f}"), f(s.get("wall_seconds"), "{:.0f}")])
     if not any(run_summary(d) for _, start, d in runs if start.startswith("rest")):
         return ""
     return ("The 2D channels from rest (`flow.start = \"rest\"`, `channel-rest/`) beside the same "
-            "started from the mixing-length solution (t in δ/u_τ; settled by: the first t from which the "
-            "kinetic energy stays within 1 % of its mean over the profiles' averaging window, "
-            "statistics.start to t_end; U_c⁺: the largest bin of profiles.csv; u_plus: L2 against the exact "
+            "started from the mixing-length solution (t in δ/u_τ; within 1 %: the first t at which the "
+            "kinetic energy is within 1 % of its mean over the profiles' averaging window, "
+            "statistics.start to t_end, and its largest departure from that mean over the window; U_c⁺: the largest bin of profiles.csv; u_plus: L2 against the exact "
             "mixing-length solution; the errors and wall figures are the last state's):\n\n"
-            + table(["closure", "start", "status", "t_end", "settled by", "U_c⁺", "u_plus", "log_law",
+            + table(["closure", "start", "status", "t_end", "E within 1 % at t", "E spread in the window", "U_c⁺", "u_plus", "log_law",
                      "u_τ (walls)", "force balance", "wall s"], body))
 
 
