@@ -229,5 +229,7 @@ step bench-closures bench_closures
 step peer env OUT=$R/peer TSPH_BIN=$T benchmarks/pysph/run.sh
 # Run folders hold snapshots and checkpoints: keep the tables, plots and per-run summaries and
 # energy/spectrum files, drop the bulky state.
-find $R -name 'checkpoint.tsph' -delete -o -name '*.vtu' -delete -o -name '*.pvd' -delete
+# (unstable_particles.vtu, the state an instability report points at, is kept: it is small, and
+# a one-step run must not delete another step's committed report.)
+find $R -name 'checkpoint.tsph' -delete -o \( -name '*.vtu' ! -name 'unstable_particles.vtu' \) -delete -o -name '*.pvd' -delete
 ONLY= step readme python3 $R/readme_block.py
