@@ -331,7 +331,10 @@ fn a_channel_started_from_rest_accelerates_as_a_plug() {
     let u = column(&tmp_dir("walls-rest").join("profiles.csv"), "U");
     assert_eq!(u.len(), 20);
     for (b, u) in u.iter().enumerate().take(15).skip(5) {
-        assert!((u / 0.45 - 1.0).abs() < 1e-3, "bin {b}: U = {u}, g t = 0.45");
+        assert!(
+            (u / 0.45 - 1.0).abs() < 1e-3,
+            "bin {b}: U = {u}, g t = 0.45"
+        );
     }
 }
 
