@@ -393,6 +393,29 @@ fn compare_resume_reuses_complete_runs() {
         table.lines().nth(1).unwrap().contains(",complete,"),
         "{table}"
     );
+    // A run made before a key existed (its stored case lacks `flow.start`) is the same case
+    // when the key's default is what this run would use: reused, the key named.
+    let path = out.join("none").join("summary.json");
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let flow = summary["effective_case"]["flow"].as_object_mut().unwrap();
+    assert!(flow.remove("start").is_some(), "{summary}");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
+    let o = args(true);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("predates key(s) flow.start"), "{err}");
+    assert_eq!(err.matches("reusing the complete run").count(), 1, "{err}");
+    // … and the rest of the stored case must still match this run's.
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let sph = summary["effective_case"]["sph"].as_object_mut().unwrap();
+    sph.insert("delta_sph".into(), serde_json::json!(0.05));
+    std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
+    let o = args(true);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("reusing"), "{err}");
     // Other --set values: the earlier run is not reused. And when every variant fails, the
     // command says so with a non-zero exit.
     let o = tsph_cmd(

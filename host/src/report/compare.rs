@@ -139,6 +139,31 @@ fn effective_case(case_path: &Path, opts: &RunOptions) -> Option<Value> {
     serde_json::to_value(t).ok()
 }
 
+/// A stored effective case read back with today's case format: keys it lacks take their
+/// defaults. None when it no longer reads (a key renamed or removed since).
+fn with_defaults(stored: &Value) -> Option<Value> {
+    let table: toml::Table = toml::Value::try_from(stored).ok()?.try_into().ok()?;
+    let case: case::Case = toml::Value::Table(table).try_into().ok()?;
+    let t = toml::from_str::<toml::Table>(&toml::to_string(&case).ok()?).ok()?;
+    serde_json::to_value(t).ok()
+}
+
+/// Dotted paths of the keys in `filled` that `stored` lacks.
+fn added_keys(stored: &Value, filled: &Value, prefix: &str) -> Vec<String> {
+    let Value::Object(f) = filled else {
+        return Vec::new();
+    };
+    let mut keys = Vec::new();
+    for (k, v) in f {
+        let path = format!("{prefix}{k}");
+        match stored.get(k) {
+            None => keys.push(path),
+            Some(sv) => keys.extend(added_keys(sv, v, &format!("{path}."))),
+        }
+    }
+    keys
+}
+
 /// Runs one variant into `out`.
 pub(super) fn run_variant(
     case_path: &Path,
@@ -207,12 +232,26 @@ pub(super) fn finished(
         return None;
     }
     let (opts, _) = variant_opts(case_path, closure, sets, plugin_dirs, dir, true);
-    if effective_case(case_path, &opts)? != s.effective_case {
+    let wanted = effective_case(case_path, &opts)?;
+    if wanted != s.effective_case {
+        // A run made before a case key existed stores no value for it. Keys are added with the
+        // old behaviour as their default, so such a run is the same case when its stored case,
+        // read with today's defaults, equals this one.
+        let added = with_defaults(&s.effective_case)
+            .filter(|filled| *filled == wanted)
+            .map(|filled| added_keys(&s.effective_case, &filled, ""));
+        let Some(added) = added else {
+            eprintln!(
+                "tsph: {label}: the run in {} was made with another case or other settings; running it again",
+                dir.display()
+            );
+            return None;
+        };
         eprintln!(
-            "tsph: {label}: the run in {} was made with another case or other settings; running it again",
-            dir.display()
+            "tsph: {label}: the run in {} predates key(s) {}; it ran with what are now their defaults",
+            dir.display(),
+            added.join(", ")
         );
-        return None;
     }
     Some(Row {
         label: label.to_string(),
