@@ -243,7 +243,7 @@ fn compare_writes_table_and_plots() {
     let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
     assert!(md.contains("**"), "{md}");
     assert!(lines[1].contains("error_kinetic_energy"), "{}", lines[1]);
-    for png in ["energy.png", "dissipation.png"] {
+    for png in ["energy.png", "dissipation.png", "pareto.png"] {
         let bytes = std::fs::read(out.join(png)).unwrap();
         assert!(
             bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG"),

@@ -1,6 +1,7 @@
 //! The comparison plots: E(t) with the exact curve, ε(t) with the exact or reference curve,
 //! E(k) with the inertial-range guide line, and for wall-bounded runs U⁺(y⁺) and the Reynolds
-//! stresses with the reference profiles (PNG, through [`super::plot`]).
+//! stresses with the reference profiles, and each run's error against its cost (PNG, through
+//! [`super::plot`]).
 
 use super::compare::Row;
 use super::plot::{xy_plot, Series, Style};
@@ -57,10 +58,76 @@ pub fn plots(
         spectrum_plot(dir, &ok, dim),
         profiles_plot(dir, &ok),
         stresses_plot(dir, &ok),
+        pareto_plot(dir, rows),
     ]
     .into_iter()
     .flatten()
     .collect()
+}
+
+/// `pareto.png`: each complete run's error against its wall time, the runs no other beats on
+/// both marked (the Pareto front); `compare`'s closures and `sweep`'s settings alike. The error
+/// is the first of these that complete runs have: the velocity-field error is a property of
+/// the whole field, while the energy errors are single numbers that can cross zero as settings
+/// change. Needs two complete runs.
+pub fn pareto_plot(dir: &Path, rows: &[Row]) -> Option<String> {
+    let complete: Vec<&Row> = rows.iter().filter(|r| r.status == "complete").collect();
+    let key = [
+        "velocity_l2",
+        "u_plus",
+        "dissipation_l2",
+        "decay_rate",
+        "kinetic_energy",
+    ]
+    .map(|k| Metric::Error(k.into()))
+    .into_iter()
+    .find(|k| complete.iter().any(|r| r.metric(k).is_some()))?;
+    let pts: Vec<(&Row, f64, f64)> = complete
+        .iter()
+        .filter_map(|r| Some((*r, r.metric(&Metric::WallSeconds)?, r.metric(&key)?.abs())))
+        .collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.1, p.2)).collect();
+    let front: Vec<(f64, f64)> = pareto_front(&xy).into_iter().map(|i| xy[i]).collect();
+    let mut series: Vec<Series> = pts
+        .iter()
+        .map(|p| Series {
+            label: p.0.label.clone(),
+            xy: vec![(p.1, p.2)],
+            style: Style::Points,
+        })
+        .collect();
+    series.push(Series {
+        label: "Pareto front".into(),
+        xy: front,
+        style: Style::Highlight,
+    });
+    let ylabel = format!("|{}|", key.header().trim_start_matches("error_"));
+    xy_plot(
+        &dir.join("pareto.png"),
+        "Error against cost",
+        "wall time (s)",
+        &ylabel,
+        &series,
+        true,
+        true,
+    )
+    .ok()?;
+    Some("pareto.png".into())
+}
+
+/// The points (cost, error) that no other point matches or beats on both while beating on one,
+/// as indices in input order.
+fn pareto_front(pts: &[(f64, f64)]) -> Vec<usize> {
+    (0..pts.len())
+        .filter(|&i| {
+            let p = pts[i];
+            !pts.iter()
+                .any(|q| q.0 <= p.0 && q.1 <= p.1 && (q.0 < p.0 || q.1 < p.1))
+        })
+        .collect()
 }
 
 /// `energy.png`: E(t) of each run with the exact curve.
@@ -351,4 +418,23 @@ fn stresses_plot(dir: &Path, ok: &[&Row]) -> Option<String> {
     let title = "Reynolds stresses in wall units";
     xy_plot(&path, title, "y+", "stress / u_tau^2", &series, true, false).ok()?;
     Some("stresses.png".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pareto_front;
+
+    #[test]
+    fn the_pareto_front_keeps_the_runs_nothing_beats_on_both() {
+        // (3, 3) is beaten by (2, 2); (2, 4) by (1, 3); a tie with a front point stays.
+        let pts = [
+            (1.0, 3.0),
+            (2.0, 2.0),
+            (3.0, 1.0),
+            (3.0, 3.0),
+            (2.0, 4.0),
+            (2.0, 2.0),
+        ];
+        assert_eq!(pareto_front(&pts), vec![0, 1, 2, 5]);
+    }
 }

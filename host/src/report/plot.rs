@@ -105,6 +105,13 @@ fn axis_ranges(pts: &[(f64, f64)], logx: bool, logy: bool) -> Option<(f64, f64, 
     Some((x0, x1, y0, y1))
 }
 
+/// Which of the requested log axes stay logarithmic over the padded ranges `r`: plotters labels
+/// a log axis at its powers of ten and the steps of the decades it spans whole, so an axis of
+/// less than a decade would carry few labels or none; it is drawn linear.
+fn log_axes(r: (f64, f64, f64, f64), logx: bool, logy: bool) -> (bool, bool) {
+    (logx && r.1 >= 10.0 * r.0, logy && r.3 >= 10.0 * r.2)
+}
+
 /// The corner of the plot area where the legend box covers the fewest plotted points (ties in
 /// the order upper right, upper left, lower right, lower left): a fixed corner hid the curves
 /// where they end (the profiles' outer layer, the energy plots' start). The box is sized from
@@ -172,9 +179,11 @@ pub fn xy_plot(
     fonts();
     let ok = |p: &(f64, f64)| shows(p, logx, logy);
     let pts = plottable(series, logx, logy);
-    let Some((x0, x1, y0, y1)) = axis_ranges(&pts, logx, logy) else {
+    let Some(padded) = axis_ranges(&pts, logx, logy) else {
         return Err(format!("{}: nothing to plot", path.display()));
     };
+    let (logx, logy) = log_axes(padded, logx, logy);
+    let (x0, x1, y0, y1) = axis_ranges(&pts, logx, logy).unwrap_or(padded);
     let corner = legend_corner(series, &pts, (x0, x1, y0, y1), logx, logy);
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
@@ -275,6 +284,14 @@ mod tests {
             xy,
             style: Style::Line,
         }
+    }
+
+    /// A log axis of less than a decade is drawn linear (it would show no labels).
+    #[test]
+    fn a_log_axis_spans_a_decade_or_is_linear() {
+        let r = axis_ranges(&[(0.2, 0.01), (0.3, 1.0)], true, true).unwrap();
+        assert_eq!(log_axes(r, true, true), (false, true));
+        assert_eq!(log_axes(r, false, false), (false, false));
     }
 
     /// A rising curve fills the lower-left and upper-right corners: the legend goes to the

@@ -2,8 +2,8 @@
 //! an error-against-cost plot with the Pareto front marked.
 
 use super::compare::{all_failed, finished, prepare_batch_out, run_variant, Batch, Row};
-use super::plot::{xy_plot, Series, Style};
-use super::table::{write_tables, Metric};
+use super::figures::pareto_plot;
+use super::table::write_tables;
 use crate::case;
 use std::path::{Path, PathBuf};
 
@@ -110,61 +110,7 @@ pub fn sweep(
         if dim == 2 { -3.0 } else { -5.0 / 3.0 },
         batch.tolerance,
     )?;
-    // Error against cost: the first of these errors that complete runs have (the velocity-field
-    // error is a property of the whole field; the energy errors are single numbers that can
-    // cross zero as settings change).
-    let key = [
-        "velocity_l2",
-        "u_plus",
-        "dissipation_l2",
-        "decay_rate",
-        "kinetic_energy",
-    ]
-    .map(|k| Metric::Error(k.into()))
-    .into_iter()
-    .find(|k| {
-        rows.iter()
-            .any(|r| r.status == "complete" && r.metric(k).is_some())
-    });
-    if let Some(key) = key {
-        let pts: Vec<(usize, f64, f64)> = rows
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| r.status == "complete")
-            .filter_map(|(i, r)| Some((i, r.metric(&Metric::WallSeconds)?, r.metric(&key)?.abs())))
-            .collect();
-        let front: Vec<(f64, f64)> = pts
-            .iter()
-            .filter(|p| {
-                !pts.iter()
-                    .any(|q| q.1 <= p.1 && q.2 <= p.2 && (q.1 < p.1 || q.2 < p.2))
-            })
-            .map(|p| (p.1, p.2))
-            .collect();
-        let mut series: Vec<Series> = pts
-            .iter()
-            .map(|p| Series {
-                label: rows[p.0].label.clone(),
-                xy: vec![(p.1, p.2)],
-                style: Style::Points,
-            })
-            .collect();
-        series.push(Series {
-            label: "Pareto front".into(),
-            xy: front,
-            style: Style::Highlight,
-        });
-        let ylabel = format!("|{}|", key.header().trim_start_matches("error_"));
-        let _ = xy_plot(
-            &out.join("pareto.png"),
-            "Error against cost",
-            "wall time (s)",
-            &ylabel,
-            &series,
-            true,
-            true,
-        );
-    }
+    pareto_plot(out, &rows);
     all_failed(&rows, out)?;
     Ok(rows)
 }
