@@ -79,6 +79,11 @@ if [ -z "${SKIP_3D:-}" ]; then
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure msph --set flow.perturbation=0.45 --set flow.relax=300 $NOSNAP --out $R/re400-64/msph-glass --force
   # Plain WCSPH (no δ-SPH, no shifting; issue 14, the review's Figure 2.5 third curve).
   step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure none --set sph.delta_sph=0 --set sph.shifting=0 $NOSNAP --out $R/re400-64/plain --force
+  # SPS (Smagorinsky, the default parameters; issue 11). The committed run's process was killed
+  # at t = 3.6 (a session's end, no summary written) and completed from its checkpoint (`tsph run
+  # --restart <run>/sps --out …`, its folder copied here and tabulated with `tsph collect`; the
+  # summary's restarted_from says so and its wall time is the restart's).
+  step re400-64 $T compare cases/tgv3d-re400.toml --set resolution=64 --closure sps --set checkpoint.every_minutes=10 $NOSNAP --out $R/re400-64/sps --force
   # The review's Figure 2.5 as tsph draws it: the three runs' ε(t) with the reference, one plot.
   step re400-64 $T collect "$R/re400-64/plain/none=plain WCSPH" "$R/re400-64/none/none=δ-SPH + shifting (default)" "$R/re400-64/msph-glass/msph=msph (glass start)" --out $R/re400-64/figure-2.5 --force
 fi

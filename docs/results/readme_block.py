@@ -204,10 +204,13 @@ def les_8x8():
 
 def wall_cell(run_dir, r):
     """A run's wall seconds; for one completed from a checkpoint (`summary-interrupted.json`
-    beside its summary, the part before the stop), both parts, `before + restart`."""
-    before = run_summary(run_dir).get("restarted_from") and json_or_none(
-        os.path.join(HERE, run_dir, "summary-interrupted.json"))
+    beside its summary, the part before the stop), both parts, `before + restart`; `? + restart`
+    when the first part left no summary (its process was killed)."""
+    restarted = run_summary(run_dir).get("restarted_from")
+    before = restarted and json_or_none(os.path.join(HERE, run_dir, "summary-interrupted.json"))
     now = num(r, "wall_s") or 0
+    if restarted and not before:
+        return f"? + {now:.0f}"
     return f"{before['wall_seconds']:.0f} + {now:.0f}" if before else f"{now:.0f}"
 
 
@@ -447,7 +450,7 @@ def re400_64_early():
     ref_e = reference_curve("reference/tgv3d/pseudospectral_Re400_N128.csv", 0, 1)
     body = []
     runs = [("none (lattice start)", "re400-64/none/none"), ("msph (glass start)", "re400-64/msph-glass/msph"),
-            ("plain WCSPH (lattice start)", "re400-64/plain/none")]
+            ("plain WCSPH (lattice start)", "re400-64/plain/none"), ("sps (lattice start)", "re400-64/sps/sps")]
     for label, d in runs:
         d = os.path.join(HERE, d)
         if not os.path.exists(os.path.join(d, "energy.csv")):
@@ -967,7 +970,8 @@ def block():
         les_8x8(),
         les_3d(),
         re400("les-sigma-3d"),
-        re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH")]),
+        re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH"),
+                                       ("re400-64/sps", "lattice start")]),
         re400_64_early(),
         re3000(),
         msph_start(),
