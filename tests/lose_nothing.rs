@@ -15,6 +15,45 @@ fn arrays(dir: &Path) -> Vec<(String, checkpoint::Array)> {
     a
 }
 
+/// A run of a shipped case (its reference file named relative to the case) restarts from
+/// another working directory: the case folder resolves through the directory the run started
+/// in, and the continuation still reads the reference (its ε(t) error is reported).
+#[test]
+fn restart_from_another_working_directory_finds_the_reference() {
+    let dir = tmp("restart-elsewhere");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let o = bin_run(&[
+        "run",
+        "cases/tgv3d-re400.toml",
+        "--set",
+        "resolution=10",
+        "--set",
+        "t_end=0.2",
+        "--set",
+        "output.snapshots=false",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(tsph())
+        .current_dir(&dir)
+        .args([
+            "run",
+            "--quiet",
+            "--restart",
+            a.to_str().unwrap(),
+            "--set",
+            "t_end=0.4",
+            "--out",
+            b.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = std::fs::read_to_string(b.join("summary.json")).unwrap();
+    assert!(summary.contains("\"dissipation_l2\""), "{summary}");
+}
+
 /// Running to t = 0.1 and restarting to t = 0.2 gives the same energy.csv and the same final
 /// state, bit for bit, as running straight to t = 0.2, GLM noise included.
 #[test]

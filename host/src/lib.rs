@@ -261,7 +261,14 @@ pub fn restart(from: &Path, opts: &RunOptions) -> Result<io::summary::Summary, R
         .unwrap_or_else(|| from.join("case.toml"));
     let mut lc =
         case::load_str(&header.case_toml, &case_file, &opts.sets).map_err(RunError::Input)?;
-    lc.dir = PathBuf::from(&st.case_dir);
+    // A relative case folder is the one the run was started beside; from another working
+    // directory it is found through the directory the run started in.
+    let dir = PathBuf::from(&st.case_dir);
+    lc.dir = if dir.is_relative() && !dir.is_dir() && !st.start_dir.is_empty() {
+        Path::new(&st.start_dir).join(dir)
+    } else {
+        dir
+    };
     lc.path = case_file;
     check_reference(&lc).map_err(RunError::Input)?;
     let mut plugin_dirs = opts.plugin_dirs.clone();

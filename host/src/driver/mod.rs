@@ -80,6 +80,11 @@ pub(crate) struct LoopState {
     rows: Vec<[f64; Diag::ROW]>,
     spectra: Vec<SpectrumEntry>,
     pub(crate) case_dir: String,
+    /// The working directory the run started in, against which a relative `case_dir` (and so
+    /// the case's reference files) resolves when a restart starts elsewhere. Empty in
+    /// checkpoints written before it was saved.
+    #[serde(default)]
+    pub(crate) start_dir: String,
 }
 
 /// How the time loop ended early.
@@ -173,6 +178,9 @@ impl<'a, D: Dim> Driver<'a, D> {
             next_out: 1,
             next_snap: 1,
             case_dir: lc.dir.display().to_string(),
+            start_dir: std::env::current_dir()
+                .map(|d| d.display().to_string())
+                .unwrap_or_default(),
             ..Default::default()
         };
         let mut rows: Vec<Diag> = Vec::new();
