@@ -2,10 +2,11 @@
 # Regenerates every file under docs/results/ from the shipped cases, and the README's results
 # block from them. Nothing in docs/results/ is written by hand except README.md.
 #
-#   docs/results/make.sh                   # everything (about 40 min on the project's 2-core machine)
-#   SKIP_3D=1 docs/results/make.sh         # without the 3D Re 1600 comparison (about 15 min)
+#   docs/results/make.sh                   # everything (more than a day on the project's 2-core
+#                                          # machine: the 64³ and 256² steps take hours each)
+#   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -102,6 +103,12 @@ step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure 
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure sps --closure delta_les $NOSNAP --out $R/les-8x8-128/rest --force
 # … and no closure at 128² (about 15 min here).
 step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure none $NOSNAP --out $R/les-8x8-128/none --force
+# The 8×8 field at 256² for msph (issue 11; about 2.2 h here). The committed run was stopped
+# with SIGINT at t = 8.64 for a session's end and completed from its checkpoint (`tsph run
+# --restart <run>/msph --out …`); its first part's summary is kept as summary-interrupted.json
+# and the table written with `tsph collect` (the msph-glass precedent above).
+fresh les-8x8-256
+step les-8x8-256 $T compare cases/tgv2d-8x8.toml --set resolution=256 --closure msph --set checkpoint.every_minutes=10 $NOSNAP --out $R/les-8x8-256 --force
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

@@ -198,7 +198,7 @@ def eight_by_eight(folders, title, total=False):
 
 def les_8x8():
     return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128/none", 128), ("les-8x8-128/rest", 128),
-                           ("les-8x8-128", 128)],
+                           ("les-8x8-128", 128), ("les-8x8-256", 256)],
                           "LES closures")
 
 
