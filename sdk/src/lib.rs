@@ -242,14 +242,22 @@ impl<'a, D: Dim> View<'a, D> {
             && v.nbr_start.len() == n
             && v.nbr_end.len() == n
             && v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3)
-            && v.nbr_start.iter().zip(v.nbr_end).all(|(&a, &b)| a <= b)
-            && v.nbr_end.iter().all(|&b| b as usize <= v.nbr_j.len())
+            && inp.end as usize <= n
+            && inp.start <= inp.end
+            // Only this chunk's rows: the driver reads no other particle's row, and checking
+            // all n rows per chunk made every phase O(n²/chunk) (at 256² it was most of the
+            // closure's time). Neighbour indices are bounds-checked where they are read.
+            && {
+                let (a, b) = (inp.start as usize, inp.end as usize);
+                v.nbr_start[a..b]
+                    .iter()
+                    .zip(&v.nbr_end[a..b])
+                    .all(|(&s, &e)| s <= e && e as usize <= v.nbr_j.len())
+            }
             && v.fields.len() == ncomp.len()
             && v.fields.iter().all(|(s, c)| s.len() == n * c)
             && (v.kind.is_empty() || v.kind.len() == n)
-            && (v.wall.is_empty() || v.wall.len() == n * (D::D + 1))
-            && inp.end as usize <= n
-            && inp.start <= inp.end;
+            && (v.wall.is_empty() || v.wall.len() == n * (D::D + 1));
         if ok {
             Ok(v)
         } else {
@@ -1068,6 +1076,59 @@ pub mod testkit;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The driver checks the neighbour rows of its own chunk, and only those: a malformed row
+    /// inside the chunk is an error, rows elsewhere are not read (checking all n rows per
+    /// chunk made each phase cost O(n²/chunk); at 256² it was most of a closure's time).
+    #[test]
+    fn a_chunk_checks_its_own_neighbour_rows_only() {
+        use abi_stable::std_types::RSlice;
+        let n = 8;
+        let (pos, vel) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
+        let (scal, id) = (vec![1.0; n], (0..n as u64).collect::<Vec<_>>());
+        let nbr_j = vec![0u32; 4];
+        let geom = vec![0.0; 4 * 5];
+        let view = |start: &[u32], end: &[u32], lo: u64, hi: u64| {
+            let ci = ChunkIn {
+                info: StepInfo {
+                    n: n as u64,
+                    dim: 2,
+                    ..StepInfo::default()
+                },
+                start: lo,
+                end: hi,
+                id: RSlice::from_slice(&id),
+                pos: RSlice::from_slice(&pos),
+                vel: RSlice::from_slice(&vel),
+                rho: RSlice::from_slice(&scal),
+                p: RSlice::from_slice(&scal),
+                mass: RSlice::from_slice(&scal),
+                nu_t: RSlice::from_slice(&[]),
+                acc: RSlice::from_slice(&[]),
+                nbr_start: RSlice::from_slice(start),
+                nbr_end: RSlice::from_slice(end),
+                nbr_j: RSlice::from_slice(&nbr_j),
+                nbr_geom: RSlice::from_slice(&geom),
+                grad_v: RSlice::from_slice(&[]),
+                smoothed_v: RSlice::from_slice(&[]),
+                grad_smoothed_v: RSlice::from_slice(&[]),
+                grad_rho: RSlice::from_slice(&[]),
+                fields: RSlice::from_slice(&[]),
+                reductions: RSlice::from_slice(&[]),
+                kind: RSlice::from_slice(&[]),
+                wall: RSlice::from_slice(&[]),
+            };
+            View::<D2>::new(&ci, &[]).map(|_| ())
+        };
+        // Rows 0–3 valid (one neighbour each), rows 4–7 malformed two ways.
+        let start = [0, 1, 2, 3, 3, 2, 9, 0];
+        let end = [1, 2, 3, 4, 2, 2, 9, 0];
+        assert!(view(&start, &end, 0, 4).is_ok());
+        for (lo, hi) in [(4, 8), (3, 5), (6, 7)] {
+            let e = view(&start, &end, lo, hi).unwrap_err();
+            assert!(e.contains("inconsistent"), "{lo}..{hi}: {e}");
+        }
+    }
 
     /// `energy_field` must name a computed scalar field; monitors a declared reduction, by a
     /// snake_case name (it becomes a CSV column).
