@@ -219,10 +219,13 @@ fresh kernels
 step kernels $T sweep cases/tgv2d.toml --set sph.kernel=quintic,wendland_c2,wendland_c4,cubic --set sph.h_over_dx=1.0,1.2,1.3,1.5 $NOSNAP --out $R/kernels/2d --force
 step kernels $T sweep cases/tgv3d-re400.toml --set resolution=24 --set sph.kernel=quintic,wendland_c2,cubic,wendland_c4 --set sph.h_over_dx=1.0,1.3 $NOSNAP --out $R/kernels/3d --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
-if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/boundary.json; fi
+if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/scaling-*.* $R/bench/boundary.json; fi
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
   $T bench --scaling --repeat 3 --json $R/bench/scaling.json | tee $R/bench/scaling.txt
+  # … and with a closure (δ-LES-SPH, four pair-and-particle phases per step): a cost that grows
+  # with N here is the chunk driver's (until 2026-12-18 it checked all n rows per chunk).
+  $T bench --scaling --repeat 3 --closure delta_les --json $R/bench/scaling-delta_les.json | tee $R/bench/scaling-delta_les.txt
   # The plugin boundary: eddy_viscosity from its .so against the same crate linked in-process.
   cargo bench -p tsph-tests --bench boundary
 }

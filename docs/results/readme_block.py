@@ -532,11 +532,8 @@ def roofline():
                  "bound", "measured ns", "measured ÷ limit", "scalar limit ns", "measured ÷ scalar limit"], body))
 
 
-def scaling():
-    p = os.path.join(HERE, "bench/scaling.json")
-    if not os.path.exists(p):
-        return ""
-    b = json.load(open(p))
+def scaling_rows(b):
+    """A scaling bench file's rows: particle-steps/s and ns per particle-step against N."""
     body, first = [], {}
     for r in b["rows"]:
         dim = r["case"][:5]
@@ -545,10 +542,24 @@ def scaling():
         body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"]), f"{ns:.0f}",
                      f"{ns / first[dim]:.2f}", "stored" if r.get("stored_geometry", True) else "computed",
                      f'{r["bytes_per_particle"]:.0f}'])
+    return table(["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
+                  "pair geometry", "B/particle"], body)
+
+
+def scaling():
+    p = os.path.join(HERE, "bench/scaling.json")
+    if not os.path.exists(p):
+        return ""
+    b = json.load(open(p))
     text = ("Cost per particle-step against N (`bench/scaling.json`: `tsph bench --scaling --repeat "
-            f"{b['repeat']}`, plain WCSPH, 2 threads):\n\n" + table(
-                ["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
-                 "pair geometry", "B/particle"], body))
+            f"{b['repeat']}`, plain WCSPH, 2 threads):\n\n" + scaling_rows(b))
+    q = os.path.join(HERE, "bench/scaling-delta_les.json")
+    closure = ""
+    if os.path.exists(q):
+        c = json.load(open(q))
+        closure = ("\n\nThe same with a closure (`bench/scaling-delta_les.json`: `tsph bench --scaling "
+                 f"--repeat {c['repeat']} --closure {c['closure']}`, plain WCSPH + δ-LES-SPH, 2 threads, "
+                 f"on {c['machine']['cpu']}, not the host of the other bench files):\n\n" + scaling_rows(c))
     big = [r for r in b["rows"] if r["case"].startswith("tgv3d") and r["particles"] >= 10**6]
     p3 = os.path.join(HERE, "bench/bench.json")
     stored = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
@@ -558,6 +569,7 @@ def scaling():
                  f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry computed and "
                  f"{1e7 * stored[0]['bytes_per_particle'] / 1e9:.0f} GB stored (the 32³ default case's "
                  f"{stored[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
+    text += closure
     q = os.path.join(HERE, "bench/boundary.json")
     if os.path.exists(q):
         d = json.load(open(q))
