@@ -167,10 +167,36 @@ def les_200(re="1e5", parts=("les-200", "les-200/others")):
                 body))
 
 
+def spectrum_slope(run, k_lo, k_hi):
+    """Least-squares slope of log E(k) against log k over k_lo ≤ k ≤ k_hi from a run's
+    spectrum file (the fit tsph makes over its own range, here over a range given)."""
+    sp = run_summary(run).get("spectrum") or {}
+    path = os.path.join(HERE, run, sp.get("file", ""))
+    if not sp.get("file") or not os.path.exists(path):
+        return None
+    with open(path) as f:
+        pts = [(math.log(float(r["k"])), math.log(float(r["energy"])))
+               for r in csv.DictReader(x for x in f if not x.startswith("#"))
+               if k_lo <= float(r["k"]) <= k_hi and float(r["energy"]) > 0]
+    if len(pts) < 2:
+        return None
+    mx, my = sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts)
+    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+
+
 def eight_by_eight(folders, title, total=False):
-    """`total`: add E_tot(10)/E_tot(0), kinetic + EOS + model energy, the inviscid invariant."""
+    """`total`: add E_tot(10)/E_tot(0), kinetic + EOS + model energy, the inviscid invariant.
+    With several resolutions, also each slope over the coarsest run's fit range (tsph fits
+    k up to N/4, so the runs' own slopes are over different wavenumbers)."""
     body = []
     folders = [(f, res) for f, res in folders if rows(f + "/compare.csv")]
+    common = None
+    if len({res for _, res in folders}) > 1:
+        fits = [run_summary(os.path.join(f, run_folder(r["label"]))).get("spectrum") or {}
+                for f, _ in folders for r in rows(f + "/compare.csv")]
+        fits = [sp for sp in fits if sp.get("k_min") is not None]
+        if fits:
+            common = (max(sp["k_min"] for sp in fits), min(sp["k_max"] for sp in fits))
     for folder, res in folders:
         for r in rows(folder + "/compare.csv"):
             run = os.path.join(folder, run_folder(r["label"]))
@@ -183,6 +209,9 @@ def eight_by_eight(folders, title, total=False):
             row = [r["label"], f"{res}²", r["status"], f"{ratio:.3f}" if ratio else "–",
                    f"{slope:+.2f}" if slope is not None else "–", fit,
                    f"{mach:.2f}" if mach is not None else "–"]
+            if common:
+                c = spectrum_slope(run, *common)
+                row.insert(6, f"{c:+.2f}" if c is not None else "–")
             if total:
                 e = energy_series(run, "total_energy")
                 row.append(f"{e[-1][0] / e[0][0]:.3f}")
@@ -190,10 +219,13 @@ def eight_by_eight(folders, title, total=False):
     if not body:
         return ""
     names = ", ".join(f"`{f}/compare.csv`" for f, _ in folders)
+    head = ["variant", "resolution", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)",
+            "fit range k"]
+    if common:
+        head.append(f"slope over k = {common[0]:g}–{common[1]:g}")
     return (f"{title} on the 8×8 vortices, Re = ∞, t = 10 ({names}; the exact solution keeps "
             "E(10) = E(0)):\n\n"
-            + table(["variant", "resolution", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)",
-                     "fit range k", "max Mach"] + (["E_tot(10)/E_tot(0)"] if total else []), body))
+            + table(head + ["max Mach"] + (["E_tot(10)/E_tot(0)"] if total else []), body))
 
 
 def les_8x8():
