@@ -1120,7 +1120,8 @@ mod tests {
             };
             View::<D2>::new(&ci, &[]).map(|_| ())
         };
-        // Rows 0–3 valid (one neighbour each), rows 4–7 malformed two ways.
+        // Rows 0–3 valid (one neighbour each); row 4 ends before it starts, row 6 points past
+        // the list (rows 5 and 7 are valid and empty).
         let start = [0, 1, 2, 3, 3, 2, 9, 0];
         let end = [1, 2, 3, 4, 2, 2, 9, 0];
         assert!(view(&start, &end, 0, 4).is_ok());
