@@ -215,6 +215,7 @@ def eight_by_eight(folders, title, total=False):
             if total:
                 e = energy_series(run, "total_energy")
                 row.append(f"{e[-1][0] / e[0][0]:.3f}")
+            row.append(wall_cell(run, r))
             body.append(row)
     if not body:
         return ""
@@ -225,7 +226,7 @@ def eight_by_eight(folders, title, total=False):
         head.append(f"slope over k = {common[0]:g}–{common[1]:g}")
     return (f"{title} on the 8×8 vortices, Re = ∞, t = 10 ({names}; the exact solution keeps "
             "E(10) = E(0)):\n\n"
-            + table(head + ["max Mach"] + (["E_tot(10)/E_tot(0)"] if total else []), body))
+            + table(head + ["max Mach"] + (["E_tot(10)/E_tot(0)"] if total else []) + ["wall s"], body))
 
 
 def les_8x8():
@@ -602,6 +603,15 @@ def scaling():
                  f"{1e7 * stored[0]['bytes_per_particle'] / 1e9:.0f} GB stored (the 32³ default case's "
                  f"{stored[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     text += closure
+    cost = []
+    for run in ("re400-64/sps/sps", "les-8x8-256/msph"):
+        sm = run_summary(run)
+        if sm.get("phase_seconds"):
+            cost.append(f"`{run}` spent {sm['phase_seconds'].get('closure_pre', 0):.0f} s of its "
+                        f"{sm['wall_seconds']:.0f} in `closure_pre`")
+    if closure and cost:
+        text += ("\n\nRuns made before the chunk driver's fix (2026-12-18), from their summaries: "
+                 + " and ".join(cost) + ".")
     q = os.path.join(HERE, "bench/boundary.json")
     if os.path.exists(q):
         d = json.load(open(q))
@@ -728,9 +738,14 @@ def bench_closures():
             row.append("–" if r is None else
                        f'{r0["particle_steps_per_second"] / r["particle_steps_per_second"]:.2f}×')
         body.append(row)
+    key = ("tgv2d 50^2 default case", 2)
+    per_pair = [f"{c} {runs[c][key]['ns_per_pair']['closure']:.2f} ns against the host loop's "
+                f"{runs[c][key]['ns_per_pair']['forces']:.2f}" for c in names if key in runs[c]]
     return ("Cost of the closures (`bench/closure-*.json`: `tsph bench --repeat 3 [--closure c]`, one run, "
             "the bench's plain WCSPH cases, closure defaults; time per step relative to no closure):\n\n"
-            + table(["case", "threads", "none: particle-steps/s"] + names, body))
+            + table(["case", "threads", "none: particle-steps/s"] + names, body)
+            + "\n\nPer listed pair on the 2D default case, 2 threads, the closures' pair stages together "
+            "and the host's force loop in the same run: " + "; ".join(per_pair) + ".")
 
 
 def walls():
