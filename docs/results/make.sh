@@ -218,6 +218,17 @@ step geometry $T sweep cases/tgv3d.toml --set resolution=16,32 --set sph.fuse_de
 fresh kernels
 step kernels $T sweep cases/tgv2d.toml --set sph.kernel=quintic,wendland_c2,wendland_c4,cubic --set sph.h_over_dx=1.0,1.2,1.3,1.5 $NOSNAP --out $R/kernels/2d --force
 step kernels $T sweep cases/tgv3d-re400.toml --set resolution=24 --set sph.kernel=quintic,wendland_c2,cubic,wendland_c4 --set sph.h_over_dx=1.0,1.3 $NOSNAP --out $R/kernels/3d --force
+# Why Wendland C2 loses energy at h = 1.2–1.3Δx in 2D and not at 1.0 or 1.5: one setting changed
+# at a time against the default case (a few minutes; the 100² sweep most of it).
+WC2="cases/tgv2d.toml --set sph.kernel=wendland_c2 --set sph.h_over_dx=1.0,1.2,1.3,1.5 $NOSNAP"
+step kernels $T sweep $WC2 --set sph.shifting=0,0.5,1.0,2.0 --out $R/kernels/wc2/shifting --force
+step kernels $T sweep $WC2 --set sph.delta_sph=0,0.05,0.2 --out $R/kernels/wc2/delta_sph --force
+step kernels $T sweep $WC2 --set time.cfl=0.1 --out $R/kernels/wc2/cfl --force
+step kernels $T sweep $WC2 --set resolution=100 --out $R/kernels/wc2/resolution --force
+step kernels $T sweep $WC2 --set flow.perturbation=0.45 --set flow.relax=300 --out $R/kernels/wc2/glass --force
+step kernels $T sweep $WC2 --set sph.c0=20 --out $R/kernels/wc2/c0 --force
+step kernels $T sweep $WC2 --set eos.background_pressure=1.0 --out $R/kernels/wc2/background_pressure --force
+step kernels $T sweep $WC2 --set sph.density=summation --out $R/kernels/wc2/summation --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
 if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/scaling-*.* $R/bench/boundary.json; fi
 bench() {

@@ -680,6 +680,42 @@ def kernels():
     return "\n\n".join(out)
 
 
+def final_row(run_dir):
+    """The last row of a run's energy.csv."""
+    p = os.path.join(HERE, run_dir, "energy.csv")
+    if not os.path.exists(p):
+        return None
+    with open(p, newline="") as f:
+        rs = list(csv.DictReader(f))
+    return rs[-1] if rs else None
+
+
+def kernels_wc2():
+    """Wendland C2 against h/Δx with one setting changed at a time (`kernels/wc2/*`: tsph sweep)."""
+    body, hs = [], ["1.0", "1.2", "1.3", "1.5"]
+    for what in ("shifting", "delta_sph", "cfl", "resolution", "glass", "c0", "background_pressure",
+                 "summation"):
+        rs = rows(f"kernels/wc2/{what}/sweep.csv")
+        if not rs:
+            return ""
+        by = {}
+        for idx, r in enumerate(rs):
+            kv = label_keys(r)
+            h = kv.pop("sph.h_over_dx")
+            for k in ("sph.kernel", "output.snapshots"):
+                kv.pop(k, None)
+            last = final_row(f"kernels/wc2/{what}/run{idx:03d}")
+            e0 = 0.25  # kinetic_energy at t = 0 for U = 1 (the case's normalisation)
+            ce = float(last["compressional_energy"]) / e0 if last else None
+            cell = f'{pct(num(r, "error_kinetic_energy"))} ({pct(ce, False)})' if r["status"] == "complete" else r["status"]
+            by.setdefault(" ".join(f"{k}={v}" for k, v in kv.items()), {})[h] = cell
+        body += [[v] + [c.get(h, "–") for h in hs] for v, c in by.items()]
+    return ("Wendland C2 on the default 2D case (Re 100, 50², t = 2), one setting changed at a time "
+            "(`kernels/wc2/*/sweep.csv`): E(2)/E_exact − 1, and in brackets the EOS (compressional) "
+            "energy at t = 2 over E(0) (from each run's energy.csv)\n\n" + table(
+                ["setting"] + [f"h = {h}Δx" for h in hs], body))
+
+
 def fusion():
     """The derived fields fused into the geometry pass or not (same bits): sets `fuse_derived = auto`."""
     body = []
@@ -1051,6 +1087,7 @@ def block():
         geometry(),
         fusion(),
         kernels(),
+        kernels_wc2(),
         bench_closures(),
     ]
     return "\n\n".join(p for p in parts if p) + "\n"
