@@ -49,6 +49,7 @@
 //! | `shifting`        | 1.0         | -    | ζ, factor on Sun et al.'s δu (0: no shifting, no ALE terms) |
 //! | `tensile_control` | true        | -    | p_j − p_i for p_i < 0                                    |
 //! | `gradient`        | "corrected" | -    | ∇u (and so ∇ρ) operator: "corrected" or "plain"          |
+//! | `dt_diffusion`    | 0.125       | -    | C of the density-diffusion time-step bound C h²/ν_δ (0: none) |
 //!
 //! ```toml
 //! [sph]
@@ -81,6 +82,8 @@ pub struct Params {
     pub tensile_control: bool,
     /// "corrected" or "plain".
     pub gradient: String,
+    /// C of the time-step bound `dt ≤ C h²/ν_δ,max` (0: no bound).
+    pub dt_diffusion: f64,
 }
 
 impl Default for Params {
@@ -92,6 +95,7 @@ impl Default for Params {
             shifting: 1.0,
             tensile_control: true,
             gradient: "corrected".into(),
+            dt_diffusion: 0.125,
         }
     }
 }
@@ -110,7 +114,7 @@ pub struct DeltaLes {
     rho0: f64,
     k: f64,
     eta2: f64,
-    h2: f64,
+    dt_h2: f64,
     tensile: bool,
     gradient: Gradient,
 }
@@ -211,6 +215,11 @@ impl Closure for DeltaLes {
                 "-",
                 "velocity (and density) gradient: \"corrected\" or \"plain\"",
             ),
+            ParamDoc::new(
+                "dt_diffusion",
+                "-",
+                "C of the density-diffusion time-step bound C h^2/nu_delta (0: none)",
+            ),
         ]
     }
 
@@ -220,6 +229,7 @@ impl Closure for DeltaLes {
             ("c_delta", p.c_delta),
             ("ell_dx", p.ell_dx),
             ("shifting", p.shifting),
+            ("dt_diffusion", p.dt_diffusion),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{k} must be finite and >= 0, got {v}"));
@@ -252,7 +262,7 @@ impl Closure for DeltaLes {
             rho0: scene.rho0,
             k: 2.0 * (scene.dim as f64 + 2.0),
             eta2: 0.01 * scene.h * scene.h,
-            h2: scene.h * scene.h,
+            dt_h2: p.dt_diffusion * scene.h * scene.h,
             tensile: p.tensile_control,
             gradient,
         })
@@ -326,13 +336,14 @@ impl Closure for DeltaLes {
         }
     }
 
-    /// Diffusive bound of the density diffusivity, `0.125 h²/ν_δ` (the viscous one, with
-    /// ν + ν_t,max, the host applies from the reported ν_t).
+    /// Diffusive bound of the density diffusivity, `C h²/ν_δ` with C = `dt_diffusion` (0.125,
+    /// the viscous bound's factor; the viscous one, with ν + ν_t,max, the host applies from the
+    /// reported ν_t).
     #[inline(always)]
     fn dt_max<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
         let nd = i.field(NU_D);
-        if nd > 0.0 {
-            0.125 * self.h2 / nd
+        if nd > 0.0 && self.dt_h2 > 0.0 {
+            self.dt_h2 / nd
         } else {
             f64::INFINITY
         }

@@ -106,3 +106,30 @@ fn bad_parameters_and_summation_density_are_errors() {
         .unwrap();
     assert!(e.contains("continuity"), "{e}");
 }
+
+/// The density-diffusion bound is `dt_diffusion · h²/ν_δ,max` (0.125 by default) and none with
+/// `dt_diffusion = 0`; a negative factor is refused. Catches a bound that ignores the parameter,
+/// takes the mean of ν_δ instead of its maximum, or reads ν_t.
+#[test]
+fn diffusion_time_step_bound_follows_its_factor() {
+    let sc: Scene = serde_json::from_str(&cf::scene_json::<D2>(12)).unwrap();
+    let mut c = cloud::<D2>(12);
+    let n = c.id.len();
+    c.nu_t = vec![100.0; n];
+    c.fields = vec![vec![0.0; 2 * n], vec![0.0; n], vec![1.0; n]];
+    c.fields[NU_D][3] = 2.0;
+    c.fields[NU_D][5] = 0.5;
+    for (p, f) in [("", 0.125), ("dt_diffusion = 0.5", 0.5)] {
+        let dt = run_phase(&obj::<D2>(p, 12), &c, phase::DT).unwrap().dt;
+        let want = f * sc.h * sc.h / 2.0;
+        assert!((dt - want).abs() <= 1e-14 * want, "{p:?}: {dt} vs {want}");
+    }
+    let dt = run_phase(&obj::<D2>("dt_diffusion = 0.0", 12), &c, phase::DT)
+        .unwrap()
+        .dt;
+    assert_eq!(dt, f64::INFINITY);
+    let e = tsph_sdk::create::<DeltaLes>("dt_diffusion = -1.0", &cf::scene_json::<D2>(12))
+        .err()
+        .unwrap();
+    assert!(e.contains("dt_diffusion"), "{e}");
+}
