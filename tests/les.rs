@@ -83,3 +83,31 @@ fn sps_on_the_3d_taylor_green_vortex_at_re_400() {
         "sps peak error {peak} not below plain SPH's {none_peak}"
     );
 }
+
+/// δ-LES-SPH's density diffusivity ν_δ = (C_δ/C_S)² ν_t is 2500 ν_t, so its own time-step bound
+/// `dt_diffusion · h²/ν_δ` sets the step. The host's density update (a predictor with the last
+/// evaluation's rate, then the trapezoid: `scheme/wcsph.rs`) is stable for a decaying mode of
+/// rate λ while dt λ ≤ 1, and the operator's fastest mode on a 2D lattice (the checkerboard,
+/// quintic at h = Δx) has λ = 3.84 ν_δ/h²: the limit is dt ≤ 0.26 h²/ν_δ, twice the default
+/// 0.125. On the 8×8 field at 32² to t = 0.1: factor 0.2 completes, 0.4 blows up (measured at
+/// 64²: 0.5 and no bound blow up within 12 steps, 0.25 completes). Catches: a bound that does not
+/// bound (the factor ignored, ν_t read instead of ν_δ), an integrator change that moves the limit.
+#[test]
+fn delta_les_density_diffusion_step_is_bounded_where_the_update_is_stable() {
+    let d = tmp("les-delta-dt");
+    let case = root().join("cases/tgv2d-8x8.toml");
+    let run = |c: &str| {
+        let sets = [
+            "output.snapshots=false",
+            "resolution=32",
+            "t_end=0.1",
+            "closure.name=delta_les",
+            c,
+        ];
+        run_case(&case, &d.join(c.replace(['.', '='], "_")), &sets, None)
+    };
+    let ok = run("closure.params.dt_diffusion=0.2").unwrap();
+    assert_eq!(ok["status"], "complete");
+    let e = run("closure.params.dt_diffusion=0.4").err().unwrap();
+    assert!(e.contains("unstable"), "{e}");
+}

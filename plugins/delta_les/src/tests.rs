@@ -133,3 +133,50 @@ fn diffusion_time_step_bound_follows_its_factor() {
         .unwrap();
     assert!(e.contains("dt_diffusion"), "{e}");
 }
+
+/// The fastest density mode of the diffusion term, the lattice checkerboard, decays at a rate
+/// λ = −(dρ/dt)/δρ through the closure's own pair term; the host's density update is stable
+/// while dt λ ≤ 1 (`tests/les.rs`), so the default bound 0.125 h²/ν_δ must lie below 1/λ.
+/// With the kit's kernel (Wendland C2, h = 1.3Δx) 1/λ = 0.159 h²/ν_δ: the default is inside by
+/// 27 % only (with the quintic at h = Δx the limit is 0.26, `tests/les.rs`). Catches: a
+/// diffusion term stronger than its ν_δ (a doubled ψ, a ν_δ summed instead of its harmonic
+/// mean), a default bound past the limit.
+#[test]
+fn default_diffusion_step_is_inside_the_stability_limit() {
+    let n_side = 16;
+    let (mut c, interior) = cf::linear_field::<D2>(n_side, <D2 as Dim>::M::ZERO_M, false);
+    let n = c.id.len();
+    let eps = 1e-7;
+    let sign = |i: usize| {
+        if (i % n_side + i / n_side) % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        }
+    };
+    c.rho = (0..n).map(|i| 1.0 + eps * sign(i)).collect();
+    c.grad_rho = vec![<D2 as Dim>::V::ZERO; n];
+    c.nu_t = vec![0.0; n];
+    let nu_d = 1e-3;
+    c.fields = vec![vec![0.0; 2 * n], vec![nu_d; n], vec![0.0; n]];
+    c.info.stage = 1;
+    let o = obj::<D2>("shifting = 0.0\ntensile_control = false", n_side);
+    let out = run_phase(&o, &c, phase::PAIR).unwrap();
+    let h = 1.3 / n_side as f64;
+    let limits: Vec<f64> = interior
+        .iter()
+        .map(|&i| {
+            let lam = -out.drho[i] / (eps * sign(i));
+            1.0 / (lam * h * h / nu_d)
+        })
+        .collect();
+    let (lo, hi) = limits
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(
+        hi - lo < 1e-3 * lo,
+        "not one rate on the lattice: {lo}..{hi}"
+    );
+    assert!((lo - 0.159).abs() < 0.002, "limit {lo} h²/ν_δ");
+    assert!(0.125 < lo, "the default bound is past the limit {lo}");
+}
