@@ -565,3 +565,80 @@ fn collect_tabulates_finished_runs_with_their_own_figures() {
         "{err}"
     );
 }
+
+/// `tsph slope` refits a finished run's last spectrum over a given band: over the run's own band
+/// it gives the run's own slope to the bit (the same fit); on a spectrum file replaced by
+/// E(k) = 5 k⁻³ it gives −3 to round-off over any band; a band with one wavenumber has no slope,
+/// and a reversed band or a folder without a spectrum is an error naming it.
+#[test]
+fn slope_refits_a_run_spectrum_over_a_given_band() {
+    let dir = tmp("slope");
+    let run = dir.join("run");
+    let o = tsph_run(
+        &[
+            "run",
+            "cases/tgv2d-8x8.toml",
+            "--set",
+            "resolution=32",
+            "--set",
+            "t_end=0.05",
+            "--set",
+            "spectrum.times=[0.05]",
+            "--set",
+            "output.snapshots=false",
+            "--force",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let sp = &s["spectrum"];
+    let (k0, k1) = (sp["k_min"].as_u64().unwrap(), sp["k_max"].as_u64().unwrap());
+    let own = sp["slope"].as_f64().unwrap();
+    let csv = dir.join("slopes.csv");
+    let slope = |k: &str| -> Result<Vec<String>, String> {
+        let arg = format!("{}=the run", run.display());
+        let o = tsph_cmd(
+            &["slope", &arg, "--k", k, "--out", csv.to_str().unwrap()],
+            &[],
+        );
+        if !o.status.success() {
+            return Err(String::from_utf8_lossy(&o.stderr).into_owned());
+        }
+        let text = std::fs::read_to_string(&csv).unwrap();
+        Ok(csv_record(text.lines().nth(1).unwrap()))
+    };
+    let row = slope(&format!("{k0}-{k1}")).unwrap();
+    assert_eq!(row[0], "the run");
+    assert_eq!(row[4].parse::<f64>().unwrap(), own, "{row:?}");
+    assert_eq!(row[7].parse::<f64>().unwrap(), own, "{row:?}");
+    let file = run.join(sp["file"].as_str().unwrap());
+    let mut synthetic = String::from("k,energy\n0,0\n");
+    for k in 1..=16 {
+        synthetic += &format!("{k},{:e}\n", 5.0 * (k as f64).powi(-3));
+    }
+    std::fs::write(&file, synthetic).unwrap();
+    for band in ["1-16", "3-9"] {
+        let m = slope(band).unwrap()[4].parse::<f64>().unwrap();
+        assert!((m + 3.0).abs() < 1e-12, "{band}: {m}");
+    }
+    assert_eq!(slope("20-30").unwrap()[4], "", "no points, no slope");
+    let e = slope("9-3").err().unwrap();
+    assert!(e.contains("--k"), "{e}");
+    let e = tsph_cmd(
+        &[
+            "slope",
+            dir.to_str().unwrap(),
+            "--k",
+            "3-9",
+            "--out",
+            csv.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success() && err.contains("slope"), "{err}");
+}

@@ -109,6 +109,12 @@ step les-8x8-128 $T compare cases/tgv2d-8x8.toml --set resolution=128 --closure 
 # and the table written with `tsph collect` (the msph-glass precedent above).
 fresh les-8x8-256
 step les-8x8-256 $T compare cases/tgv2d-8x8.toml --set resolution=256 --closure msph --set checkpoint.every_minutes=10 $NOSNAP --out $R/les-8x8-256 --force
+# Every 8×8 run of the LES table refitted over the 64² runs' band, k = 7–16 (tsph fits k up to
+# N/4, so the runs' own slopes cover different bands): the table's common-band column.
+RUNS8=""
+for r in les/tgv2d-8x8/none les/tgv2d-8x8/msph les/tgv2d-8x8/sps les/tgv2d-8x8/delta_les les-8x8-128/none/none \
+         les-8x8-128/rest/sps les-8x8-128/rest/delta_les les-8x8-128/msph les-8x8-256/msph; do RUNS8="$RUNS8 $R/$r=$r"; done
+step les-8x8-256 $T slope $RUNS8 --k 7-16 --out $R/les-8x8-256/slopes-k7-16.csv
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

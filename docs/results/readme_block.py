@@ -167,36 +167,19 @@ def les_200(re="1e5", parts=("les-200", "les-200/others")):
                 body))
 
 
-def spectrum_slope(run, k_lo, k_hi):
-    """Least-squares slope of log E(k) against log k over k_lo ≤ k ≤ k_hi from a run's
-    spectrum file (the fit tsph makes over its own range, here over a range given)."""
-    sp = run_summary(run).get("spectrum") or {}
-    path = os.path.join(HERE, run, sp.get("file", ""))
-    if not sp.get("file") or not os.path.exists(path):
-        return None
-    with open(path) as f:
-        pts = [(math.log(float(r["k"])), math.log(float(r["energy"])))
-               for r in csv.DictReader(x for x in f if not x.startswith("#"))
-               if k_lo <= float(r["k"]) <= k_hi and float(r["energy"]) > 0]
-    if len(pts) < 2:
-        return None
-    mx, my = sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts)
-    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+def refits(path):
+    """`tsph slope`'s CSV: run folder (its label) → (k_min, k_max, slope)."""
+    return {r["label"]: (int(r["k_min"]), int(r["k_max"]), num(r, "slope")) for r in rows(path) or []}
 
 
-def eight_by_eight(folders, title, total=False):
+def eight_by_eight(folders, title, total=False, slopes=None):
     """`total`: add E_tot(10)/E_tot(0), kinetic + EOS + model energy, the inviscid invariant.
-    With several resolutions, also each slope over the coarsest run's fit range (tsph fits
-    k up to N/4, so the runs' own slopes are over different wavenumbers)."""
+    `slopes`: a `tsph slope` CSV refitting the runs over one band, as a column (tsph fits k up
+    to N/4, so runs at different resolutions have their own slopes over different wavenumbers)."""
     body = []
     folders = [(f, res) for f, res in folders if rows(f + "/compare.csv")]
-    common = None
-    if len({res for _, res in folders}) > 1:
-        fits = [run_summary(os.path.join(f, run_folder(r["label"]))).get("spectrum") or {}
-                for f, _ in folders for r in rows(f + "/compare.csv")]
-        fits = [sp for sp in fits if sp.get("k_min") is not None]
-        if fits:
-            common = (max(sp["k_min"] for sp in fits), min(sp["k_max"] for sp in fits))
+    refit = refits(slopes) if slopes else {}
+    common = next(iter({v[:2] for v in refit.values()}), None)
     for folder, res in folders:
         for r in rows(folder + "/compare.csv"):
             run = os.path.join(folder, run_folder(r["label"]))
@@ -210,7 +193,7 @@ def eight_by_eight(folders, title, total=False):
                    f"{slope:+.2f}" if slope is not None else "–", fit,
                    f"{mach:.2f}" if mach is not None else "–"]
             if common:
-                c = spectrum_slope(run, *common)
+                c = refit.get(run, (None, None, None))[2]
                 row.insert(6, f"{c:+.2f}" if c is not None else "–")
             if total:
                 e = energy_series(run, "total_energy")
@@ -219,7 +202,7 @@ def eight_by_eight(folders, title, total=False):
             body.append(row)
     if not body:
         return ""
-    names = ", ".join(f"`{f}/compare.csv`" for f, _ in folders)
+    names = ", ".join(f"`{f}/compare.csv`" for f, _ in folders) + (f", `{slopes}`" if common else "")
     head = ["variant", "resolution", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)",
             "fit range k"]
     if common:
@@ -232,7 +215,7 @@ def eight_by_eight(folders, title, total=False):
 def les_8x8():
     return eight_by_eight([("les/tgv2d-8x8", 64), ("les-8x8-128/none", 128), ("les-8x8-128/rest", 128),
                            ("les-8x8-128", 128), ("les-8x8-256", 256)],
-                          "LES closures")
+                          "LES closures", slopes="les-8x8-256/slopes-k7-16.csv")
 
 
 def wall_cell(run_dir, r):

@@ -114,6 +114,19 @@ enum Cmd {
         #[arg(long, default_value_t = 0.1)]
         tolerance: f64,
     },
+    /// Refit the last spectrum of finished run folders over one wavenumber band (to compare runs
+    /// whose own fits, k up to N/4, cover different bands).
+    Slope {
+        /// Run folder, optionally `=LABEL` (default label: the folder's name); repeat.
+        #[arg(required = true, value_name = "RUN[=LABEL]")]
+        runs: Vec<String>,
+        /// The band, `K_MIN-K_MAX` (integer wavenumbers, both included).
+        #[arg(long, value_name = "K_MIN-K_MAX", value_parser = parse_band)]
+        k: (usize, usize),
+        /// CSV to write (label, t, band, slope, and the run's own band and slope).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Run the product of listed values (`--set resolution=25,50,100`) and tabulate error against cost.
     Sweep {
         /// Case file (its `[sweep] set = [...]` lists are included).
@@ -220,6 +233,18 @@ fn main() -> ExitCode {
                 "compare.md",
             )
         }
+        Cmd::Slope { runs, k, out } => match tsph::report::collect::refit_slopes(&runs, k, &out) {
+            Ok(rows) => {
+                for (label, slope) in rows {
+                    let s =
+                        slope.map_or("- (fewer than two points)".into(), |x| format!("{x:+.4}"));
+                    println!("{label}: slope {s} over k = {}-{}", k.0, k.1);
+                }
+                eprintln!("tsph: slopes in {}", out.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(&e, 1),
+        },
         Cmd::Sweep {
             case,
             closures,
@@ -495,6 +520,16 @@ fn print_roofline(v: &serde_json::Value) {
             );
         }
     }
+}
+
+/// `K_MIN-K_MAX` of `tsph slope --k`.
+fn parse_band(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("expected K_MIN-K_MAX (e.g. 7-16), got `{s}`");
+    let (a, b) = s.split_once('-').ok_or_else(bad)?;
+    Ok((
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 fn report(

@@ -99,3 +99,80 @@ pub fn collect(runs: &[String], out: &Path, batch: &Batch) -> Result<Vec<Row>, S
     plots(out, &rows, dim, reference_of(&summaries));
     Ok(rows)
 }
+
+/// The last spectrum of a finished run folder, `E[k]` for k = 0, 1, … (its file's `k,energy`
+/// rows; lines starting with `#` skipped), and the summary's entry for it.
+fn last_spectrum(dir: &Path) -> Result<(Vec<f64>, crate::io::summary::SpectrumEntry), String> {
+    let s = Summary::read(&dir.join("summary.json"))
+        .map_err(|e| format!("{e} ({} is not a finished tsph run folder)", dir.display()))?;
+    let sp = s
+        .spectrum
+        .ok_or_else(|| format!("{} wrote no spectrum", dir.display()))?;
+    let path = dir.join(&sp.file);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut e = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        let mut cols = line.split(',');
+        let (k, v) = (cols.next(), cols.next());
+        let parsed = k
+            .and_then(|k| k.trim().parse::<usize>().ok())
+            .zip(v.and_then(|v| v.trim().parse::<f64>().ok()));
+        match parsed {
+            Some((k, v)) if k == e.len() => e.push(v),
+            _ => {
+                return Err(format!(
+                    "{}:{}: not a `k,energy` row",
+                    path.display(),
+                    n + 1
+                ))
+            }
+        }
+    }
+    Ok((e, sp))
+}
+
+/// `tsph slope`: each run's last spectrum refitted over `k_min ≤ k ≤ k_max` (runs at different
+/// resolutions fit different bands by default, k up to N/4, so their own slopes do not compare),
+/// written to `out` as CSV: `label,t,k_min,k_max,slope,own_k_min,own_k_max,own_slope`.
+/// Returns the refitted slopes (`None` with fewer than two points in the band).
+pub fn refit_slopes(
+    runs: &[String],
+    band: (usize, usize),
+    out: &Path,
+) -> Result<Vec<(String, Option<f64>)>, String> {
+    if runs.is_empty() {
+        return Err("no run folders given".into());
+    }
+    if band.0 < 1 || band.1 <= band.0 {
+        return Err(format!(
+            "--k must be K_MIN-K_MAX with 1 <= K_MIN < K_MAX, got {}-{}",
+            band.0, band.1
+        ));
+    }
+    let fmt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
+    let mut csv = String::from("label,t,k_min,k_max,slope,own_k_min,own_k_max,own_slope\n");
+    let mut res = Vec::new();
+    for arg in runs {
+        let (dir, label) = parse_run(arg);
+        let (e, sp) = last_spectrum(&dir)?;
+        let slope = crate::analysis::spectrum::slope(&e, band.0, band.1);
+        csv += &format!(
+            "{label},{:e},{},{},{},{},{},{}\n",
+            sp.t,
+            band.0,
+            band.1,
+            fmt(slope),
+            sp.k_min,
+            sp.k_max,
+            fmt(sp.slope)
+        );
+        res.push((label, slope));
+    }
+    crate::io::write_atomic(out, csv.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    Ok(res)
+}
