@@ -6,7 +6,7 @@
 #                                          # machine: the 64³ and 256² steps take hours each)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -115,6 +115,11 @@ RUNS8=""
 for r in les/tgv2d-8x8/none les/tgv2d-8x8/msph les/tgv2d-8x8/sps les/tgv2d-8x8/delta_les les-8x8-128/none/none \
          les-8x8-128/rest/sps les-8x8-128/rest/delta_les les-8x8-128/msph les-8x8-256/msph; do RUNS8="$RUNS8 $R/$r=$r"; done
 step les-8x8-256 $T slope $RUNS8 --k 7-16 --out $R/les-8x8-256/slopes-k7-16.csv
+# δ-LES-SPH's own time-step bound dt ≤ C h²/ν_δ (ν_δ = 2500 ν_t sets its step): C against the
+# stability limit of the host's density update, ≈ 0.26 for the quintic at h = Δx (tests/les.rs);
+# about 40 min.
+fresh les-dt-8x8
+step les-dt-8x8 $T compare cases/tgv2d-8x8.toml --closure delta_les:dt_diffusion=0.0625 --closure delta_les --closure delta_les:dt_diffusion=0.18 --closure delta_les:dt_diffusion=0.25 --closure delta_les:dt_diffusion=0.5 --closure delta_les:dt_diffusion=0 $NOSNAP --out $R/les-dt-8x8 --force
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

@@ -218,6 +218,26 @@ def les_8x8():
                           "LES closures", slopes="les-8x8-256/slopes-k7-16.csv")
 
 
+def les_dt():
+    """δ-LES-SPH's density-diffusion step bound `dt_diffusion` (`les-dt-8x8`: tsph compare)."""
+    rs = rows("les-dt-8x8/compare.csv")
+    if not rs:
+        return ""
+    body = []
+    for r in rs:
+        run = os.path.join("les-dt-8x8", run_folder(r["label"]))
+        ratio = energy_ratio(run) if r["status"] == "complete" else None
+        slope = num(r, "spectrum_slope")
+        kv = dict(x.split("=", 1) for x in r["label"].split(":")[1:])
+        body.append([kv.get("dt_diffusion", "0.125 (default)"), r["status"], f'{num(r, "steps"):.0f}',
+                     f"{ratio:.3f}" if ratio else "–", f"{slope:+.2f}" if slope is not None else "–",
+                     wall_cell(run, r)])
+    return ("δ-LES-SPH's density-diffusion step bound dt ≤ C h²/ν_δ (`closure.params.dt_diffusion`, "
+            "C = 0: no bound) on the 8×8 vortices at 64², Re = ∞, t = 10 (`les-dt-8x8/compare.csv`; "
+            "slope over k = 7–16):\n\n" + table(
+                ["C", "status", "steps", "E(10)/E(0)", "spectrum slope", "wall s"], body))
+
+
 def wall_cell(run_dir, r):
     """A run's wall seconds; for one completed from a checkpoint (`summary-interrupted.json`
     beside its summary, the part before the stop), both parts, `before + restart`; `? + restart`
@@ -1046,6 +1066,7 @@ def block():
         les_200(),
         les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others", "les-200/re1e4-rest")),
         les_8x8(),
+        les_dt(),
         les_3d(),
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH"),
