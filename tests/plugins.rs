@@ -569,7 +569,7 @@ fn collect_tabulates_finished_runs_with_their_own_figures() {
 /// `tsph slope` refits a finished run's last spectrum over a given band: over the run's own band
 /// it gives the run's own slope to the bit (the same fit); on a spectrum file replaced by
 /// E(k) = 5 k⁻³ it gives −3 to round-off over any band; a band with one wavenumber has no slope,
-/// and a reversed band or a folder without a spectrum is an error naming it.
+/// and a reversed band or a folder that is not a run is an error naming it.
 #[test]
 fn slope_refits_a_run_spectrum_over_a_given_band() {
     let dir = tmp("slope");

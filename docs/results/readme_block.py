@@ -234,7 +234,7 @@ def les_dt():
                      wall_cell(run, r)])
     return ("δ-LES-SPH's density-diffusion step bound dt ≤ C h²/ν_δ (`closure.params.dt_diffusion`, "
             "C = 0: no bound) on the 8×8 vortices at 64², Re = ∞, t = 10 (`les-dt-8x8/compare.csv`; "
-            "slope over k = 7–16):\n\n" + table(
+            "slope over k = 7–16; wall s beside a background run):\n\n" + table(
                 ["C", "status", "steps", "E(10)/E(0)", "spectrum slope", "wall s"], body))
 
 
@@ -683,16 +683,6 @@ def kernels():
     return "\n\n".join(out)
 
 
-def final_row(run_dir):
-    """The last row of a run's energy.csv."""
-    p = os.path.join(HERE, run_dir, "energy.csv")
-    if not os.path.exists(p):
-        return None
-    with open(p, newline="") as f:
-        rs = list(csv.DictReader(f))
-    return rs[-1] if rs else None
-
-
 def kernels_wc2():
     """Wendland C2 against h/Δx with one setting changed at a time (`kernels/wc2/*`: tsph sweep)."""
     body, hs = [], ["1.0", "1.2", "1.3", "1.5"]
@@ -707,9 +697,8 @@ def kernels_wc2():
             h = kv.pop("sph.h_over_dx")
             for k in ("sph.kernel", "output.snapshots"):
                 kv.pop(k, None)
-            last = final_row(f"kernels/wc2/{what}/run{idx:03d}")
-            e0 = 0.25  # kinetic_energy at t = 0 for U = 1 (the case's normalisation)
-            ce = float(last["compressional_energy"]) / e0 if last else None
+            es = energy_series(f"kernels/wc2/{what}/run{idx:03d}", "kinetic_energy", "compressional_energy")
+            ce = es[-1][1] / es[0][0] if es else None
             cell = f'{pct(num(r, "error_kinetic_energy"))} ({pct(ce, False)})' if r["status"] == "complete" else r["status"]
             by.setdefault(" ".join(f"{k}={v}" for k, v in kv.items()), {})[h] = cell
         body += [[v] + [c.get(h, "–") for h in hs] for v, c in by.items()]
