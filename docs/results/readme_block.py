@@ -740,14 +740,18 @@ def peer():
     body = []
     for r in d["rows"]:
         ratio = f'{r["tsph_speed_ratio"]:.1f}×' if "tsph_speed_ratio" in r else "–"
+        rounds = r.get("seconds_rounds", [r["seconds"]])
         body.append([r["code"], r["scheme"], str(r["threads"]), str(r["steps"]), f'{r["seconds"]:.1f}',
-                     sci(r["particle_steps_per_second"]), ratio, pct(r["kinetic_energy_error"]),
-                     pct(r["decay_rate_error"])])
+                     f"{rounds[0]:.1f}–{rounds[-1]:.1f}", sci(r["particle_steps_per_second"]), ratio,
+                     pct(r["kinetic_energy_error"]), pct(r["decay_rate_error"])])
+    n = d.get("rounds", 1)
+    how = (f"{n} rounds, each running every scheme and then tsph, each code's median wall time"
+           if n > 1 else "one run each")
     return (f"tsph beside PySPH 1.0b2 on the same 2D Taylor–Green case, run in one go by "
             f"`benchmarks/pysph/run.sh` (`peer/peer.json`; {d['case']}; {d['machine']['cpu']}, "
-            f"{d['machine']['logical_cpus']} logical CPUs):\n\n" + table(
-                ["code", "scheme", "threads", "steps", "wall s", "particle-steps/s", "tsph ÷ this",
-                 "E(t_f) error", "decay-rate error"], body))
+            f"{d['machine']['logical_cpus']} logical CPUs; {how}):\n\n" + table(
+                ["code", "scheme", "threads", "steps", "wall s", "fastest–slowest s", "particle-steps/s",
+                 "tsph ÷ this", "E(t_f) error", "decay-rate error"], body))
 
 
 def bench_closures():

@@ -1,7 +1,8 @@
 //! What the plugin boundary costs (issue 13: a plugin closure ≤ 1.05× the same closure linked
 //! in-process): `eddy_viscosity` loaded from its `.so` against the same crate linked into this
-//! binary (`RunOptions::linked`), on `cases/tgv2d-eddy.toml` (50², t = 0.5), alternating the
-//! two, median of `REPEAT` (default 5) each. The closure's own phase time (`closure_pre` +
+//! binary (`RunOptions::linked`), on `cases/tgv2d-eddy.toml` (50², t = 2), alternating the
+//! two and which goes first (ABBA, so that a warm-up or a clock change does not fall on one
+//! side), median of `REPEAT` (default 6) each. The closure's own phase time (`closure_pre` +
 //! `closure_post`) is the figure that isolates the boundary; the whole run's wall time is
 //! printed beside it. Writes `docs/results/bench/boundary.json`.
 //!
@@ -9,10 +10,13 @@
 
 use std::path::{Path, PathBuf};
 
+/// Long enough (about 4 s a run here) that the closure's phases are not a few milliseconds.
+const T_END: f64 = 2.0;
+
 fn run(root: &Path, out: &Path, linked: bool) -> (f64, f64) {
     let opts = tsph::RunOptions {
         out: out.to_path_buf(),
-        sets: vec!["t_end=0.5".into(), "output.snapshots=false".into()],
+        sets: vec![format!("t_end={T_END}"), "output.snapshots=false".into()],
         plugin_dirs: vec![root.join("target/release")],
         force: true,
         progress: false,
@@ -38,17 +42,22 @@ fn main() {
     let repeat: usize = std::env::var("REPEAT")
         .ok()
         .and_then(|r| r.parse().ok())
-        .unwrap_or(5);
+        .unwrap_or(6);
     let out = std::env::temp_dir().join("tsph-bench-boundary");
     let (mut plugin, mut linked) = (Vec::new(), Vec::new());
-    for _ in 0..repeat {
-        plugin.push(run(&root, &out.join("plugin"), false));
-        linked.push(run(&root, &out.join("linked"), true));
+    for r in 0..repeat {
+        if r % 2 == 0 {
+            plugin.push(run(&root, &out.join("plugin"), false));
+            linked.push(run(&root, &out.join("linked"), true));
+        } else {
+            linked.push(run(&root, &out.join("linked"), true));
+            plugin.push(run(&root, &out.join("plugin"), false));
+        }
     }
     let phase = |v: &[(f64, f64)]| median(v.iter().map(|x| x.0).collect());
     let wall = |v: &[(f64, f64)]| median(v.iter().map(|x| x.1).collect());
     let (pp, lp, pw, lw) = (phase(&plugin), phase(&linked), wall(&plugin), wall(&linked));
-    println!("eddy_viscosity on tgv2d-eddy 50², t = 0.5, median of {repeat}:");
+    println!("eddy_viscosity on tgv2d-eddy 50², t = {T_END}, median of {repeat}:");
     println!(
         "  closure phases: plugin {pp:.4} s, linked {lp:.4} s, ratio {:.3}",
         pp / lp
@@ -59,7 +68,7 @@ fn main() {
     );
     let doc = serde_json::json!({
         "machine": tsph::bench::machine(),
-        "case": "cases/tgv2d-eddy.toml, t_end 0.5",
+        "case": format!("cases/tgv2d-eddy.toml, t_end {T_END}"),
         "repeat": repeat,
         "closure_phase_seconds": {"plugin": pp, "linked": lp, "ratio": pp / lp},
         "wall_seconds": {"plugin": pw, "linked": lw, "ratio": pw / lw},
