@@ -619,3 +619,29 @@ fn compare_and_collect_draw_the_profiles_of_every_channel_run() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(table.join("profiles.png").exists());
 }
+
+/// δ-LES-SPH between walls: laminar start-up Poiseuille flow at 20 across, t = 0.25, against
+/// the series solution. The plugin's default viscous operator, the paper's Monaghan–Cleary–
+/// Gingold form, is 17 % weak with the quintic at h = Δx (tests/terms.rs), and here the flow
+/// is set by viscosity: measured velocity L2 0.107 (0.0048 for the host alone, Morris form).
+/// `viscosity = "morris"` brings it to 0.0076. Asserted: the Morris option within 1.5 % and
+/// within 2× the host's own error, and the MCG default at least 5 % off (so a change of that
+/// default, or a Morris option that still takes the MCG path, shows here).
+#[test]
+fn delta_les_between_walls_needs_the_morris_operator_at_h_dx() {
+    let host = err(
+        &run("poiseuille2d.toml", "dles-none", &["t_end=0.25"]),
+        "velocity_l2",
+    );
+    let les = |tag: &str, visc: &str| {
+        let v = format!("closure.params.viscosity=\"{visc}\"");
+        let sets = ["t_end=0.25", "closure.name=\"delta_les\"", v.as_str()];
+        err(&run("poiseuille2d.toml", tag, &sets), "velocity_l2")
+    };
+    let (mcg, morris) = (les("dles-mcg", "mcg"), les("dles-morris", "morris"));
+    assert!(
+        morris < 0.015 && morris < 2.0 * host,
+        "morris {morris} host {host}"
+    );
+    assert!(mcg > 0.05, "mcg {mcg} (host {host}, morris {morris})");
+}

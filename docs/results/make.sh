@@ -6,7 +6,7 @@
 #                                          # machine: the 64³ and 256² steps take hours each)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -120,6 +120,21 @@ step les-8x8-256 $T slope $RUNS8 --k 7-16 --out $R/les-8x8-256/slopes-k7-16.csv
 # about 40 min.
 fresh les-dt-8x8
 step les-dt-8x8 $T compare cases/tgv2d-8x8.toml --closure delta_les:dt_diffusion=0.0625 --closure delta_les --closure delta_les:dt_diffusion=0.18 --closure delta_les:dt_diffusion=0.25 --closure delta_les:dt_diffusion=0.5 --closure delta_les:dt_diffusion=0 $NOSNAP --out $R/les-dt-8x8 --force
+# δ-LES-SPH's viscous operator: the paper's MCG form (default) against Morris's (viscosity=morris)
+# where viscosity sets the flow: laminar start-up Poiseuille and Couette between walls and the
+# 2D Taylor–Green vortex at Re 100, and at Re 10⁴ where both should agree (about 3 min). The steady Poiseuille run relaxes the
+# energy-growth guard: the MCG run's energy passes 1.25× the exact one at t = 0.36 and the guard
+# would stop it there; relaxed, it shows where that run settles.
+fresh les-viscosity
+les_viscosity() {
+  local v="--closure none --closure delta_les --closure delta_les:viscosity=morris"
+  $T compare cases/poiseuille2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/poiseuille2d --force
+  $T compare cases/poiseuille2d.toml $v --set t_end=1 --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-steady --force
+  $T compare cases/couette2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/couette2d --force
+  $T compare cases/tgv2d.toml $v $NOSNAP --out $R/les-viscosity/tgv2d --force
+  $T compare cases/tgv2d-re1e4.toml --closure delta_les --closure delta_les:viscosity=morris $NOSNAP --out $R/les-viscosity/tgv2d-re1e4 --force
+}
+step les-viscosity les_viscosity
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

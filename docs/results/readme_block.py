@@ -238,6 +238,26 @@ def les_dt():
                 ["C", "status", "steps", "E(10)/E(0)", "spectrum slope", "wall s"], body))
 
 
+def les_viscosity():
+    """δ-LES-SPH's viscous operator, MCG (the paper's, default) against Morris (`les-viscosity`)."""
+    cases = [("poiseuille2d", "Poiseuille start-up, t = 0.25"),
+             ("poiseuille2d-steady", "Poiseuille, t = 1 (steady)"),
+             ("couette2d", "Couette start-up, t = 0.25"), ("tgv2d", "Taylor–Green Re 100, 50², t = 2"),
+             ("tgv2d-re1e4", "Taylor–Green Re 10⁴, 100², t = 2")]
+    body = []
+    for folder, what in cases:
+        for r in rows(f"les-viscosity/{folder}/compare.csv"):
+            v, e = num(r, "error_velocity_l2"), num(r, "error_kinetic_energy")
+            body.append([what, r["label"], r["status"], f"{v:.4f}" if v is not None else "–",
+                         pct(e) if e is not None else "–", f'{num(r, "steps"):.0f}'])
+    if not body:
+        return ""
+    return ("δ-LES-SPH's viscous operator where viscosity sets the flow: the paper's Monaghan–Cleary–"
+            "Gingold form (default) against Morris's (`closure.params.viscosity`); the wall cases 20 "
+            "across (`les-viscosity/*/compare.csv`):\n\n" + table(
+                ["case", "variant", "status", "velocity L2", "E error", "steps"], body))
+
+
 def wall_cell(run_dir, r):
     """A run's wall seconds; for one completed from a checkpoint (`summary-interrupted.json`
     beside its summary, the part before the stop), both parts, `before + restart`; `? + restart`
@@ -1060,6 +1080,7 @@ def block():
         les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others", "les-200/re1e4-rest")),
         les_8x8(),
         les_dt(),
+        les_viscosity(),
         les_3d(),
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH"),

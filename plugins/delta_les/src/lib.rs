@@ -31,6 +31,13 @@
 //! - ψ keeps the factor 2 of Antuono et al. (2010) (Prathiksh's code omits it).
 //! - The prefactor ρ0/ρ_i multiplies the viscous term and both ALE parts, as Antuono writes it
 //!   (DualSPHysics omits it on `−u∇·δu`; it is ≈ 1 at Ma 0.1).
+//! - The viscous operator is the paper's MCG form by default. With the quintic at h = Δx that form
+//!   is 17 % weak (tests/terms.rs), which shows where viscosity sets the flow: at Re 100 on the
+//!   2D Taylor–Green vortex and, most, between walls, where laminar start-up Poiseuille flow at
+//!   t = 0.25 comes out 10.7 % off in velocity against the host's Morris form's 0.5 %
+//!   (tests/walls.rs). `viscosity = "morris"` takes the Morris, Fox & Zhu form with the same
+//!   coefficient α_ij, `Σ_j α_ij (V_j + m_j/ρ_i) u_ij r²F/(r² + η²)` (the host's own form with
+//!   ν_i = ν_j = α_ij, so without the MCG term's ρ0/ρ_i): recommended at h = Δx and with walls.
 //! - The tensile control acts on the host's symmetric pressure form: for p_i < 0 it adds
 //!   `2 m_j p_i/ρ_i² ∇W`, turning `p_i/ρ_i² + p_j/ρ_j²` into `−p_i/ρ_i² + p_j/ρ_j²`. It breaks the
 //!   exact momentum conservation of the symmetric form (as in the paper); `tensile_control =
@@ -50,6 +57,7 @@
 //! | `tensile_control` | true        | -    | p_j − p_i for p_i < 0                                    |
 //! | `gradient`        | "corrected" | -    | ∇u (and so ∇ρ) operator: "corrected" or "plain"          |
 //! | `dt_diffusion`    | 0.125       | -    | C of the density-diffusion time-step bound C h²/ν_δ (0: none) |
+//! | `viscosity`       | "mcg"       | -    | viscous operator: "mcg" (the paper's) or "morris"          |
 //!
 //! ```toml
 //! [sph]
@@ -84,6 +92,8 @@ pub struct Params {
     pub gradient: String,
     /// C of the time-step bound `dt ≤ C h²/ν_δ,max` (0: no bound).
     pub dt_diffusion: f64,
+    /// Viscous operator: "mcg" (Monaghan–Cleary–Gingold, the paper's) or "morris".
+    pub viscosity: String,
 }
 
 impl Default for Params {
@@ -96,6 +106,7 @@ impl Default for Params {
             tensile_control: true,
             gradient: "corrected".into(),
             dt_diffusion: 0.125,
+            viscosity: "mcg".into(),
         }
     }
 }
@@ -117,6 +128,8 @@ pub struct DeltaLes {
     dt_h2: f64,
     tensile: bool,
     gradient: Gradient,
+    /// The Morris form instead of MCG.
+    morris: bool,
 }
 
 /// `2ab/(a + b)`, 0 when both are 0.
@@ -152,10 +165,16 @@ impl DeltaLes {
         let vj = j.volume();
         let (rhoi, rhoj) = (i.rho(), j.rho());
         let c = self.rho0 / rhoi * vj;
-        // Viscous (MCG form) with the harmonic mean of the eddy part.
+        // Viscous, with the harmonic mean of the eddy part: MCG or Morris.
         let alpha = self.nu + harmonic(i.nu_t(), j.nu_t());
-        let pi = pair.dv.dot_(pair.dx) / (pair.r * pair.r + self.eta2);
-        let mut a = gw * (c * self.k * alpha * pi);
+        let r2 = pair.r * pair.r;
+        let mut a = if self.morris {
+            let w = vj + j.mass() / rhoi;
+            pair.dv * (alpha * w * r2 * pair.f / (r2 + self.eta2))
+        } else {
+            let pi = pair.dv.dot_(pair.dx) / (r2 + self.eta2);
+            gw * (c * self.k * alpha * pi)
+        };
         // Density diffusion with ν_δ's harmonic mean.
         let dij = harmonic(i.field(NU_D), j.field(NU_D));
         if dij > 0.0 {
@@ -220,6 +239,11 @@ impl Closure for DeltaLes {
                 "-",
                 "C of the density-diffusion time-step bound C h^2/nu_delta (0: none)",
             ),
+            ParamDoc::new(
+                "viscosity",
+                "-",
+                "viscous operator: \"mcg\" (Monaghan-Cleary-Gingold, the paper's) or \"morris\"",
+            ),
         ]
     }
 
@@ -244,6 +268,15 @@ impl Closure for DeltaLes {
                 ))
             }
         };
+        let morris = match p.viscosity.as_str() {
+            "mcg" => false,
+            "morris" => true,
+            v => {
+                return Err(format!(
+                    "viscosity must be \"mcg\" or \"morris\", got \"{v}\""
+                ))
+            }
+        };
         if scene.density != tsph_sdk::DensityMode::Continuity {
             return Err(
                 "delta_les evolves the density: it needs sph.density = \"continuity\"".into(),
@@ -265,6 +298,7 @@ impl Closure for DeltaLes {
             dt_h2: p.dt_diffusion * scene.h * scene.h,
             tensile: p.tensile_control,
             gradient,
+            morris,
         })
     }
 

@@ -95,6 +95,7 @@ fn bad_parameters_and_summation_density_are_errors() {
         ("c_delta = -1.0", "c_delta"),
         ("cs = 0.1", "cs"),
         ("gradient = \"mls\"", "gradient"),
+        ("viscosity = \"artificial\"", "viscosity"),
     ] {
         let e = tsph_sdk::create::<DeltaLes>(p, &s).err().unwrap();
         assert!(e.contains(key), "{p}: {e}");
