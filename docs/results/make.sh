@@ -130,6 +130,7 @@ les_viscosity() {
   local v="--closure none --closure delta_les --closure delta_les:viscosity=morris"
   $T compare cases/poiseuille2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/poiseuille2d --force
   $T compare cases/poiseuille2d.toml $v --set t_end=1 --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-steady --force
+  $T compare cases/poiseuille2d.toml --closure none --set 'sph.viscosity="monaghan_cleary"' --set t_end=0.25 --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-host-mcg --force
   $T compare cases/couette2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/couette2d --force
   $T compare cases/tgv2d.toml $v $NOSNAP --out $R/les-viscosity/tgv2d --force
   $T compare cases/tgv2d-re1e4.toml --closure delta_les --closure delta_les:viscosity=morris $NOSNAP --out $R/les-viscosity/tgv2d-re1e4 --force

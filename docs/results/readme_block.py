@@ -241,6 +241,7 @@ def les_dt():
 def les_viscosity():
     """δ-LES-SPH's viscous operator, MCG (the paper's, default) against Morris (`les-viscosity`)."""
     cases = [("poiseuille2d", "Poiseuille start-up, t = 0.25"),
+             ("poiseuille2d-host-mcg", "Poiseuille start-up, t = 0.25, host's MCG form"),
              ("poiseuille2d-steady", "Poiseuille, t = 1 (steady)"),
              ("couette2d", "Couette start-up, t = 0.25"), ("tgv2d", "Taylor–Green Re 100, 50², t = 2"),
              ("tgv2d-re1e4", "Taylor–Green Re 10⁴, 100², t = 2")]
