@@ -6,7 +6,7 @@
 #                                          # machine: the 64³ and 256² steps take hours each)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -136,6 +136,12 @@ les_viscosity() {
   $T compare cases/tgv2d-re1e4.toml --closure delta_les --closure delta_les:viscosity=morris $NOSNAP --out $R/les-viscosity/tgv2d-re1e4 --force
 }
 step les-viscosity les_viscosity
+# … and in 3D at Re 400, 32³, where ν still matters (the MCG run is les/tgv3d-re400's
+# delta_les; about 30 min here).
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh les-viscosity-3d
+  step les-viscosity-3d $T compare cases/tgv3d-re400.toml --closure delta_les:viscosity=morris $NOSNAP --out $R/les-viscosity-3d --force
+fi
 # Issue 14: msph's start on 3D TGV Re 400 at 32³, masses from the kernel sums (default) and uniform (the old start).
 fresh msph-start
 step msph-start $T sweep cases/tgv3d-re400.toml --closure msph --set sph.summation_mass=kernel_sum,uniform $NOSNAP --out $R/msph-start --force

@@ -1082,6 +1082,7 @@ def block():
         les_8x8(),
         les_dt(),
         les_viscosity(),
+        re400("les-viscosity-3d"),
         les_3d(),
         re400("les-sigma-3d"),
         re400("re400-64/none", "64³", [("re400-64/msph-glass", "glass start"), ("re400-64/plain", "plain WCSPH"),
