@@ -54,12 +54,13 @@ def run_seconds(d):
 
 
 def timings(d):
-    """The seconds of every round (RUN_DIR.times, one per line; else the last run's only)."""
+    """The seconds of every round in round order (RUN_DIR.times, one per line; else the last
+    run's only)."""
     p = d + ".times"
     if os.path.exists(p):
         v = [float(x) for x in open(p).read().split()]
         if v:
-            return sorted(v)
+            return v
     return [run_seconds(d)[0]]
 
 
@@ -135,6 +136,11 @@ def main():
     fastest = max(rows[1:], key=lambda r: r["particle_steps_per_second"]) if schemes else None
     for r in rows[1:]:
         r["tsph_speed_ratio"] = tsph["particle_steps_per_second"] / r["particle_steps_per_second"]
+        # Round k of tsph against round k of this scheme (run.sh interleaves them).
+        if len(r["seconds_rounds"]) == len(tsph["seconds_rounds"]):
+            r["tsph_speed_ratio_rounds"] = [
+                (tsph["particles"] * tsph["steps"] / a) / (r["particles"] * r["steps"] / b)
+                for a, b in zip(tsph["seconds_rounds"], r["seconds_rounds"])]
     doc = {"machine": machine(), "rounds": len(tsph["seconds_rounds"]), "case": "2D Taylor–Green, Re 100, 50², t_f 2, perturbation 0.1",
            "rows": rows, "fastest_peer": fastest and fastest["scheme"]}
     with open(os.path.join(out, "peer.json"), "w") as f:
@@ -144,7 +150,7 @@ def main():
     for r in rows:
         ratio = f"{r['tsph_speed_ratio']:.1f}×" if "tsph_speed_ratio" in r else "1"
         md.append(f"| {r['code']} | {r['scheme']} | {r['threads']} | {r['steps']} | {r['seconds']:.2f} | "
-                  f"{r['seconds_rounds'][0]:.2f}–{r['seconds_rounds'][-1]:.2f} | "
+                  f"{min(r['seconds_rounds']):.2f}–{max(r['seconds_rounds']):.2f} | "
                   f"{r['particle_steps_per_second']:.3g} | {ratio} | {r['kinetic_energy_error']:+.3f} | "
                   f"{r['decay_rate_error']:+.3f} |")
     md.append("")

@@ -763,16 +763,20 @@ def peer():
         ratio = f'{r["tsph_speed_ratio"]:.1f}×' if "tsph_speed_ratio" in r else "–"
         rounds = r.get("seconds_rounds", [r["seconds"]])
         body.append([r["code"], r["scheme"], str(r["threads"]), str(r["steps"]), f'{r["seconds"]:.1f}',
-                     f"{rounds[0]:.1f}–{rounds[-1]:.1f}", sci(r["particle_steps_per_second"]), ratio,
+                     f"{min(rounds):.1f}–{max(rounds):.1f}", sci(r["particle_steps_per_second"]), ratio,
                      pct(r["kinetic_energy_error"]), pct(r["decay_rate_error"])])
     n = d.get("rounds", 1)
     how = (f"{n} rounds, each running every scheme and then tsph, each code's median wall time"
            if n > 1 else "one run each")
+    by_round = [f"{r['scheme']} " + ", ".join(f"{x:.1f}×" for x in r["tsph_speed_ratio_rounds"])
+                for r in d["rows"] if len(r.get("tsph_speed_ratio_rounds", [])) > 1]
+    after = ("\n\ntsph's speed over each scheme's, round by round: " + "; ".join(by_round) + "."
+             if by_round else "")
     return (f"tsph beside PySPH 1.0b2 on the same 2D Taylor–Green case, run in one go by "
             f"`benchmarks/pysph/run.sh` (`peer/peer.json`; {d['case']}; {d['machine']['cpu']}, "
             f"{d['machine']['logical_cpus']} logical CPUs; {how}):\n\n" + table(
                 ["code", "scheme", "threads", "steps", "wall s", "fastest–slowest s", "particle-steps/s",
-                 "tsph ÷ this", "E(t_f) error", "decay-rate error"], body))
+                 "tsph ÷ this", "E(t_f) error", "decay-rate error"], body) + after)
 
 
 def bench_closures():
