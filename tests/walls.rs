@@ -623,7 +623,7 @@ fn compare_and_collect_draw_the_profiles_of_every_channel_run() {
 /// δ-LES-SPH between walls: laminar start-up Poiseuille flow at 20 across, t = 0.25, against
 /// the series solution. The plugin's default viscous operator, the paper's Monaghan–Cleary–
 /// Gingold form, is 17 % weak with the quintic at h = Δx (tests/terms.rs), and here the flow
-/// is set by viscosity: measured velocity L2 0.107 (0.0048 for the host alone, Morris form).
+/// is set by viscosity: measured velocity L2 0.093 (0.0048 for the host alone, Morris form).
 /// `viscosity = "morris"` brings it to 0.0076. Asserted: the Morris option within 1.5 % and
 /// within 2× the host's own error, and the MCG default at least 5 % off (so a change of that
 /// default, or a Morris option that still takes the MCG path, shows here).
@@ -644,4 +644,41 @@ fn delta_les_between_walls_needs_the_morris_operator_at_h_dx() {
         "morris {morris} host {host}"
     );
     assert!(mcg > 0.05, "mcg {mcg} (host {host}, morris {morris})");
+}
+
+/// The Monaghan–Cleary–Gingold viscous form needs a third of Morris's viscous time step (its
+/// longitudinal modes decay at 3νk²; scheme/mod.rs), and past its limit it does not blow up:
+/// it gains energy. On the Poiseuille start-up at t = 0.25 (20 across) the host's MCG form
+/// gave velocity L2 0.355 at the old default bound 0.125 h²/ν and 0.0914 at 0.09 h²/ν and
+/// below; δ-LES-SPH's MCG default 0.107 (its ν_δ bound shortening the step) and 0.093 with a
+/// short step. Asserted: with the default bounds, halving the step (the host's `time.viscous`,
+/// the plugin's `dt_viscous`) moves each error by less than 0.002 (measured: 0 to 4 digits).
+/// Catches: an MCG bound that lost its κ = 3, in the host or in the plugin.
+#[test]
+fn the_mcg_viscous_operator_runs_at_a_stable_step() {
+    let mcg = "sph.viscosity=\"monaghan_cleary\"";
+    let host = |tag: &str, extra: &[&str]| {
+        let mut sets = vec!["t_end=0.25", mcg];
+        sets.extend(extra);
+        err(&run("poiseuille2d.toml", tag, &sets), "velocity_l2")
+    };
+    let (h1, h2) = (
+        host("mcg-dt1", &[]),
+        host("mcg-dt2", &["time.viscous=0.0625"]),
+    );
+    assert!(
+        (h1 - h2).abs() < 0.002,
+        "host MCG: {h1} at the default step, {h2} at half"
+    );
+    let les = |tag: &str, extra: &[&str]| {
+        let mut sets = vec!["t_end=0.25", "closure.name=\"delta_les\""];
+        sets.extend(extra);
+        err(&run("poiseuille2d.toml", tag, &sets), "velocity_l2")
+    };
+    let half = format!("closure.params.dt_viscous={}", 0.125 / 6.0);
+    let (l1, l2) = (les("dles-dt1", &[]), les("dles-dt2", &[half.as_str()]));
+    assert!(
+        (l1 - l2).abs() < 0.002,
+        "delta_les MCG: {l1} at the default step, {l2} at half"
+    );
 }

@@ -131,6 +131,18 @@ les_viscosity() {
   $T compare cases/poiseuille2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/poiseuille2d --force
   $T compare cases/poiseuille2d.toml $v --set t_end=1 --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-steady --force
   $T compare cases/poiseuille2d.toml --closure none --set 'sph.viscosity="monaghan_cleary"' --set t_end=0.25 --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-host-mcg --force
+  # Which of δ-LES-SPH's parts makes its MCG run better than the host's MCG: the bare
+  # operator (no ν_t, ν_δ, shifting, tensile control), then each part back on.
+  local bare="c_s=0,c_delta=0,shifting=0,tensile_control=false"
+  $T compare cases/poiseuille2d.toml --closure delta_les:$bare --closure delta_les:$bare,viscosity=morris \
+    --closure delta_les:c_delta=0,shifting=0,tensile_control=false --closure delta_les:c_s=0,shifting=0,tensile_control=false \
+    --closure delta_les:c_s=0,c_delta=0 --set t_end=0.25 --set time.energy_growth_limit=100 $NOSNAP \
+    --out $R/les-viscosity/poiseuille2d-parts --force
+  # The viscous step each operator needs: the host's bound is C_ν h²/(κν), κ = 1 for Morris's
+  # form and 3 for MCG's, so sweeping C_ν spans both forms' stability limits (C_ν/κ).
+  $T sweep cases/poiseuille2d.toml --closure none --set sph.viscosity=morris,monaghan_cleary \
+    --set time.viscous=0.0625,0.125,0.1875,0.25,0.27,0.3,0.33,0.375 --set t_end=0.25 \
+    --set time.energy_growth_limit=100 $NOSNAP --out $R/les-viscosity/poiseuille2d-dt --force
   $T compare cases/couette2d.toml $v --set t_end=0.25 $NOSNAP --out $R/les-viscosity/couette2d --force
   $T compare cases/tgv2d.toml $v $NOSNAP --out $R/les-viscosity/tgv2d --force
   $T compare cases/tgv2d-re1e4.toml --closure delta_les --closure delta_les:viscosity=morris $NOSNAP --out $R/les-viscosity/tgv2d-re1e4 --force

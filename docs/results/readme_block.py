@@ -242,6 +242,7 @@ def les_viscosity():
     """δ-LES-SPH's viscous operator, MCG (the paper's, default) against Morris (`les-viscosity`)."""
     cases = [("poiseuille2d", "Poiseuille start-up, t = 0.25"),
              ("poiseuille2d-host-mcg", "Poiseuille start-up, t = 0.25, host's MCG form"),
+             ("poiseuille2d-parts", "Poiseuille start-up, t = 0.25, δ-LES-SPH's parts one by one"),
              ("poiseuille2d-steady", "Poiseuille, t = 1 (steady)"),
              ("couette2d", "Couette start-up, t = 0.25"), ("tgv2d", "Taylor–Green Re 100, 50², t = 2"),
              ("tgv2d-re1e4", "Taylor–Green Re 10⁴, 100², t = 2")]
@@ -256,7 +257,26 @@ def les_viscosity():
     return ("δ-LES-SPH's viscous operator where viscosity sets the flow: the paper's Monaghan–Cleary–"
             "Gingold form (default) against Morris's (`closure.params.viscosity`); the wall cases 20 "
             "across (`les-viscosity/*/compare.csv`):\n\n" + table(
-                ["case", "variant", "status", "velocity L2", "E error", "steps"], body))
+                ["case", "variant", "status", "velocity L2", "E error", "steps"], body)
+            + viscous_step())
+
+
+def viscous_step():
+    """The host's viscous operators against the viscous step factor (`les-viscosity/poiseuille2d-dt`)."""
+    body = []
+    for r in rows("les-viscosity/poiseuille2d-dt/sweep.csv") or []:
+        kv = dict(w.split("=", 1) for w in r["label"].split()[1:] if "=" in w)
+        form, c = kv["sph.viscosity"], float(kv["time.viscous"])
+        kappa = 3.0 if form == "monaghan_cleary" else 1.0
+        v, e = num(r, "error_velocity_l2"), num(r, "error_kinetic_energy")
+        body.append([form, f"{c:g}", f"{c / kappa:.3f}", f'{num(r, "steps"):.0f}',
+                     f"{v:.4f}", pct(e)])
+    if not body:
+        return ""
+    return ("\n\nThe viscous time step each host operator needs (Poiseuille start-up, t = 0.25, "
+            "`les-viscosity/poiseuille2d-dt/sweep.csv`): the bound is C_ν h²/(κν), κ = 1 for Morris's "
+            "form and 3 for MCG's (past a form's limit the force bound C_f √(h/|a|) shortens the step):\n\n" + table(
+                ["operator", "C_ν (`time.viscous`)", "C_ν/κ", "steps", "velocity L2", "E error"], body))
 
 
 def wall_cell(run_dir, r):

@@ -449,7 +449,8 @@ impl Default for Eos {
 pub struct Time {
     /// Acoustic CFL number.
     pub cfl: f64,
-    /// Viscous limit factor.
+    /// Viscous limit factor C_ν of `dt ≤ C_ν h²/(κ ν_max)`, κ = 1 for Morris's operator and 3
+    /// for Monaghan–Cleary–Gingold's (its longitudinal modes decay 3× as fast; scheme/mod.rs).
     pub viscous: f64,
     /// Force limit factor.
     pub force: f64,

@@ -5,6 +5,7 @@
 //! loop with the pressure term switched off), a pressure Poisson solve over the same CSR
 //! neighbour lists, and corrector; see ARCHITECTURE.md.
 
+use crate::case::ViscosityForm;
 use crate::sim::Sim;
 use tsph_sdk::Dim;
 
@@ -47,9 +48,16 @@ pub fn of<D: Dim>(case: &crate::case::Case) -> &'static dyn Scheme<D> {
     &WcsphKdk
 }
 
-/// The limits every explicit scheme shares (PHYSICS §1.7): viscous `C_ν h²/(ν + ν_t,max)`, force
-/// `C_f √(h/|a|_max)`, the case's `dt_max` and the closure's own bound. The speeds and
+/// The limits every explicit scheme shares (PHYSICS §1.7): viscous `C_ν h²/(κ(ν + ν_t,max))`,
+/// force `C_f √(h/|a|_max)`, the case's `dt_max` and the closure's own bound. The speeds and
 /// accelerations are reduced once here; `vmax` is returned for the scheme's own limits.
+///
+/// κ is the viscous operator's fastest decay rate in units of Morris's: 1 for Morris's form and
+/// 3 for Monaghan–Cleary–Gingold's, which tends to ν(∇²u + 2∇(∇·u)), so that its longitudinal
+/// modes decay at 3νk². Measured on the Poiseuille start-up (`les-viscosity/poiseuille2d-dt`):
+/// Morris's form is stable to about 0.3 h²/ν and MCG's to about 0.09, where C_ν = 0.125 is
+/// the default; past its limit the MCG run gains energy instead of blowing up (velocity L2 35 %
+/// at 0.125 h²/ν, 9.1 % at 0.09 and below), which a stability check would not catch.
 pub fn shared_limits<D: Dim>(sim: &Sim<D>) -> (f64, f64) {
     use rayon::prelude::*;
     use tsph_sdk::Vector;
@@ -63,7 +71,11 @@ pub fn shared_limits<D: Dim>(sim: &Sim<D>) -> (f64, f64) {
         .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
     let nut_max = sim.nu_t.par_iter().cloned().reduce(|| 0.0, f64::max);
     let mut dt = sim.closure_dt;
-    let nu_max = sim.pr.nu + nut_max;
+    let kappa = match sim.case.sph.viscosity {
+        ViscosityForm::Morris => 1.0,
+        ViscosityForm::MonaghanCleary => 3.0,
+    };
+    let nu_max = kappa * (sim.pr.nu + nut_max);
     if nu_max > 0.0 {
         dt = dt.min(c.viscous * h * h / nu_max);
     }

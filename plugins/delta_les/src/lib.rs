@@ -34,8 +34,9 @@
 //! - The viscous operator is the paper's MCG form by default. With the quintic at h = Δx that form
 //!   is 17 % weak (tests/terms.rs), which shows where viscosity sets the flow: at Re 100 on the
 //!   2D Taylor–Green vortex and, most, between walls, where laminar start-up Poiseuille flow at
-//!   t = 0.25 comes out 10.7 % off in velocity against the host's Morris form's 0.5 %
-//!   (tests/walls.rs). `viscosity = "morris"` takes the Morris, Fox & Zhu form with the same
+//!   t = 0.25 comes out 9.3 % off in velocity against the host's Morris form's 0.5 %
+//!   (tests/walls.rs). MCG also needs a third of Morris's viscous step (`dt_viscous`, see
+//!   `dt_max`): past it the run gains energy instead of blowing up. `viscosity = "morris"` takes the Morris, Fox & Zhu form with the same
 //!   coefficient α_ij, `Σ_j α_ij (V_j + m_j/ρ_i) u_ij r²F/(r² + η²)` (the host's own form with
 //!   ν_i = ν_j = α_ij, so without the MCG term's ρ0/ρ_i): recommended at h = Δx and with walls.
 //! - The tensile control acts on the host's symmetric pressure form: for p_i < 0 it adds
@@ -57,6 +58,7 @@
 //! | `tensile_control` | true        | -    | p_j − p_i for p_i < 0                                    |
 //! | `gradient`        | "corrected" | -    | ∇u (and so ∇ρ) operator: "corrected" or "plain"          |
 //! | `dt_diffusion`    | 0.125       | -    | C of the density-diffusion time-step bound C h²/ν_δ (0: none) |
+//! | `dt_viscous`      | 0.125/3     | -    | C of the MCG operator's time-step bound C h²/(ν + ν_t) (0: none) |
 //! | `viscosity`       | "mcg"       | -    | viscous operator: "mcg" (the paper's) or "morris"          |
 //!
 //! ```toml
@@ -92,6 +94,8 @@ pub struct Params {
     pub gradient: String,
     /// C of the time-step bound `dt ≤ C h²/ν_δ,max` (0: no bound).
     pub dt_diffusion: f64,
+    /// C of the MCG operator's time-step bound `dt ≤ C h²/(ν + ν_t)` (0: none).
+    pub dt_viscous: f64,
     /// Viscous operator: "mcg" (Monaghan–Cleary–Gingold, the paper's) or "morris".
     pub viscosity: String,
 }
@@ -106,6 +110,7 @@ impl Default for Params {
             tensile_control: true,
             gradient: "corrected".into(),
             dt_diffusion: 0.125,
+            dt_viscous: 0.125 / 3.0,
             viscosity: "mcg".into(),
         }
     }
@@ -126,6 +131,8 @@ pub struct DeltaLes {
     k: f64,
     eta2: f64,
     dt_h2: f64,
+    /// `dt_viscous h²` with the MCG operator, 0 with Morris's (the host's bound covers it).
+    dt_visc_h2: f64,
     tensile: bool,
     gradient: Gradient,
     /// The Morris form instead of MCG.
@@ -240,6 +247,11 @@ impl Closure for DeltaLes {
                 "C of the density-diffusion time-step bound C h^2/nu_delta (0: none)",
             ),
             ParamDoc::new(
+                "dt_viscous",
+                "-",
+                "C of the MCG operator's time-step bound C h^2/(nu + nu_t) (0: none)",
+            ),
+            ParamDoc::new(
                 "viscosity",
                 "-",
                 "viscous operator: \"mcg\" (Monaghan-Cleary-Gingold, the paper's) or \"morris\"",
@@ -254,6 +266,7 @@ impl Closure for DeltaLes {
             ("ell_dx", p.ell_dx),
             ("shifting", p.shifting),
             ("dt_diffusion", p.dt_diffusion),
+            ("dt_viscous", p.dt_viscous),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{k} must be finite and >= 0, got {v}"));
@@ -296,6 +309,11 @@ impl Closure for DeltaLes {
             k: 2.0 * (scene.dim as f64 + 2.0),
             eta2: 0.01 * scene.h * scene.h,
             dt_h2: p.dt_diffusion * scene.h * scene.h,
+            dt_visc_h2: if morris {
+                0.0
+            } else {
+                p.dt_viscous * scene.h * scene.h
+            },
             tensile: p.tensile_control,
             gradient,
             morris,
@@ -370,16 +388,28 @@ impl Closure for DeltaLes {
         }
     }
 
-    /// Diffusive bound of the density diffusivity, `C h²/ν_δ` with C = `dt_diffusion` (0.125,
-    /// the viscous bound's factor; the viscous one, with ν + ν_t,max, the host applies from the
-    /// reported ν_t).
+    /// Diffusive bounds: of the density diffusivity, `C h²/ν_δ` with C = `dt_diffusion` (0.125,
+    /// the host's viscous factor), and with the MCG operator of the viscosity, `C h²/(ν + ν_t)`
+    /// with C = `dt_viscous`. The host's own viscous bound, `0.125 h²/(ν + ν_t,max)` from the
+    /// reported ν_t, is the one for Morris's operator; MCG's is a third of it, because that form
+    /// tends to ν(∇²u + 2∇(∇·u)) and its longitudinal modes decay at 3νk². Measured on the
+    /// Poiseuille start-up (20 across, `les-viscosity/poiseuille2d-dt`): the host's MCG form
+    /// runs stable up to about 0.09 h²/ν and Morris's up to about 0.3; above its limit the MCG
+    /// run does not blow up but gains energy (velocity L2 35 % at 0.125 against 9.1 % at
+    /// 0.09 and below).
     #[inline(always)]
     fn dt_max<D: Dim>(&self, i: &Particle<'_, D>) -> f64 {
         let nd = i.field(NU_D);
-        if nd > 0.0 && self.dt_h2 > 0.0 {
+        let diffusion = if nd > 0.0 && self.dt_h2 > 0.0 {
             self.dt_h2 / nd
         } else {
             f64::INFINITY
+        };
+        let nu = self.nu + i.nu_t();
+        if nu > 0.0 && self.dt_visc_h2 > 0.0 {
+            diffusion.min(self.dt_visc_h2 / nu)
+        } else {
+            diffusion
         }
     }
 }

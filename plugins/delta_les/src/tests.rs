@@ -120,19 +120,55 @@ fn diffusion_time_step_bound_follows_its_factor() {
     c.fields = vec![vec![0.0; 2 * n], vec![0.0; n], vec![1.0; n]];
     c.fields[NU_D][3] = 2.0;
     c.fields[NU_D][5] = 0.5;
-    for (p, f) in [("", 0.125), ("dt_diffusion = 0.5", 0.5)] {
+    // The MCG viscous bound (ν_t = 100 here) off: this test is about the diffusion bound.
+    for (p, f) in [
+        ("dt_viscous = 0.0", 0.125),
+        ("dt_diffusion = 0.5\ndt_viscous = 0.0", 0.5),
+    ] {
         let dt = run_phase(&obj::<D2>(p, 12), &c, phase::DT).unwrap().dt;
         let want = f * sc.h * sc.h / 2.0;
         assert!((dt - want).abs() <= 1e-14 * want, "{p:?}: {dt} vs {want}");
     }
-    let dt = run_phase(&obj::<D2>("dt_diffusion = 0.0", 12), &c, phase::DT)
-        .unwrap()
-        .dt;
+    let none = "dt_diffusion = 0.0\ndt_viscous = 0.0";
+    let dt = run_phase(&obj::<D2>(none, 12), &c, phase::DT).unwrap().dt;
     assert_eq!(dt, f64::INFINITY);
     let e = tsph_sdk::create::<DeltaLes>("dt_diffusion = -1.0", &cf::scene_json::<D2>(12))
         .err()
         .unwrap();
     assert!(e.contains("dt_diffusion"), "{e}");
+}
+
+/// With the MCG operator the closure bounds the step by `dt_viscous · h²/(ν + ν_t,max)`
+/// (0.125/3 by default: that form's longitudinal modes decay at 3νk², a third of Morris's step;
+/// tests/walls.rs measures the instability past it), none with `dt_viscous = 0` or with the
+/// Morris operator, whose bound is the host's. Catches a bound that ignores ν_t, takes its
+/// mean, or applies to the Morris form.
+#[test]
+fn mcg_viscous_time_step_bound_reads_nu_plus_nu_t() {
+    let sc: Scene = serde_json::from_str(&cf::scene_json::<D2>(12)).unwrap();
+    let mut c = cloud::<D2>(12);
+    let n = c.id.len();
+    c.nu_t = vec![0.0; n];
+    c.nu_t[4] = 3.0;
+    c.nu_t[7] = 1.0;
+    c.fields = vec![vec![0.0; 2 * n], vec![0.0; n], vec![1.0; n]];
+    let nu_max = sc.nu + 3.0;
+    for (p, f) in [
+        ("dt_diffusion = 0.0", 0.125 / 3.0),
+        ("dt_viscous = 0.1", 0.1),
+    ] {
+        let dt = run_phase(&obj::<D2>(p, 12), &c, phase::DT).unwrap().dt;
+        let want = f * sc.h * sc.h / nu_max;
+        assert!((dt - want).abs() <= 1e-14 * want, "{p:?}: {dt} vs {want}");
+    }
+    for p in ["dt_viscous = 0.0", "viscosity = \"morris\""] {
+        let dt = run_phase(&obj::<D2>(p, 12), &c, phase::DT).unwrap().dt;
+        assert_eq!(dt, f64::INFINITY, "{p:?}");
+    }
+    let e = tsph_sdk::create::<DeltaLes>("dt_viscous = -1.0", &cf::scene_json::<D2>(12))
+        .err()
+        .unwrap();
+    assert!(e.contains("dt_viscous"), "{e}");
 }
 
 /// The fastest density mode of the diffusion term, the lattice checkerboard, decays at a rate
