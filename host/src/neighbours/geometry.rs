@@ -39,9 +39,11 @@ struct Src<'a, D: Dim> {
     shifts: &'a [u8],
 }
 
-/// Writes the geometry of the `L` listed pairs `k..k + L` of the particle at `xi` at the
-/// cursor `o` of its chunk's part of the active list, and returns the cursor moved past those
-/// within the support.
+/// Writes `j` and `x_ij` of the `L` listed pairs `k..k + L` of the particle at `xi` at the
+/// cursor `o` of its chunk's part of the active list, with r² in the slot of r, and returns the
+/// cursor moved past those within the support. [`row_kernel`] then fills in r, W and F of the
+/// kept pairs only: the skin's pairs (a sixth of the list in 2D, a third in 3D) never reach the
+/// square root and the kernel's division.
 #[inline(always)]
 fn row_block<D: Dim, const L: usize>(
     src: &Src<'_, D>,
@@ -51,36 +53,44 @@ fn row_block<D: Dim, const L: usize>(
     g: &mut [f64],
     mut o: usize,
 ) -> usize {
-    let Src {
-        kernel,
-        table,
-        pos,
-        js,
-        shifts,
-    } = src;
     let stride = D::D + 3;
-    let r2max = kernel.support * kernel.support;
-    let d: [D::V; L] =
-        std::array::from_fn(|l| xi - pos[js[k + l] as usize] - table[shifts[k + l] as usize]);
-    let r2 = d.map(|d| d.norm2());
-    // The same operations as `Live::pair`, so the same bits.
-    let r = r2.map(f64::sqrt);
-    let (w, f) = kernel.eval_lanes(r);
+    let r2max = src.kernel.support * src.kernel.support;
+    // One bounds check per block, not per pair.
+    let (js, shifts) = (&src.js[k..k + L], &src.shifts[k..k + L]);
     for l in 0..L {
+        // The same operations as `Live::pair`, so the same bits.
+        let d = xi - src.pos[js[l] as usize] - src.table[shifts[l] as usize];
+        let r2 = d.norm2();
         // Every pair is written at the cursor and the cursor moves on only for a pair within
         // the support: no branch to mispredict on the skin's pairs, which lie scattered
         // through the list (the slot is always inside the chunk's extent: o ≤ pairs seen).
-        aj[o] = js[k + l];
+        aj[o] = js[l];
         let out = &mut g[o * stride..(o + 1) * stride];
         for c in 0..D::D {
-            out[c] = d[l].get(c);
+            out[c] = d.get(c);
         }
-        out[D::D] = r[l];
-        out[D::D + 1] = w[l];
-        out[D::D + 2] = f[l];
-        o += (r2[l] < r2max) as usize;
+        out[D::D] = r2;
+        o += (r2 < r2max) as usize;
     }
     o
+}
+
+/// Turns the r² that [`row_block`] left in the `L` kept entries `o..o + L` into r, W and F,
+/// `L` at a time so that the square roots and divisions pack into SIMD instructions (the same
+/// bits as one pair at a time).
+#[inline(always)]
+fn row_kernel<D: Dim, const L: usize>(kernel: &Kernel, g: &mut [f64], o: usize) {
+    let stride = D::D + 3;
+    let rows = &mut g[o * stride..(o + L) * stride];
+    let mut r = [0.0; L];
+    for l in 0..L {
+        r[l] = rows[l * stride + D::D].sqrt();
+    }
+    let (w, f) = kernel.eval_lanes(r);
+    for l in 0..L {
+        let out = &mut rows[l * stride + D::D..(l + 1) * stride];
+        (out[0], out[1], out[2]) = (r[l], w[l], f[l]);
+    }
 }
 
 /// One chunk's freshly written rows of the active list, as a pass reads them.
@@ -154,9 +164,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 let xi = pos[i];
                 s0[l] = (base + o) as u32;
                 let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-                let mut k = k0;
-                // Blocks of LANES pairs, so that the kernel's square roots and divisions pack
-                // into SIMD instructions (the same bits as one pair at a time), then the rest.
+                let (mut k, o0) = (k0, o);
                 while k + LANES <= k1 {
                     o = row_block::<D, LANES>(&src, xi, k, aj, g, o);
                     k += LANES;
@@ -164,6 +172,16 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 while k < k1 {
                     o = row_block::<D, 1>(&src, xi, k, aj, g, o);
                     k += 1;
+                }
+                // The kept pairs' r, W and F, while the row is in L1.
+                let mut m = o0;
+                while m + LANES <= o {
+                    row_kernel::<D, LANES>(kernel, g, m);
+                    m += LANES;
+                }
+                while m < o {
+                    row_kernel::<D, 1>(kernel, g, m);
+                    m += 1;
                 }
                 e0[l] = (base + o) as u32;
                 if let Some(p) = payload.as_mut() {
