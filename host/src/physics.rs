@@ -107,7 +107,7 @@ pub fn summation_density<D: Dim, G: PairGeom<D>>(
 }
 
 /// Which derived fields to compute.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct DerivedNeeds {
     /// Velocity gradient.
     pub grad_v: bool,
@@ -125,6 +125,16 @@ pub struct DerivedNeeds {
 }
 
 impl DerivedNeeds {
+    /// δ-SPH's alone, the shipped cases' scheme without a closure: the renormalised ∇ρ.
+    pub const DELTA_SPH: DerivedNeeds = DerivedNeeds {
+        grad_v: false,
+        corrected: true,
+        corrected_v: false,
+        smoothed_v: false,
+        grad_smoothed_v: false,
+        grad_rho: true,
+    };
+
     /// Whether the derived-field pass runs at all (∇⟨u⟩ implies ⟨u⟩).
     pub fn any(&self) -> bool {
         self.grad_v || self.grad_rho || self.smoothed_v
@@ -286,7 +296,8 @@ pub fn derived_rows<D: Dim, G: PairGeom<D>>(
     }
 }
 
-/// The derived fields of particle `i` of the chunk `out`.
+/// The derived fields of particle `i` of the chunk `out`; δ-SPH's set alone runs a copy of the
+/// row compiled for it (the same operations, so the same bits).
 #[inline(always)]
 pub fn derived_row<D: Dim, G: PairGeom<D>>(
     geo: &G,
@@ -294,7 +305,27 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
     out: &mut DerivedChunk<'_, D>,
     i: usize,
 ) {
-    let (vel, rho, vol, need) = (inp.vel, inp.rho, &inp.vol, inp.need);
+    if inp.need == DerivedNeeds::DELTA_SPH {
+        derived_row_with::<D, G, true>(geo, inp, out, i)
+    } else {
+        derived_row_with::<D, G, false>(geo, inp, out, i)
+    }
+}
+
+/// [`derived_row`] with `inp.need`, a constant when `DELTA_SPH`.
+#[inline(always)]
+fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
+    geo: &G,
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    i: usize,
+) {
+    let need = if DELTA_SPH {
+        DerivedNeeds::DELTA_SPH
+    } else {
+        inp.need
+    };
+    let (vel, rho, vol) = (inp.vel, inp.rho, &inp.vol);
     let want_sv = need.smoothed_v || need.grad_smoothed_v;
     {
         let l = i - out.first;
@@ -595,7 +626,79 @@ pub fn cap_length<V: Vector>(v: V, cap: f64) -> V {
     }
 }
 
-/// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`.
+/// Which terms the force loop evaluates: fixed for a run, so a constant copy of a common set
+/// lets the compiler drop every test from the pair loop ([`forces_with`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Terms {
+    continuity: bool,
+    /// Some neighbours are wall particles.
+    walls: bool,
+    wall_continuity: bool,
+    diffusion: bool,
+    grad_rho: bool,
+    pressure: bool,
+    artificial: bool,
+    viscosity: Option<ViscosityForm>,
+    nu_t: bool,
+    shifting: bool,
+}
+
+impl Terms {
+    /// The shipped Taylor–Green cases' scheme: continuity with δ-SPH (renormalised ∇ρ),
+    /// pressure, Morris's viscosity and shifting; no walls, no ν_t, no artificial viscosity.
+    const DEFAULT: Terms = Terms {
+        continuity: true,
+        walls: false,
+        wall_continuity: false,
+        diffusion: true,
+        grad_rho: true,
+        pressure: true,
+        artificial: false,
+        viscosity: Some(ViscosityForm::Morris),
+        nu_t: false,
+        shifting: true,
+    };
+    /// Plain WCSPH, the case format's defaults: [`Terms::DEFAULT`] without δ-SPH and shifting.
+    const PLAIN: Terms = Terms {
+        diffusion: false,
+        grad_rho: false,
+        shifting: false,
+        ..Terms::DEFAULT
+    };
+
+    fn of<D: Dim>(pr: &Params, inp: &ForceIn<'_, D>) -> Terms {
+        Terms {
+            continuity: pr.density == DensityMode::Continuity && pr.continuity_on,
+            walls: !inp.kind.is_empty(),
+            wall_continuity: inp.wall_continuity.is_some(),
+            diffusion: delta_hc(pr) != 0.0,
+            grad_rho: !inp.grad_rho.is_empty(),
+            pressure: pr.pressure_on,
+            artificial: pr.alpha * pr.h * pr.c0 != 0.0,
+            viscosity: pr.viscosity_on.then_some(pr.viscosity),
+            nu_t: !inp.nu_t.is_empty(),
+            shifting: zeta_of(pr) != 0.0,
+        }
+    }
+}
+
+/// δ-SPH's `δ h c0`, 0 without the continuity density.
+fn delta_hc(pr: &Params) -> f64 {
+    if pr.density == DensityMode::Continuity {
+        pr.delta * pr.h * pr.c0
+    } else {
+        0.0
+    }
+}
+
+/// Sun et al. 2017 (δ⁺-SPH) scale the shift with the flow, CFL·Ma·(2h)² per step of
+/// CFL·2h/c0, i.e. a velocity 2hU: it must not grow with the artificial c0.
+fn zeta_of(pr: &Params) -> f64 {
+    pr.shifting * 2.0 * pr.h * pr.u_ref
+}
+
+/// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`. The common term
+/// sets run a copy of the loop compiled for them (the same operations, so the same bits).
 pub fn forces<D: Dim, G: PairGeom<D>>(
     pr: &Params,
     geo: &G,
@@ -604,25 +707,40 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
     drho: &mut [f64],
     shift: &mut [D::V],
 ) {
-    let eta2 = pr.eta2;
-    let continuity = pr.density == DensityMode::Continuity && pr.continuity_on;
-    let diffusion = pr.density == DensityMode::Continuity;
-    let delta = if diffusion {
-        pr.delta * pr.h * pr.c0
+    let t = Terms::of(pr, inp);
+    if t == Terms::DEFAULT {
+        forces_with::<D, G, 1>(pr, geo, inp, acc, drho, shift, t)
+    } else if t == Terms::PLAIN {
+        forces_with::<D, G, 2>(pr, geo, inp, acc, drho, shift, t)
     } else {
-        0.0
+        forces_with::<D, G, 0>(pr, geo, inp, acc, drho, shift, t)
+    }
+}
+
+/// [`forces`] with the term set `t`, a constant when `SET` names one (1: [`Terms::DEFAULT`],
+/// 2: [`Terms::PLAIN`]; 0: `t` as given).
+#[allow(clippy::too_many_arguments)]
+fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
+    pr: &Params,
+    geo: &G,
+    inp: &ForceIn<'_, D>,
+    acc: &mut [D::V],
+    drho: &mut [f64],
+    shift: &mut [D::V],
+    t: Terms,
+) {
+    let t = match SET {
+        1 => Terms::DEFAULT,
+        2 => Terms::PLAIN,
+        _ => t,
     };
+    let eta2 = pr.eta2;
+    let (delta, zeta) = (delta_hc(pr), zeta_of(pr));
     let mcg = 2.0 * (pr.dim as f64 + 2.0);
     let alpha_h_c = pr.alpha * pr.h * pr.c0;
-    let has_nut = !inp.nu_t.is_empty();
-    let has_grad_rho = !inp.grad_rho.is_empty();
-    // Sun et al. 2017 (δ⁺-SPH) scale the shift with the flow, CFL·Ma·(2h)² per step of
-    // CFL·2h/c0, i.e. a velocity 2hU: it must not grow with the artificial c0.
-    let zeta = pr.shifting * 2.0 * pr.h * pr.u_ref;
     let shift_cap = 0.5 * pr.u_ref;
     let inv_wdx = 1.0 / pr.w_dx;
-    let walls = !inp.kind.is_empty();
-    let is_fluid = |i: usize| !walls || inp.kind[i] == crate::walls::FLUID;
+    let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
     acc.par_chunks_mut(CHUNK)
         .zip(drho.par_chunks_mut(CHUNK))
         .zip(shift.par_chunks_mut(CHUNK))
@@ -636,8 +754,8 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                 let pd = &inp.particles[i];
                 let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
                 let inv_rhoi = 1.0 / rhoi;
-                let nui = pr.nu + if has_nut { inp.nu_t[i] } else { 0.0 };
-                let gi = if has_grad_rho {
+                let nui = pr.nu + if t.nu_t { inp.nu_t[i] } else { 0.0 };
+                let gi = if t.grad_rho {
                     inp.grad_rho[i]
                 } else {
                     D::V::ZERO
@@ -652,22 +770,24 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                     let dv = vi - pj.v;
                     let gw = dx * f;
                     let r2 = r * r;
-                    if continuity {
+                    if t.continuity {
                         dr += match inp.wall_continuity {
-                            Some((mode, axis)) if !is_fluid(j) => terms::wall_continuity(
-                                mode,
-                                axis,
-                                mj,
-                                vi,
-                                pj.v,
-                                inp.wall_vel[j],
-                                gw,
-                            ),
+                            Some((mode, axis)) if t.wall_continuity && !is_fluid(j) => {
+                                terms::wall_continuity(
+                                    mode,
+                                    axis,
+                                    mj,
+                                    vi,
+                                    pj.v,
+                                    inp.wall_vel[j],
+                                    gw,
+                                )
+                            }
                             _ => terms::continuity(mj, dv, gw),
                         };
                     }
-                    if delta != 0.0 && is_fluid(j) {
-                        let gj = if has_grad_rho {
+                    if t.diffusion && is_fluid(j) {
+                        let gj = if t.grad_rho {
                             inp.grad_rho[j]
                         } else {
                             D::V::ZERO
@@ -675,17 +795,17 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                         dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
                     }
                     let mut coef = 0.0;
-                    if pr.pressure_on {
+                    if t.pressure {
                         coef += terms::pressure(mj, pi_r2, pj_r2);
                     }
                     let vdotx = dv.dot_(dx);
-                    if alpha_h_c != 0.0 {
+                    if t.artificial {
                         coef +=
                             terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
                     }
-                    if pr.viscosity_on {
-                        let nuj = pr.nu + if has_nut { inp.nu_t[j] } else { 0.0 };
-                        match pr.viscosity {
+                    if let Some(form) = t.viscosity {
+                        let nuj = pr.nu + if t.nu_t { inp.nu_t[j] } else { 0.0 };
+                        match form {
                             ViscosityForm::Morris => {
                                 a += dv
                                     * terms::viscosity_morris(
@@ -700,13 +820,13 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
                         }
                     }
                     a += gw * coef;
-                    if zeta != 0.0 {
+                    if t.shifting {
                         sh += gw * terms::shifting_weight(vj, w, inv_wdx);
                     }
                 }
                 acc_c[l] += a + inp.body_force;
                 drho_c[l] += dr;
-                if zeta != 0.0 {
+                if t.shifting {
                     shift_c[l] -= cap_length(sh * zeta, shift_cap);
                 }
             }
