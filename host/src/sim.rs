@@ -778,9 +778,13 @@ impl<D: Dim> Sim<D> {
             passes += 1 + self.needs.grad_smoothed_v as u64;
         }
         self.times.derived_fields += t1.elapsed().as_secs_f64();
-        self.acc.par_iter_mut().for_each(|a| *a = D::V::ZERO);
-        self.drho.par_iter_mut().for_each(|a| *a = 0.0);
-        self.shift.par_iter_mut().for_each(|a| *a = D::V::ZERO);
+        (
+            self.acc.par_iter_mut(),
+            self.drho.par_iter_mut(),
+            self.shift.par_iter_mut(),
+        )
+            .into_par_iter()
+            .for_each(|(a, d, s)| (*a, *d, *s) = (D::V::ZERO, 0.0, D::V::ZERO));
         for r in &mut self.rates {
             r.par_iter_mut().for_each(|a| *a = 0.0);
         }

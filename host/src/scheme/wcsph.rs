@@ -35,27 +35,32 @@ impl<D: Dim> Scheme<D> for WcsphKdk {
         let t0 = Instant::now();
         let half = 0.5 * dt;
         let continuity = sim.pr.density == DensityMode::Continuity;
-        sim.vel_half
-            .par_iter_mut()
-            .zip(sim.vel.par_iter_mut())
-            .zip(sim.pos.par_iter_mut())
-            .zip(sim.acc.par_iter().zip(sim.shift.par_iter()))
-            .for_each(|(((vh, v), x), (a, s))| {
+        // One pass for the kick, the drift, the density's half step and the largest
+        // displacement: at a few thousand particles a step is a few hundred microseconds and
+        // each parallel loop's start costs a few of them.
+        let disp2 = (
+            sim.vel_half.par_iter_mut(),
+            sim.vel.par_iter_mut(),
+            sim.pos.par_iter_mut(),
+            sim.acc.par_iter(),
+            sim.shift.par_iter(),
+            sim.rho_half.par_iter_mut(),
+            sim.rho.par_iter_mut(),
+            sim.drho.par_iter(),
+        )
+            .into_par_iter()
+            .map(|(vh, v, x, a, s, rh, r, d)| {
                 *vh = *v + *a * half;
                 // Not wrapped here: the list's image shifts stay valid until the next build.
                 *x = *x + (*vh + *s) * dt;
                 *v = *vh + *a * half;
-            });
-        if continuity {
-            sim.rho_half
-                .par_iter_mut()
-                .zip(sim.rho.par_iter_mut())
-                .zip(sim.drho.par_iter())
-                .for_each(|((rh, r), d)| {
+                if continuity {
                     *rh = *r + d * half;
                     *r = *rh + d * half;
-                });
-        }
+                }
+                (*vh + *s).norm2()
+            })
+            .reduce(|| 0.0, f64::max);
         for k in 0..sim.fields.len() {
             if sim.closure.as_ref().unwrap().integrated(k) {
                 let (f, fh, rt) = (&mut sim.fields[k], &mut sim.fields_half[k], &sim.rates[k]);
@@ -68,31 +73,30 @@ impl<D: Dim> Scheme<D> for WcsphKdk {
                     });
             }
         }
-        sim.max_step_disp = sim
-            .vel_half
-            .par_iter()
-            .zip(sim.shift.par_iter())
-            .map(|(v, s)| (*v + *s).norm2())
-            .reduce(|| 0.0, f64::max)
-            .sqrt()
-            * dt;
+        sim.max_step_disp = disp2.sqrt() * dt;
         sim.t += dt;
         sim.step += 1;
         sim.times.integration += t0.elapsed().as_secs_f64();
         sim.evaluate(dt)?;
         let t1 = Instant::now();
-        sim.vel
-            .par_iter_mut()
-            .zip(sim.vel_half.par_iter())
-            .zip(sim.acc.par_iter())
-            .for_each(|((v, vh), a)| *v = *vh + *a * half);
-        if continuity {
-            sim.rho
-                .par_iter_mut()
-                .zip(sim.rho_half.par_iter())
-                .zip(sim.drho.par_iter())
-                .for_each(|((r, rh), d)| *r = *rh + d * half);
-        }
+        let pr = &sim.pr;
+        (
+            sim.vel.par_iter_mut(),
+            sim.vel_half.par_iter(),
+            sim.acc.par_iter(),
+            sim.rho.par_iter_mut(),
+            sim.rho_half.par_iter(),
+            sim.drho.par_iter(),
+            sim.p.par_iter_mut(),
+        )
+            .into_par_iter()
+            .for_each(|(v, vh, a, r, rh, d, p)| {
+                *v = *vh + *a * half;
+                if continuity {
+                    *r = *rh + d * half;
+                }
+                *p = pr.pressure(*r);
+            });
         for k in 0..sim.fields.len() {
             if sim.closure.as_ref().unwrap().integrated(k) {
                 let (f, fh, rt) = (&mut sim.fields[k], &sim.fields_half[k], &sim.rates[k]);
@@ -102,11 +106,6 @@ impl<D: Dim> Scheme<D> for WcsphKdk {
                     .for_each(|((v, h), r)| *v = *h + r * half);
             }
         }
-        let pr = &sim.pr;
-        sim.p
-            .par_iter_mut()
-            .zip(sim.rho.par_iter())
-            .for_each(|(p, &r)| *p = pr.pressure(r));
         sim.times.integration += t1.elapsed().as_secs_f64();
         sim.closure_step(dt)
     }
