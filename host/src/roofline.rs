@@ -173,16 +173,16 @@ pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
     let stored = (d + 3.0) * 8.0 + 4.0; // x_ij, r, W, F and the index j of an active pair
     [
         (
-            // Every listed pair (the write is branch-free, so the skin's pairs are evaluated
-            // too): read j and its image code (5 B); x_i − x_j − shift (2d), |·|² (2d − 1), the
-            // compare; √, q = r/h, the quintic's three clamped powers and both sums (27), one
-            // division (f'/q), the two prefactors (2). Only the active pairs' slots survive
-            // to memory (a skin pair's slot is rewritten by the next pair).
+            // Every listed pair: read j and its image code (5 B); x_i − x_j − shift (2d),
+            // |·|² (2d − 1), the compare (the write is branch-free: a skin pair's slot is
+            // rewritten by the next pair). Then the active pairs only (`row_kernel`): √,
+            // q = r/h, the quintic's three clamped powers and both sums (27), one division
+            // (f'/q), the two prefactors (2).
             "geometry",
             PassModel {
                 bytes: 5.0 + active * stored,
-                flops: 4.0 * d + 29.0,
-                divsqrt: 2.0,
+                flops: 4.0 * d + active * 29.0,
+                divsqrt: 2.0 * active,
             },
         ),
         (
