@@ -623,6 +623,16 @@ def scaling_rows(b):
                   "pair geometry", "B/particle"], body)
 
 
+def ab():
+    """benchmarks/ab.sh's table: this tsph against an earlier revision, timed in turns."""
+    p = os.path.join(HERE, "bench/ab/ab.md")
+    if not os.path.exists(p):
+        return ""
+    return ("Against the revision before the 2026-12-20 changes (`bench/ab/ab.md`, written by "
+            "`benchmarks/ab.sh 494706b`, make.sh step `bench-ab`; ns per listed pair base → new):\n\n"
+            + open(p).read().strip())
+
+
 def scaling():
     p = os.path.join(HERE, "bench/scaling.json")
     if not os.path.exists(p):
@@ -634,9 +644,11 @@ def scaling():
     closure = ""
     if os.path.exists(q):
         c = json.load(open(q))
+        host = "" if c["machine"] == b["machine"] else \
+            f", on {c['machine']['cpu']} with tsph {c['machine']['git_commit']}, not the run of the other bench files"
         closure = ("\n\nThe same with a closure (`bench/scaling-delta_les.json`: `tsph bench --scaling "
-                 f"--repeat {c['repeat']} --closure {c['closure']}`, plain WCSPH + δ-LES-SPH, 2 threads, "
-                 f"on {c['machine']['cpu']}, not the host of the other bench files):\n\n" + scaling_rows(c))
+                 f"--repeat {c['repeat']} --closure {c['closure']}`, plain WCSPH + δ-LES-SPH, 2 threads"
+                 f"{host}):\n\n" + scaling_rows(c))
     big = [r for r in b["rows"] if r["case"].startswith("tgv3d") and r["particles"] >= 10**6]
     p3 = os.path.join(HERE, "bench/bench.json")
     stored = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
@@ -1127,6 +1139,7 @@ def block():
         peer(),
         bench(),
         roofline(),
+        ab(),
         scaling(),
         geometry(),
         fusion(),
