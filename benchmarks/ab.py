@@ -50,11 +50,13 @@ def main(out):
                       "paired_ratios": paired, "ns_per_pair": passes,
                       "base_sps_rounds": [r["particle_steps_per_second"] for r in b[key]],
                       "new_sps_rounds": [r["particle_steps_per_second"] for r in n[key]]})
-    res = {"base": base[0]["machine"], "new": new[0]["machine"], "rounds": len(base),
-           "repeat": base[0]["repeat"], "rows": table}
+    flags = os.environ.get("AB_NEW_RUSTFLAGS", "")
+    res = {"base": base[0]["machine"], "new": new[0]["machine"], "new_rustflags": flags,
+           "rounds": len(base), "repeat": base[0]["repeat"], "rows": table}
     json.dump(res, open(os.path.join(out, "ab.json"), "w"), indent=1)
     fmt = lambda p, d: f"{d[p][0]:.2f} → {d[p][1]:.2f}"
-    lines = [f"tsph {res['base']['git_commit']} (base) against {res['new']['git_commit']} (new), "
+    built = f" built with RUSTFLAGS=\"{flags}\"" if flags else ""
+    lines = [f"tsph {res['base']['git_commit']} (base) against {res['new']['git_commit']}{built} (new), "
              f"{res['new']['cpu']}, {res['new']['logical_cpus']} logical CPUs; {len(base)} rounds "
              f"of `tsph bench --repeat {res['repeat']}`, each base then new; medians over the rounds.",
              "",

@@ -624,13 +624,18 @@ def scaling_rows(b):
 
 
 def ab():
-    """benchmarks/ab.sh's table: this tsph against an earlier revision, timed in turns."""
-    p = os.path.join(HERE, "bench/ab/ab.md")
-    if not os.path.exists(p):
-        return ""
-    return ("Against the revision before the 2026-12-20 changes (`bench/ab/ab.md`, written by "
-            "`benchmarks/ab.sh 494706b`, make.sh step `bench-ab`; ns per listed pair base → new):\n\n"
-            + open(p).read().strip())
+    """benchmarks/ab.sh's tables: this tsph against an earlier revision, and against itself built
+    for x86-64-v3, timed in turns."""
+    out = []
+    for folder, lead in (("ab", "Against the revision before the 2026-12-20 changes (`bench/ab/ab.md`, "
+                                "written by `benchmarks/ab.sh 494706b`, make.sh step `bench-ab`"),
+                         ("ab-v3", "The same revision built for x86-64-v3 against the portable build "
+                                   "(`bench/ab-v3/ab.md`, make.sh step `bench-ab-v3`, which first checks that "
+                                   "both give the same bits: `bench/ab-v3/same_bits.txt`")):
+        p = os.path.join(HERE, f"bench/{folder}/ab.md")
+        if os.path.exists(p):
+            out.append(lead + "; ns per listed pair base → new):\n\n" + open(p).read().strip())
+    return "\n\n".join(out)
 
 
 def scaling():
