@@ -45,12 +45,18 @@ def main(out):
         best_n = max(r["particle_steps_per_second"] for r in n[key])
         paired = [rn["particle_steps_per_second"] / rb["particle_steps_per_second"]
                   for rb, rn in zip(b[key], n[key])]
-        table.append({"case": key[0], "threads": key[1], "base_sps": sb, "new_sps": sn,
+        table.append({"case": key[0], "threads": key[1], "dimension": n[key][0]["dimension"],
+                      "stored_geometry": n[key][0]["stored_geometry"], "base_sps": sb, "new_sps": sn,
                       "ratio": sn / sb, "best_ratio": best_n / best_b,
                       "paired_ratios": paired, "ns_per_pair": passes,
                       "base_sps_rounds": [r["particle_steps_per_second"] for r in b[key]],
                       "new_sps_rounds": [r["particle_steps_per_second"] for r in n[key]]})
-    flags = os.environ.get("AB_NEW_RUSTFLAGS", "")
+    # The new binary's flags: ab.sh's, or, when the rounds are only tabulated again, those the
+    # run recorded.
+    flags = os.environ.get("AB_NEW_RUSTFLAGS")
+    if flags is None:
+        old = os.path.join(out, "ab.json")
+        flags = json.load(open(old)).get("new_rustflags", "") if os.path.exists(old) else ""
     res = {"base": base[0]["machine"], "new": new[0]["machine"], "new_rustflags": flags,
            "rounds": len(base), "repeat": base[0]["repeat"], "rows": table}
     json.dump(res, open(os.path.join(out, "ab.json"), "w"), indent=1)

@@ -3,8 +3,8 @@
 # moves by tens of per cent from day to day (the same binary's bench figures), so a speed-up is
 # only measured against a baseline timed beside it: this builds BASE in a git worktree, then runs
 # `tsph bench` with the two binaries in turn, ROUNDS times, so that slow and fast spells fall on
-# both. The results must be the same bits (the changes it is for are speed-only); the bench
-# does not check that, tests/tgv.rs and the commit's own runs do.
+# both. The results must be the same bits (the changes it is for are speed-only): SAME_BITS
+# checks that on the cases it names before any timing.
 #
 #   benchmarks/ab.sh 494706b                       # -> docs/results/bench/ab/
 #   ROUNDS=3 REPEAT=3 OUT=/tmp/ab benchmarks/ab.sh HEAD~3
@@ -17,8 +17,9 @@
 # (the list goes to $OUT/same_bits.txt).
 #
 # Output: $OUT/{base,new}-R.json (`tsph bench --json`, round R) and $OUT/ab.json, $OUT/ab.md:
-# per case and thread count, each binary's median particle-steps/s over the rounds, the ratio,
-# and the median ns per listed pair of each pass.
+# per case and thread count, each binary's median particle-steps/s over the rounds, the ratios
+# (of the medians, of the best rounds, round by round) and the median ns per listed pair of
+# each pass (benchmarks/ab.py, which can also tabulate an OUT again on its own).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BASE=${1:?usage: benchmarks/ab.sh BASE_REV}

@@ -634,8 +634,46 @@ def ab():
                                    "both give the same bits: `bench/ab-v3/same_bits.txt`")):
         p = os.path.join(HERE, f"bench/{folder}/ab.md")
         if os.path.exists(p):
-            out.append(lead + "; ns per listed pair base → new):\n\n" + open(p).read().strip())
+            d = json.load(open(os.path.join(HERE, f"bench/{folder}/ab.json")))
+            out.append(lead + "; ns per listed pair base → new):\n\n" + open(p).read().strip()
+                       + "\n\n" + ab_summary(d["rows"]))
     return "\n\n".join(out)
+
+
+def aim_64():
+    """What issue 13's 64³-in-15-minutes aim asks, from the 64³ default run's steps and the
+    bench's 32³ rate (2 threads)."""
+    run, p = "re400-64/none/none", os.path.join(HERE, "bench/bench.json")
+    sm = run_summary(run)
+    if not sm.get("steps") or not os.path.exists(p):
+        return ""
+    rate = [r["particle_steps_per_second"] for r in json.load(open(p))["rows"]
+            if r["case"] == "tgv3d 32^3 default case" and r["threads"] == 2]
+    if not rate:
+        return ""
+    work = sm["steps"] * sm["particles"]
+    return (f"The 64³ default run (`{run}/summary.json`) took {sm['steps']} steps of "
+            f"{sm['particles']} particles, {sci(work)} particle-steps: {work / rate[0] / 60:.0f} min "
+            f"at the bench's 32³ default-case rate ({sci(rate[0])}, 2 threads, `bench/bench.json`); "
+            f"15 min would take {sci(work / 900)} particle-steps/s.")
+
+
+def ab_summary(rows):
+    """The A/B table's ratios over groups of rows, and the spread of the base's own rounds."""
+    def span(rs, key):
+        v = [r[key] for r in rs]
+        return f"{min(v):.2f}–{max(v):.2f}×"
+    groups = [("the 2D rows", [r for r in rows if r["dimension"] == 2]),
+              ("the 3D rows", [r for r in rows if r["dimension"] == 3]),
+              ("the rows with stored geometry", [r for r in rows if r["stored_geometry"]]),
+              ("the rows with computed geometry", [r for r in rows if not r["stored_geometry"]])]
+    parts = [f"{name} {span(rs, 'ratio')} by the medians and {span(rs, 'best_ratio')} by the best rounds"
+             for name, rs in groups if rs]
+    wide = max(rows, key=lambda r: max(r["base_sps_rounds"]) / min(r["base_sps_rounds"]))
+    lo, hi = min(wide["base_sps_rounds"]), max(wide["base_sps_rounds"])
+    return ("New ÷ base over " + "; ".join(parts) + ". The base binary's own rounds spread most on "
+            f"{wide['case']}, {wide['threads']} thread(s): {sci(lo)} to {sci(hi)} particle-steps/s "
+            f"({hi / lo:.2f}×).")
 
 
 def scaling():
@@ -1145,6 +1183,7 @@ def block():
         bench(),
         roofline(),
         ab(),
+        aim_64(),
         scaling(),
         geometry(),
         fusion(),
