@@ -729,7 +729,10 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
     shift: &mut [D::V],
     t: Terms,
 ) {
-    let t = match SET {
+    // The set is chosen again inside the chunk closure: rayon calls that closure through a
+    // reference to its captures, so a `t` captured from out here would be read from memory at
+    // every test, and the three copies would compile to the same code.
+    let terms = move || match SET {
         1 => Terms::DEFAULT,
         2 => Terms::PLAIN,
         _ => t,
@@ -740,12 +743,13 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
     let alpha_h_c = pr.alpha * pr.h * pr.c0;
     let shift_cap = 0.5 * pr.u_ref;
     let inv_wdx = 1.0 / pr.w_dx;
-    let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
     acc.par_chunks_mut(CHUNK)
         .zip(drho.par_chunks_mut(CHUNK))
         .zip(shift.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(c, ((acc_c, drho_c), shift_c))| {
+            let t = terms();
+            let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
             for l in 0..acc_c.len() {
                 let i = c * CHUNK + l;
                 if !is_fluid(i) {
