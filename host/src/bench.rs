@@ -173,6 +173,7 @@ pub fn machine() -> serde_json::Value {
     serde_json::json!({
         "cpu": cpu,
         "logical_cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        "simd": crate::simd(),
         "os": std::env::consts::OS,
         "tsph_version": env!("CARGO_PKG_VERSION"),
         "git_commit": env!("TSPH_GIT_COMMIT"),

@@ -28,6 +28,18 @@ use std::path::{Path, PathBuf};
 use tsph_sdk::abi::ClosureLib_Ref;
 use tsph_sdk::{Dim, D2, D3};
 
+/// The instruction set the hot pair passes run with: they are compiled twice
+/// (`multiversion`), for the x86-64 baseline and for AVX2, and the CPU picks at run time.
+/// Both give the same bits: Rust never contracts a·b + c into an FMA, and every operation is
+/// IEEE-exact lane by lane.
+pub fn simd() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("avx2") {
+        return "avx2";
+    }
+    "baseline"
+}
+
 /// Options of `tsph run`.
 #[derive(Clone, Default)]
 pub struct RunOptions {

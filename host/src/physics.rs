@@ -404,7 +404,32 @@ pub fn derived_finish<D: Dim, G: PairGeom<D>>(
         });
 }
 
+/// The geometry pass ([`update_geometry_with`](crate::neighbours::update_geometry_with)) with
+/// the derived fields computed in it, each particle's row while it is in cache.
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+pub fn derived_fused<D: Dim>(
+    pr: &Params,
+    grid: &crate::neighbours::Grid,
+    kernel: &crate::kernel::Kernel,
+    pos: &[D::V],
+    nb: &mut crate::neighbours::Neighbours,
+    vel: &[D::V],
+    rho: &[f64],
+    mass: &[f64],
+    need: DerivedNeeds,
+    out: &mut Derived<D>,
+) {
+    let (inp, chunks) = derived_prepare(pr, vel, rho, mass, need, out);
+    crate::neighbours::update_geometry_with::<D, _>(grid, kernel, pos, nb, chunks, |rows, c, i| {
+        derived_row::<D, _>(rows, &inp, c, i)
+    });
+    let vol = inp.vol;
+    derived_finish::<D, _>(&*nb, &vol, need, out);
+}
+
 /// Computes the requested derived fields.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn derived<D: Dim, G: PairGeom<D>>(
     pr: &Params,
     geo: &G,
@@ -720,6 +745,7 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
 /// [`forces`] with the term set `t`, a constant when `SET` names one (1: [`Terms::DEFAULT`],
 /// 2: [`Terms::PLAIN`]; 0: `t` as given).
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
     pr: &Params,
     geo: &G,

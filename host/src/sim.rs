@@ -629,24 +629,18 @@ impl<D: Dim> Sim<D> {
             self.times.list_build += t1.elapsed().as_secs_f64();
         }
         if fuse {
-            let (inp, chunks) = physics::derived_prepare(
+            physics::derived_fused::<D>(
                 &self.pr,
+                &self.grid,
+                &self.kernel,
+                &self.pos,
+                &mut self.nb,
                 &self.vel,
                 &self.rho,
                 &self.mass,
                 self.needs,
                 &mut self.derived,
             );
-            neighbours::update_geometry_with::<D, _>(
-                &self.grid,
-                &self.kernel,
-                &self.pos,
-                &mut self.nb,
-                chunks,
-                |rows, c, i| physics::derived_row::<D, _>(rows, &inp, c, i),
-            );
-            let vol = inp.vol;
-            physics::derived_finish::<D, _>(&self.nb, &vol, self.needs, &mut self.derived);
         } else if self.stores_geometry() {
             neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         } else {

@@ -118,6 +118,7 @@ impl<D: Dim> PairGeom<D> for Rows<'_> {
 /// [`update_geometry`], and after each particle's row, while it is in cache, `after(rows,
 /// payload, i)` with its chunk's item of `payloads` (one per chunk of [`CHUNK`] particles, or
 /// none): a pass fused into this one reads the geometry from cache instead of memory.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn update_geometry_with<D: Dim, T: Send>(
     grid: &Grid,
     kernel: &Kernel,

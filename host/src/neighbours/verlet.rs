@@ -38,6 +38,7 @@ fn for_each_neighbour<D: Dim>(
 /// into the CSR in parallel, then one sequential pass writes the mirrored "lower" entries. Each
 /// list holds its lower entries (ascending i) then its upper entries (cell order), so the order
 /// depends only on positions.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn build<D: Dim>(
     grid: &Grid,
     stencil: &[Vec<StencilCell>],
