@@ -297,7 +297,7 @@ if want bench-closures; then mkdir -p $R/bench; rm -f $R/bench/closure-*; fi
 step bench-closures bench_closures
 # This tsph against the revision before issue 13's 2026-12-20 changes, timed in turns on one host
 # (its speed moves by tens of per cent between days and between runs): bench/ab/ab.md.
-step bench-ab env ROUNDS=6 TSPH_BIN=$T benchmarks/ab.sh 494706b
+step bench-ab env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T benchmarks/ab.sh 494706b
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD
