@@ -601,8 +601,9 @@ def roofline():
             f"{m['flops'] / 1e9:.1f} Gflop/s of independent multiply–adds, {m['divsqrt'] / 1e9:.2f}·10⁹ "
             "square roots or divisions/s; per listed pair, the operations counted in `host/src/roofline.rs`; "
             "memory at the bandwidth matching the pass's working set; the geometry pass without the amortised "
-            "list build; the flop rate is two-lane SSE2, as this portable build compiles independent chains, "
-            "while the pair loops are scalar, so the scalar limit takes the flops at half that rate). Against "
+            f"list build; the flop rate is that of {m.get('lanes', 2):.0f}-lane packed code, the instruction set "
+            f"the pair passes ran with ({'AVX2' if m.get('lanes', 2) == 4 else 'SSE2'}, picked at run time), while "
+            "the pair loops are mostly scalar, so the scalar limit takes the flops at 1/lanes of that rate). Against "
             f"the scalar limit, furthest: {far['pass']} on {far_case}, {far['scalar_ratio']:.2f}×; closest: "
             f"{near['pass']} on {near_case}, {near['scalar_ratio']:.2f}×.\n\n" + table(
                 ["case", "pass", "B/pair", "flop/pair", "√ or ÷/pair", "memory limit ns", "compute limit ns",

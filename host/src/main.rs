@@ -475,11 +475,12 @@ fn print_roofline(v: &serde_json::Value) {
     let m = &v["machine"];
     let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
     println!(
-        "roofline (2 threads): triad {:.1} / {:.1} / {:.1} GB/s (1 MiB / 64 MiB / 1.5 GiB), {:.2} Gflop/s, {:.2} G sqrt-or-div/s",
+        "roofline (2 threads): triad {:.1} / {:.1} / {:.1} GB/s (1 MiB / 64 MiB / 1.5 GiB), {:.2} Gflop/s ({} lanes), {:.2} G sqrt-or-div/s",
         f("bandwidth_small") / 1e9,
         f("bandwidth_medium") / 1e9,
         f("bandwidth_large") / 1e9,
         f("flops") / 1e9,
+        f("lanes"),
         f("divsqrt") / 1e9
     );
     println!(

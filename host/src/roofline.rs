@@ -26,10 +26,12 @@ pub struct Machine {
     pub bandwidth_large: f64,
     /// Last-level cache as the OS reports it (bytes; 0 if unknown).
     pub llc_bytes: usize,
-    /// Double-precision flops/s of independent multiply–add chains as this build compiles them
-    /// (two-lane SSE2 for the portable x86-64 target); the pair loops are scalar (their loads
-    /// are gathers), so half of it is their practical ceiling.
+    /// Double-precision flops/s of independent multiply–add chains with the instruction set
+    /// the pair passes run with (`tsph::simd()`: four-lane AVX2, else two-lane SSE2); the pair
+    /// loops are mostly scalar (their loads are gathers), so `1/lanes` of it is their ceiling.
     pub flops: f64,
+    /// f64 lanes per SIMD operation at that rate (4 with AVX2, 2 with SSE2).
+    pub lanes: f64,
     /// Square roots or divisions per second, independent.
     pub divsqrt: f64,
 }
@@ -79,7 +81,9 @@ fn triad(total_bytes: usize) -> f64 {
     24.0 * n as f64 / median(times)
 }
 
-/// Flops/s of 16 independent `x = x·a + b` chains per thread (2 flops each).
+/// Flops/s of 16 independent `x = x·a + b` chains per thread (2 flops each), compiled like the
+/// pair passes (baseline and AVX2).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn flop_rate() -> f64 {
     const ITERS: usize = 20_000_000;
     let threads = rayon::current_num_threads();
@@ -105,6 +109,7 @@ fn flop_rate() -> f64 {
 }
 
 /// Square roots and divisions per second, 8 independent chains per thread.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn divsqrt_rate() -> f64 {
     const ITERS: usize = 5_000_000;
     let threads = rayon::current_num_threads();
@@ -138,6 +143,7 @@ pub fn machine() -> Machine {
         bandwidth_large: triad(1536 << 20),
         llc_bytes: llc_bytes(),
         flops: flop_rate(),
+        lanes: if crate::simd() == "avx2" { 4.0 } else { 2.0 },
         divsqrt: divsqrt_rate(),
     }
 }
@@ -229,7 +235,7 @@ pub struct PassLimit {
     pub measured_ns: f64,
     /// Measured ÷ limit.
     pub ratio: f64,
-    /// The roofline for scalar code: the flops at half the measured (two-lane) rate.
+    /// The roofline for scalar code: the flops at `1/lanes` of the measured rate.
     pub scalar_limit_ns: f64,
     /// Measured ÷ scalar limit.
     pub scalar_ratio: f64,
@@ -269,7 +275,7 @@ pub fn limits(
             let memory_ns = model.bytes / bw * 1e9;
             let compute_ns = (model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
             let limit_ns = memory_ns.max(compute_ns);
-            let scalar_ns = (2.0 * model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
+            let scalar_ns = (m.lanes * model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
             let scalar_limit_ns = memory_ns.max(scalar_ns);
             PassLimit {
                 pass: name.into(),
