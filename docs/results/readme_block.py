@@ -630,7 +630,8 @@ def ab():
     out = []
     for folder, lead in (("ab", "Against the revision before the 2026-12-20 changes (`bench/ab/ab.md`, "
                                 "written by `benchmarks/ab.sh 494706b`, make.sh step `bench-ab`"),
-                         ("ab-v3", "The same revision built for x86-64-v3 against the portable build "
+                         ("ab-v3", "The same revision built for x86-64-v3 against the portable build, whose "
+                                   "pair passes pick their AVX2 copies at run time "
                                    "(`bench/ab-v3/ab.md`, make.sh step `bench-ab-v3`, which first checks that "
                                    "both give the same bits: `bench/ab-v3/same_bits.txt`")):
         p = os.path.join(HERE, f"bench/{folder}/ab.md")
