@@ -271,3 +271,43 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
         );
     }
 }
+
+/// The 3D force loop's AVX2 lanes (four particles at once, `physics::lanes`) do the scalar
+/// loop's operations lane by lane: with `TSPH_SIMD=off` (the scalar loop) the energy tables must
+/// be the same bytes, for the default term set (δ-SPH, shifting) and the plain one. Catches a
+/// lane reading another particle's row or neighbour, a term in another order or fused into an
+/// FMA, or the scalar tail not carrying on from the lanes' sums.
+#[test]
+fn simd_lanes_give_the_scalar_bits() {
+    for (name, extra) in [
+        ("default", ""),
+        ("plain", "--set=sph.delta_sph=0 --set=sph.shifting=0"),
+    ] {
+        let mut tables = Vec::new();
+        for simd in ["on", "off"] {
+            let out = tmp(&format!("lanes-{name}-{simd}"));
+            let mut args = vec![
+                "run",
+                "cases/tgv3d.toml",
+                "--set=resolution=12",
+                "--set=t_end=0.3",
+                "--set=output.snapshots=false",
+                "--set=spectrum.times=[]",
+                "--force",
+                "--out",
+                out.to_str().unwrap(),
+            ];
+            args.extend(extra.split_whitespace());
+            let o = tsph_run(&args, &[("TSPH_SIMD", simd)]);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let s = summary(&out);
+            let want = if simd == "on" { "avx2+lanes" } else { "avx2" };
+            if tsph::simd() != "baseline" {
+                assert_eq!(s["simd"], want, "{name}: summary's simd");
+            }
+            tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+        }
+        assert!(tables[0].lines().count() > 3, "{name}: too few rows");
+        assert_eq!(tables[0], tables[1], "{name}: lanes and scalar loop differ");
+    }
+}

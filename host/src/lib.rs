@@ -31,11 +31,16 @@ use tsph_sdk::{Dim, D2, D3};
 /// The instruction set the hot pair passes run with: they are compiled twice
 /// (`multiversion`), for the x86-64 baseline and for AVX2, and the CPU picks at run time.
 /// Both give the same bits: Rust never contracts a·b + c into an FMA, and every operation is
-/// IEEE-exact lane by lane.
+/// IEEE-exact lane by lane. `avx2+lanes`: the 3D force loop also runs four particles at once
+/// in AVX2 lanes ([`physics::simd_lanes`]), the same bits again.
 pub fn simd() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("avx2") {
-        return "avx2";
+        return if physics::simd_lanes() {
+            "avx2+lanes"
+        } else {
+            "avx2"
+        };
     }
     "baseline"
 }

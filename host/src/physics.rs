@@ -7,6 +7,18 @@ use crate::neighbours::{PairGeom, CHUNK};
 use rayon::prelude::*;
 use tsph_sdk::{DensityMode, Dim, Matrix, Vector};
 
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
+/// Whether the 3D force loop runs four particles in AVX2 lanes ([`lanes`]; `TSPH_SIMD=off`
+/// turns it off, for timing or checking the scalar loop: both give the same bits).
+pub fn simd_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return lanes::available();
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// Constants of the discretisation.
 #[derive(Clone, Debug)]
 pub struct Params {
@@ -484,6 +496,9 @@ pub struct PairData<V> {
     pub vol: f64,
     /// `p/ρ²`.
     pub p_r2: f64,
+    /// 0, so that the SIMD force loop loads initialised memory when it reads the four values
+    /// `m, vol, p_r2, pad` at once ([`lanes`]).
+    pub pad: f64,
 }
 
 /// Fills `out` with each particle's [`PairData`] for [`ForceIn::particles`].
@@ -503,6 +518,7 @@ pub fn pair_data<V: Vector>(
             m,
             vol: m / r,
             p_r2: p[i] / (r * r),
+            pad: 0.0,
         };
     });
 }
@@ -742,6 +758,205 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
     }
 }
 
+/// The force loop's SIMD lanes where they apply ([`lanes`]): 3D, the default or the plain term
+/// set, a stored active list, AVX2 (and `TSPH_SIMD` not `off`); elsewhere `rows4` is `None`.
+struct Lanes<'a, D: Dim> {
+    #[cfg(target_arch = "x86_64")]
+    on: Option<LanesOn<'a>>,
+    _d: std::marker::PhantomData<(&'a (), D)>,
+}
+
+/// What [`lanes::rows4`] reads.
+#[cfg(target_arch = "x86_64")]
+struct LanesOn<'a> {
+    st: crate::neighbours::Stored<'a>,
+    parts: &'a [PairData<glam::DVec3>],
+    grad: &'a [f64],
+    consts: lanes::Consts,
+    plain: bool,
+}
+
+impl<'a, D: Dim> Lanes<'a, D> {
+    #[allow(unused_variables)]
+    fn new<G: PairGeom<D>>(geo: &'a G, inp: &ForceIn<'a, D>, set: u8, pr: &Params) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        let on = {
+            use std::any::TypeId;
+            let three = TypeId::of::<D>() == TypeId::of::<tsph_sdk::D3>();
+            let st = geo.stored();
+            (three && (set == 1 || set == 2) && lanes::available() && st.is_some()).then(|| {
+                // D is D3, so D::V is DVec3 and the particles are PairData<DVec3>.
+                let n = inp.particles.len();
+                let ptr = inp.particles.as_ptr() as *const PairData<glam::DVec3>;
+                LanesOn {
+                    st: st.unwrap(),
+                    parts: unsafe { std::slice::from_raw_parts(ptr, n) },
+                    grad: bytemuck::cast_slice(inp.grad_rho),
+                    consts: lanes::Consts {
+                        nu: pr.nu + 0.0,
+                        eta2: pr.eta2,
+                        delta: delta_hc(pr),
+                        inv_wdx: 1.0 / pr.w_dx,
+                    },
+                    plain: set == 2,
+                }
+            })
+        };
+        Lanes {
+            #[cfg(target_arch = "x86_64")]
+            on,
+            _d: std::marker::PhantomData,
+        }
+    }
+
+    /// Rows `i..i + 4`'s sums over their first `m` entries, with `m` (see [`lanes::rows4`]).
+    #[inline(always)]
+    #[allow(unused_variables)]
+    fn rows4(&self, i: usize) -> Option<([Sums<D>; 4], usize)> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(o) = &self.on {
+            // Safety: AVX2 was detected, the list is the particles' own, i + 4 ≤ n (the
+            // caller's chunk holds rows i..i + 4) and grad holds 3 values per particle.
+            let (sums, m) = unsafe {
+                if o.plain {
+                    lanes::rows4::<true>(&o.st, o.parts, o.grad, &o.consts, i)
+                } else {
+                    lanes::rows4::<false>(&o.st, o.parts, o.grad, &o.consts, i)
+                }
+            };
+            let v = |x: glam::DVec3| D::V::from_slice_(&x.to_array());
+            return Some((sums.map(|s| (v(s.a), v(s.sh), s.dr)), m));
+        }
+        None
+    }
+}
+
+/// The force loop's constants of a run.
+#[derive(Clone, Copy)]
+struct Coeffs {
+    eta2: f64,
+    delta: f64,
+    zeta: f64,
+    mcg: f64,
+    alpha_h_c: f64,
+    shift_cap: f64,
+    inv_wdx: f64,
+}
+
+impl Coeffs {
+    fn of(pr: &Params) -> Coeffs {
+        Coeffs {
+            eta2: pr.eta2,
+            delta: delta_hc(pr),
+            zeta: zeta_of(pr),
+            mcg: 2.0 * (pr.dim as f64 + 2.0),
+            alpha_h_c: pr.alpha * pr.h * pr.c0,
+            shift_cap: 0.5 * pr.u_ref,
+            inv_wdx: 1.0 / pr.w_dx,
+        }
+    }
+}
+
+/// A particle's sums of pair terms: acceleration, shifting sum, dρ/dt.
+type Sums<D> = (<D as Dim>::V, <D as Dim>::V, f64);
+
+/// Particle `i`'s pair terms `t` over the entries `ks` of its row, added to `sums` in the
+/// row's order (the force loop's scalar body; [`lanes`] does the same operations).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn row<D: Dim, G: PairGeom<D>>(
+    t: Terms,
+    k: &Coeffs,
+    pr: &Params,
+    geo: &G,
+    inp: &ForceIn<'_, D>,
+    i: usize,
+    ks: std::ops::Range<usize>,
+    sums: Sums<D>,
+) -> Sums<D> {
+    let Coeffs {
+        eta2,
+        delta,
+        mcg,
+        alpha_h_c,
+        inv_wdx,
+        ..
+    } = *k;
+    let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
+        let pd = &inp.particles[i];
+        let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
+        let inv_rhoi = 1.0 / rhoi;
+        let nui = pr.nu + if t.nu_t { inp.nu_t[i] } else { 0.0 };
+        let gi = if t.grad_rho {
+            inp.grad_rho[i]
+        } else {
+            D::V::ZERO
+        };
+        let (mut a, mut sh, mut dr) = sums;
+        for k in ks {
+            let (j, dx, r, w, f) = geo.pair(i, k);
+            let pj = &inp.particles[j];
+            let (mj, rhoj, vj, pj_r2) = (pj.m, pj.rho, pj.vol, pj.p_r2);
+            let dv = vi - pj.v;
+            let gw = dx * f;
+            let r2 = r * r;
+            if t.continuity {
+                dr += match inp.wall_continuity {
+                    Some((mode, axis)) if t.wall_continuity && !is_fluid(j) => {
+                        terms::wall_continuity(
+                            mode,
+                            axis,
+                            mj,
+                            vi,
+                            pj.v,
+                            inp.wall_vel[j],
+                            gw,
+                        )
+                    }
+                    _ => terms::continuity(mj, dv, gw),
+                };
+            }
+            if t.diffusion && is_fluid(j) {
+                let gj = if t.grad_rho {
+                    inp.grad_rho[j]
+                } else {
+                    D::V::ZERO
+                };
+                dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
+            }
+            let mut coef = 0.0;
+            if t.pressure {
+                coef += terms::pressure(mj, pi_r2, pj_r2);
+            }
+            let vdotx = dv.dot_(dx);
+            if t.artificial {
+                coef +=
+                    terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
+            }
+            if let Some(form) = t.viscosity {
+                let nuj = pr.nu + if t.nu_t { inp.nu_t[j] } else { 0.0 };
+                match form {
+                    ViscosityForm::Morris => {
+                        a += dv
+                            * terms::viscosity_morris(
+                                mj, vj, inv_rhoi, nui, nuj, r2, f, eta2,
+                            );
+                    }
+                    ViscosityForm::MonaghanCleary => {
+                        coef += terms::viscosity_mcg(
+                            mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2,
+                        );
+                    }
+                }
+            }
+            a += gw * coef;
+            if t.shifting {
+                sh += gw * terms::shifting_weight(vj, w, inv_wdx);
+            }
+        }
+        (a, sh, dr)
+}
+
 /// [`forces`] with the term set `t`, a constant when `SET` names one (1: [`Terms::DEFAULT`],
 /// 2: [`Terms::PLAIN`]; 0: `t` as given).
 #[allow(clippy::too_many_arguments)]
@@ -763,12 +978,8 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
         2 => Terms::PLAIN,
         _ => t,
     };
-    let eta2 = pr.eta2;
-    let (delta, zeta) = (delta_hc(pr), zeta_of(pr));
-    let mcg = 2.0 * (pr.dim as f64 + 2.0);
-    let alpha_h_c = pr.alpha * pr.h * pr.c0;
-    let shift_cap = 0.5 * pr.u_ref;
-    let inv_wdx = 1.0 / pr.w_dx;
+    let k = Coeffs::of(pr);
+    let simd = Lanes::<D>::new(geo, inp, SET, pr);
     acc.par_chunks_mut(CHUNK)
         .zip(drho.par_chunks_mut(CHUNK))
         .zip(shift.par_chunks_mut(CHUNK))
@@ -776,89 +987,33 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
         .for_each(|(c, ((acc_c, drho_c), shift_c))| {
             let t = terms();
             let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
-            for l in 0..acc_c.len() {
-                let i = c * CHUNK + l;
-                if !is_fluid(i) {
-                    continue;
-                }
-                let pd = &inp.particles[i];
-                let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
-                let inv_rhoi = 1.0 / rhoi;
-                let nui = pr.nu + if t.nu_t { inp.nu_t[i] } else { 0.0 };
-                let gi = if t.grad_rho {
-                    inp.grad_rho[i]
-                } else {
-                    D::V::ZERO
-                };
-                let mut a = D::V::ZERO;
-                let mut sh = D::V::ZERO;
-                let mut dr = 0.0;
-                for k in geo.range(i) {
-                    let (j, dx, r, w, f) = geo.pair(i, k);
-                    let pj = &inp.particles[j];
-                    let (mj, rhoj, vj, pj_r2) = (pj.m, pj.rho, pj.vol, pj.p_r2);
-                    let dv = vi - pj.v;
-                    let gw = dx * f;
-                    let r2 = r * r;
-                    if t.continuity {
-                        dr += match inp.wall_continuity {
-                            Some((mode, axis)) if t.wall_continuity && !is_fluid(j) => {
-                                terms::wall_continuity(
-                                    mode,
-                                    axis,
-                                    mj,
-                                    vi,
-                                    pj.v,
-                                    inp.wall_vel[j],
-                                    gw,
-                                )
-                            }
-                            _ => terms::continuity(mj, dv, gw),
-                        };
-                    }
-                    if t.diffusion && is_fluid(j) {
-                        let gj = if t.grad_rho {
-                            inp.grad_rho[j]
-                        } else {
-                            D::V::ZERO
-                        };
-                        dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
-                    }
-                    let mut coef = 0.0;
-                    if t.pressure {
-                        coef += terms::pressure(mj, pi_r2, pj_r2);
-                    }
-                    let vdotx = dv.dot_(dx);
-                    if t.artificial {
-                        coef +=
-                            terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
-                    }
-                    if let Some(form) = t.viscosity {
-                        let nuj = pr.nu + if t.nu_t { inp.nu_t[j] } else { 0.0 };
-                        match form {
-                            ViscosityForm::Morris => {
-                                a += dv
-                                    * terms::viscosity_morris(
-                                        mj, vj, inv_rhoi, nui, nuj, r2, f, eta2,
-                                    );
-                            }
-                            ViscosityForm::MonaghanCleary => {
-                                coef += terms::viscosity_mcg(
-                                    mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2,
-                                );
-                            }
-                        }
-                    }
-                    a += gw * coef;
-                    if t.shifting {
-                        sh += gw * terms::shifting_weight(vj, w, inv_wdx);
-                    }
-                }
+            let zero: Sums<D> = (D::V::ZERO, D::V::ZERO, 0.0);
+            let len = acc_c.len();
+            let row = |i, ks, sums| row::<D, G>(t, &k, pr, geo, inp, i, ks, sums);
+            let mut write = |l: usize, (a, sh, dr): Sums<D>| {
                 acc_c[l] += a + inp.body_force;
                 drho_c[l] += dr;
                 if t.shifting {
-                    shift_c[l] -= cap_length(sh * zeta, shift_cap);
+                    shift_c[l] -= cap_length(sh * k.zeta, k.shift_cap);
                 }
+            };
+            let mut l = 0;
+            while l < len {
+                let i = c * CHUNK + l;
+                if l + 4 <= len {
+                    if let Some((sums, m)) = simd.rows4(i) {
+                        for (q, s) in sums.into_iter().enumerate() {
+                            let ks = geo.range(i + q);
+                            write(l + q, row(i + q, ks.start + m..ks.end, s));
+                        }
+                        l += 4;
+                        continue;
+                    }
+                }
+                if is_fluid(i) {
+                    write(l, row(i, geo.range(i), zero));
+                }
+                l += 1;
             }
         });
 }

@@ -69,6 +69,10 @@ pub struct Summary {
     pub restarted_from: Option<StepTime>,
     pub wall_seconds: f64,
     pub threads: usize,
+    /// The pair passes' instruction set ([`crate::simd`]: `baseline`, `avx2`, `avx2+lanes`;
+    /// empty in summaries written before it was recorded).
+    #[serde(default)]
+    pub simd: String,
     pub particle_steps_per_second: f64,
     pub pair_interactions_per_second: f64,
     pub pairs_per_step: usize,

@@ -118,6 +118,25 @@ pub trait PairGeom<D: Dim>: Sync {
     fn range(&self, i: usize) -> std::ops::Range<usize>;
     /// Entry `k` of particle `i`'s list.
     fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64);
+    /// The stored active list itself, for a pass that reads several rows at once in SIMD
+    /// lanes (`physics::lanes`); `None` when the geometry is computed.
+    fn stored(&self) -> Option<Stored<'_>> {
+        None
+    }
+}
+
+/// A stored active list's arrays (see [`Neighbours`]): row `i` is the entries
+/// `astart[i]..aend[i]` of `aj` and, `dim + 3` values each, of `geom`.
+#[derive(Clone, Copy)]
+pub struct Stored<'a> {
+    /// First entry of each row.
+    pub astart: &'a [u32],
+    /// One past the last entry of each row.
+    pub aend: &'a [u32],
+    /// Neighbour indices.
+    pub aj: &'a [u32],
+    /// `x_ij`, `r`, `W`, `F` of each entry.
+    pub geom: &'a [f64],
 }
 
 impl<D: Dim> PairGeom<D> for Neighbours {
@@ -128,6 +147,15 @@ impl<D: Dim> PairGeom<D> for Neighbours {
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
         entry::<D>(&self.aj, &self.geom, k)
+    }
+    #[inline(always)]
+    fn stored(&self) -> Option<Stored<'_>> {
+        self.stored.then_some(Stored {
+            astart: &self.astart,
+            aend: &self.aend,
+            aj: &self.aj,
+            geom: &self.geom,
+        })
     }
 }
 

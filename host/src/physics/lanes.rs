@@ -1,0 +1,195 @@
+//! The 3D force loop of the default and plain term sets with four particles in the four f64
+//! lanes of an AVX2 register: lane `q` walks row `i + q` of the stored active list, entry `k`
+//! of every row at once, for `k` below the shortest of the four rows; the rest of each row is
+//! left to the scalar loop, which carries on from the lane's sums.
+//!
+//! Same bits as the scalar loop: each lane does the scalar loop's operations on its own
+//! particle in the same order (no FMA, no reassociation; `x + 0.0`, negations and divisions
+//! kept as written), so the four sums are the scalar sums, entry for entry. The vectors run
+//! across particles, not across one particle's pairs, for that reason: a sum over pairs split
+//! into lanes would be a different sum. The rows are read as they are stored (`x_ij, r, W, F`
+//! per entry, one `PairData` cache line per neighbour) and transposed in registers.
+
+use super::PairData;
+use crate::neighbours::Stored;
+use core::arch::x86_64::*;
+use glam::DVec3;
+
+/// Sums of one particle's pair terms: acceleration, shifting sum, dρ/dt.
+#[derive(Clone, Copy, Default)]
+pub(super) struct Sums {
+    pub a: DVec3,
+    pub sh: DVec3,
+    pub dr: f64,
+}
+
+/// The loop's constants (the scalar loop's `nui`, `nuj`, `eta2`, `delta`, `inv_wdx`).
+#[derive(Clone, Copy)]
+pub(super) struct Consts {
+    /// `pr.nu + 0.0`: ν_i and ν_j without ν_t.
+    pub nu: f64,
+    pub eta2: f64,
+    pub delta: f64,
+    pub inv_wdx: f64,
+}
+
+/// Whether this process runs [`rows4`] (AVX2 present and `TSPH_SIMD` not `off`: the switch
+/// lets a user or a test time or check the scalar loop on the same machine).
+pub(super) fn available() -> bool {
+    use std::sync::OnceLock;
+    static ON: OnceLock<bool> = OnceLock::new();
+    *ON.get_or_init(|| {
+        std::env::var("TSPH_SIMD").map_or(true, |v| v != "off")
+            && std::arch::is_x86_feature_detected!("avx")
+            && std::arch::is_x86_feature_detected!("avx2")
+    })
+}
+
+/// Transposes four rows `[x y z w]` into the columns `x`, `y`, `z`, `w`.
+#[inline(always)]
+unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+    let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+    let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+    let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+    let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+    [
+        _mm256_permute2f128_pd(t0, t2, 0x20),
+        _mm256_permute2f128_pd(t1, t3, 0x20),
+        _mm256_permute2f128_pd(t0, t2, 0x31),
+        _mm256_permute2f128_pd(t1, t3, 0x31),
+    ]
+}
+
+/// The sums of rows `i..i + 4` over their first `m` entries, `m` the shortest row's length;
+/// returns them with `m`. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default.
+///
+/// # Safety
+/// AVX2 must be present; `st` must be the stored active list of the particles `parts`,
+/// `i + 4 ≤ n`; `grad` holds 3 values per particle (unless `PLAIN`).
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn rows4<const PLAIN: bool>(
+    st: &Stored<'_>,
+    parts: &[PairData<DVec3>],
+    grad: &[f64],
+    c: &Consts,
+    i: usize,
+) -> ([Sums; 4], usize) {
+    let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
+    let m = (0..4).map(|q| row(q).len()).min().unwrap();
+    let pd = parts.as_ptr() as *const f64;
+    debug_assert_eq!(std::mem::size_of::<PairData<DVec3>>(), 64);
+    let own = |q: usize| &parts[i + q];
+    let lanes = |f: &dyn Fn(&PairData<DVec3>) -> f64| {
+        _mm256_setr_pd(f(own(0)), f(own(1)), f(own(2)), f(own(3)))
+    };
+    let (vix, viy, viz) = (lanes(&|p| p.v.x), lanes(&|p| p.v.y), lanes(&|p| p.v.z));
+    let rhoi = lanes(&|p| p.rho);
+    let pi_r2 = lanes(&|p| p.p_r2);
+    let inv_rhoi = _mm256_div_pd(_mm256_set1_pd(1.0), rhoi);
+    let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[3 * (i + q) + d] };
+    let gi = [0, 1, 2].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
+    let (nu, eta2) = (_mm256_set1_pd(c.nu), _mm256_set1_pd(c.eta2));
+    let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
+    let (zero, neg0) = (_mm256_set1_pd(0.0), _mm256_set1_pd(-0.0));
+    let (half, m2, p2, one) = (
+        _mm256_set1_pd(0.5),
+        _mm256_set1_pd(-2.0),
+        _mm256_set1_pd(0.2),
+        _mm256_set1_pd(1.0),
+    );
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let g0 = [0, 1, 2, 3].map(|q| st.geom.as_ptr().add(row(q).start * 6));
+    let j0 = [0, 1, 2, 3].map(|q| st.aj.as_ptr().add(row(q).start));
+    let (mut ax, mut ay, mut az, mut dr) = (zero, zero, zero, zero);
+    let (mut shx, mut shy, mut shz) = (zero, zero, zero);
+    for k in 0..m {
+        let e = g0.map(|p| p.add(6 * k));
+        let [dx, dy, dz, r] = transpose(e.map(|p| _mm256_loadu_pd(p)));
+        // W and F of the four entries: [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked.
+        let wf = e.map(|p| _mm_loadu_pd(p.add(4)));
+        let t0 = _mm256_set_m128d(wf[2], wf[0]);
+        let t1 = _mm256_set_m128d(wf[3], wf[1]);
+        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+        let j = j0.map(|p| *p.add(k) as usize);
+        let [vjx, vjy, vjz, rhoj] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
+        let [mj, vj, pj_r2, _] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j + 4))));
+        let (dvx, dvy, dvz) = (
+            _mm256_sub_pd(vix, vjx),
+            _mm256_sub_pd(viy, vjy),
+            _mm256_sub_pd(viz, vjz),
+        );
+        let (gwx, gwy, gwz) = (_mm256_mul_pd(dx, f), _mm256_mul_pd(dy, f), _mm256_mul_pd(dz, f));
+        let r2 = _mm256_mul_pd(r, r);
+        // Continuity: m_j dv·gw.
+        let dot = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dvx, gwx), _mm256_mul_pd(dvy, gwy)),
+            _mm256_mul_pd(dvz, gwz),
+        );
+        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot));
+        if !PLAIN {
+            // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
+            let gp = j.map(|j| grad.as_ptr().add(3 * j));
+            let [gjx, gjy, gjz, _] = transpose(gp.map(|p| _mm256_maskload_pd(p, mask3)));
+            let (sx, sy, sz) = (
+                _mm256_add_pd(gi[0], gjx),
+                _mm256_add_pd(gi[1], gjy),
+                _mm256_add_pd(gi[2], gjz),
+            );
+            let sdot = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(sx, dx), _mm256_mul_pd(sy, dy)),
+                _mm256_mul_pd(sz, dz),
+            );
+            let diff = _mm256_add_pd(_mm256_sub_pd(rhoj, rhoi), _mm256_mul_pd(half, sdot));
+            let k = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
+            dr = _mm256_add_pd(dr, _mm256_mul_pd(k, diff));
+        }
+        // Pressure: 0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²)).
+        let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
+        let coef = _mm256_add_pd(zero, _mm256_xor_pd(p, neg0));
+        // Morris: (ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²).
+        let nv = _mm256_add_pd(
+            _mm256_mul_pd(nu, vj),
+            _mm256_mul_pd(nu, _mm256_mul_pd(mj, inv_rhoi)),
+        );
+        let visc = _mm256_div_pd(
+            _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
+            _mm256_add_pd(r2, eta2),
+        );
+        ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
+        ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
+        az = _mm256_add_pd(az, _mm256_mul_pd(dvz, visc));
+        ax = _mm256_add_pd(ax, _mm256_mul_pd(gwx, coef));
+        ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
+        az = _mm256_add_pd(az, _mm256_mul_pd(gwz, coef));
+        if !PLAIN {
+            // Shifting weight V_j (1 + 0.2 q²q²), q = W/W(Δx).
+            let q = _mm256_mul_pd(w, inv_wdx);
+            let q2 = _mm256_mul_pd(q, q);
+            let sw = _mm256_mul_pd(
+                vj,
+                _mm256_add_pd(one, _mm256_mul_pd(_mm256_mul_pd(p2, q2), q2)),
+            );
+            shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
+            shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
+            shz = _mm256_add_pd(shz, _mm256_mul_pd(gwz, sw));
+        }
+    }
+    let sums = sums_of([ax, ay, az], [shx, shy, shz], dr);
+    (sums, m)
+}
+
+/// The lanes' sums, lane by lane.
+#[inline(always)]
+unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums; 4] {
+    let out = |v: __m256d| {
+        let mut x = [0.0; 4];
+        _mm256_storeu_pd(x.as_mut_ptr(), v);
+        x
+    };
+    let (a, sh, dr) = (a.map(out), sh.map(out), out(dr));
+    [0, 1, 2, 3].map(|q| Sums {
+        a: DVec3::new(a[0][q], a[1][q], a[2][q]),
+        sh: DVec3::new(sh[0][q], sh[1][q], sh[2][q]),
+        dr: dr[q],
+    })
+}
