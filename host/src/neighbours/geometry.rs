@@ -142,6 +142,14 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         js,
         shifts,
     };
+    #[cfg(target_arch = "x86_64")]
+    let src3 = (D::D == 3 && super::lanes::available()).then(|| super::lanes::Src3 {
+        pos: bytemuck::cast_slice(pos),
+        table: table.map(|t| [t.get(0), t.get(1), t.get(D::D - 1), 0.0]),
+        js,
+        shifts,
+        r2max: kernel.support * kernel.support,
+    });
     let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
     let (mut j_rest, mut g_rest) = (&mut nb.aj[..], &mut nb.geom[..]);
     let ranges = nb.astart.chunks_mut(CHUNK).zip(nb.aend.chunks_mut(CHUNK));
@@ -166,6 +174,13 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 s0[l] = (base + o) as u32;
                 let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
                 let (mut k, o0) = (k0, o);
+                #[cfg(target_arch = "x86_64")]
+                if let Some(s3) = &src3 {
+                    let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
+                    // Safety: AVX2 detected; the row's pairs lie in this chunk's part of the
+                    // list (aj, g), their j in pos and shift codes below 3³.
+                    (k, o) = unsafe { super::lanes::row3(s3, x, k, k1, aj, g, o) };
+                }
                 while k + LANES <= k1 {
                     o = row_block::<D, LANES>(&src, xi, k, aj, g, o);
                     k += LANES;

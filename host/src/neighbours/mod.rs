@@ -14,6 +14,8 @@
 
 mod geometry;
 mod grid;
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 mod verlet;
 
 pub use geometry::{update_geometry, update_geometry_with, Rows};

@@ -1,0 +1,84 @@
+//! The 3D geometry pass's first half in AVX2: four listed pairs at once, each pair's
+//! `x_ij = x_i − x_j − shift` in one register `[x y z 0]`, the four r² from two horizontal adds,
+//! one store of `[x y z r²]` per pair at the row's cursor (`geometry::row_block` does the same
+//! one scalar at a time: three loads, three subtractions and four stores per pair).
+//!
+//! Same bits: each pair's operations are the scalar ones, `(x_i − x_j) − t` component by
+//! component and `r² = (x² + y²) + z²` (the horizontal add's `z² + 0` is `z²`); pairs are
+//! independent, so nothing is summed across lanes.
+
+use core::arch::x86_64::*;
+
+/// What [`row3`] reads: positions and image offsets as plain f64, the Verlet list.
+pub(super) struct Src3<'a> {
+    /// Three values per particle.
+    pub pos: &'a [f64],
+    /// The image offsets padded to four values (the fourth 0).
+    pub table: [[f64; 4]; 27],
+    pub js: &'a [u32],
+    pub shifts: &'a [u8],
+    pub r2max: f64,
+}
+
+/// Whether this process runs [`row3`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
+pub(super) fn available() -> bool {
+    crate::physics::simd_lanes()
+}
+
+/// Writes `j` and `[x_ij, r²]` of the listed pairs `k0..` of the particle at `xi`, four at a
+/// time while four are left before `k1`, at the cursor `o` (moved past those within the
+/// support); returns the first entry not done and the cursor.
+///
+/// # Safety
+/// AVX2 must be present; `k1 ≤ js.len()`, every `j` a particle of `pos`, every shift code
+/// below 27; `aj[o..]` and `g[6 o..]` must hold a slot for each pair of `k0..k1` (the cursor
+/// never passes the pairs seen).
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn row3(
+    src: &Src3<'_>,
+    xi: [f64; 3],
+    k0: usize,
+    k1: usize,
+    aj: &mut [u32],
+    g: &mut [f64],
+    mut o: usize,
+) -> (usize, usize) {
+    debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
+    let xi4 = _mm256_setr_pd(xi[0], xi[1], xi[2], 0.0);
+    let lim = _mm256_set1_pd(src.r2max);
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let (pos, ajp, gp) = (src.pos.as_ptr(), aj.as_mut_ptr(), g.as_mut_ptr());
+    let mut k = k0;
+    while k + 4 <= k1 {
+        let js = [0, 1, 2, 3].map(|q| *src.js.get_unchecked(k + q));
+        let d = [0, 1, 2, 3].map(|q| {
+            let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
+            let s = *src.shifts.get_unchecked(k + q) as usize;
+            let t = _mm256_loadu_pd(src.table.get_unchecked(s).as_ptr());
+            _mm256_sub_pd(_mm256_sub_pd(xi4, p), t)
+        });
+        let sq = d.map(|d| _mm256_mul_pd(d, d));
+        // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3.
+        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
+        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
+        let r2 = _mm256_add_pd(
+            _mm256_permute2f128_pd(h01, h23, 0x20),
+            _mm256_permute2f128_pd(h01, h23, 0x31),
+        );
+        let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
+        let rows = [
+            _mm256_blend_pd(d[0], _mm256_permute4x64_pd(r2, 0x00), 0b1000),
+            _mm256_blend_pd(d[1], _mm256_permute4x64_pd(r2, 0x55), 0b1000),
+            _mm256_blend_pd(d[2], _mm256_permute4x64_pd(r2, 0xaa), 0b1000),
+            _mm256_blend_pd(d[3], _mm256_permute4x64_pd(r2, 0xff), 0b1000),
+        ];
+        for q in 0..4 {
+            // As the scalar block: every pair written at the cursor, kept by moving it on.
+            _mm256_storeu_pd(gp.add(6 * o), rows[q]);
+            *ajp.add(o) = js[q];
+            o += (keep >> q) & 1;
+        }
+        k += 4;
+    }
+    (k, o)
+}
