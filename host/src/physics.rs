@@ -317,20 +317,57 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
     out: &mut DerivedChunk<'_, D>,
     i: usize,
 ) {
+    let zero = (D::M::ZERO_M, D::V::ZERO);
     if inp.need == DerivedNeeds::DELTA_SPH {
-        derived_row_with::<D, G, true>(geo, inp, out, i)
+        derived_row_with::<D, G, true>(geo, inp, out, i, geo.range(i), zero)
     } else {
-        derived_row_with::<D, G, false>(geo, inp, out, i)
+        derived_row_with::<D, G, false>(geo, inp, out, i, geo.range(i), zero)
     }
 }
 
-/// [`derived_row`] with `inp.need`, a constant when `DELTA_SPH`.
+/// [`derived_row`] of the particles `is` of the fused pass's group of rows: four at once in
+/// AVX2 lanes for δ-SPH's set in 3D ([`lanes::derived4`]: M and ∇ρ over the entries below the
+/// shortest row, the rest of each row by [`derived_row_with`] from the lanes' sums, the same
+/// bits), else one at a time.
+#[inline(always)]
+fn derived_group<D: Dim>(
+    rows: &crate::neighbours::Rows<'_>,
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    is: std::ops::Range<usize>,
+    lanes_on: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if lanes_on && is.len() == 4 && inp.need == DerivedNeeds::DELTA_SPH {
+        let ks = [0, 1, 2, 3].map(|q| PairGeom::<D>::range(rows, is.start + q));
+        let (aj, g) = rows.arrays();
+        // Safety: AVX2 detected (lanes_on), D is D3 (lanes_on), the rows' entries lie in aj
+        // and g, their j index vol and rho.
+        let sums = unsafe { lanes::derived4(aj, g, ks.clone(), &inp.vol, inp.rho, is.start) };
+        for (q, (m, gr)) in sums.into_iter().enumerate() {
+            let (m, gr) = (D::M::from_fn(|a, b| m.col(b)[a]), D::V::from_slice_(&gr.to_array()));
+            let from = ks[q].start + ks.iter().map(|k| k.len()).min().unwrap();
+            let i = is.start + q;
+            derived_row_with::<D, _, true>(rows, inp, out, i, from..ks[q].end, (m, gr));
+        }
+        return;
+    }
+    let _ = lanes_on;
+    for i in is {
+        derived_row::<D, _>(rows, inp, out, i)
+    }
+}
+
+/// [`derived_row`] with `inp.need`, a constant when `DELTA_SPH`, over the entries `ks` of the
+/// row with M and the ∇ρ sum starting from `sums`.
 #[inline(always)]
 fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
     geo: &G,
     inp: &DerivedIn<'_, D>,
     out: &mut DerivedChunk<'_, D>,
     i: usize,
+    ks: std::ops::Range<usize>,
+    sums: (D::M, D::V),
 ) {
     let need = if DELTA_SPH {
         DerivedNeeds::DELTA_SPH
@@ -342,12 +379,11 @@ fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
     {
         let l = i - out.first;
         let (vi, rhoi) = (vel[i], rho[i]);
-        let mut m = D::M::ZERO_M;
+        let (mut m, mut gr) = sums;
         let mut g = D::M::ZERO_M;
-        let mut gr = D::V::ZERO;
         let mut sv = vi * (vol[i] * inp.w0);
         let mut shepard = vol[i] * inp.w0;
-        for k in geo.range(i) {
+        for k in ks {
             let (j, dx, _, w, f) = geo.pair(i, k);
             let vgw = dx * (f * vol[j]);
             if need.corrected {
@@ -433,8 +469,10 @@ pub fn derived_fused<D: Dim>(
     out: &mut Derived<D>,
 ) {
     let (inp, chunks) = derived_prepare(pr, vel, rho, mass, need, out);
-    crate::neighbours::update_geometry_with::<D, _>(grid, kernel, pos, nb, chunks, |rows, c, i| {
-        derived_row::<D, _>(rows, &inp, c, i)
+    let three = std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D3>();
+    let lanes_on = three && simd_lanes();
+    crate::neighbours::update_geometry_with::<D, _>(grid, kernel, pos, nb, chunks, |rows, c, is| {
+        derived_group::<D>(rows, &inp, c, is, lanes_on)
     });
     let vol = inp.vol;
     derived_finish::<D, _>(&*nb, &vol, need, out);

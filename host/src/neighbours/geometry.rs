@@ -95,12 +95,21 @@ fn row_kernel<D: Dim, const L: usize>(kernel: &Kernel, g: &mut [f64], o: usize) 
 
 /// One chunk's freshly written rows of the active list, as a pass reads them.
 pub struct Rows<'a> {
+    // Row i: entries astart[i − first] − base .. aend[i − first] − base of aj and g.
     first: usize,
     base: usize,
     astart: &'a [u32],
     aend: &'a [u32],
     aj: &'a [u32],
     g: &'a [f64],
+}
+
+impl Rows<'_> {
+    /// The chunk's neighbour indices and geometry (`dim + 3` values per entry), which the
+    /// entries of [`PairGeom::range`] index.
+    pub fn arrays(&self) -> (&[u32], &[f64]) {
+        (self.aj, self.g)
+    }
 }
 
 impl<D: Dim> PairGeom<D> for Rows<'_> {
@@ -115,9 +124,10 @@ impl<D: Dim> PairGeom<D> for Rows<'_> {
     }
 }
 
-/// [`update_geometry`], and after each particle's row, while it is in cache, `after(rows,
-/// payload, i)` with its chunk's item of `payloads` (one per chunk of [`CHUNK`] particles, or
-/// none): a pass fused into this one reads the geometry from cache instead of memory.
+/// [`update_geometry`], and after each group of four particles' rows (fewer at a chunk's end),
+/// while they are in cache, `after(rows, payload, particles)` with its chunk's item of
+/// `payloads` (one per chunk of [`CHUNK`] particles, or none): a pass fused into this one reads
+/// the geometry from cache instead of memory.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn update_geometry_with<D: Dim, T: Send>(
     grid: &Grid,
@@ -125,7 +135,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
     pos: &[D::V],
     nb: &mut Neighbours,
     payloads: Vec<T>,
-    after: impl Fn(&Rows<'_>, &mut T, usize) + Sync,
+    after: impl Fn(&Rows<'_>, &mut T, std::ops::Range<usize>) + Sync,
 ) {
     let n = pos.len();
     let stride = D::D + 3;
@@ -200,7 +210,9 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                     m += 1;
                 }
                 e0[l] = (base + o) as u32;
-                if let Some(p) = payload.as_mut() {
+                // Groups of four rows, so that a fused pass can run four at once in lanes.
+                let group = l + 1 == s0.len() || (l + 1) % 4 == 0;
+                if let (Some(p), true) = (payload.as_mut(), group) {
                     let rows = Rows {
                         first: a,
                         base,
@@ -209,7 +221,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                         aj,
                         g,
                     };
-                    after(&rows, p, i);
+                    after(&rows, p, a + (l & !3)..i + 1);
                 }
             }
         });

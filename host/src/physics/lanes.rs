@@ -193,3 +193,67 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums; 4] {
         dr: dr[q],
     })
 }
+
+/// δ-SPH's derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their
+/// entries in `aj` and `g`) over their first `m` entries, `m` the shortest row's length: the
+/// Bonet–Lok matrix `M = Σ (−x_ij) ⊗ x_ij F V_j` and `Σ x_ij F V_j (ρ_j − ρ_i)`, each lane the
+/// scalar row's operations in its order (`physics::derived_row_with`).
+///
+/// # Safety
+/// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (6 values each) and their
+/// `j` index `vol` and `rho`; `i + 4 ≤ rho.len()`.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn derived4(
+    aj: &[u32],
+    g: &[f64],
+    ks: [std::ops::Range<usize>; 4],
+    vol: &[f64],
+    rho: &[f64],
+    i: usize,
+) -> [(glam::DMat3, DVec3); 4] {
+    let m = ks.iter().map(|k| k.len()).min().unwrap();
+    debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 6 * k.end <= g.len()));
+    let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
+    let (vp, rp) = (vol.as_ptr(), rho.as_ptr());
+    let g0 = ks.clone().map(|k| g.as_ptr().add(6 * k.start));
+    let j0 = ks.map(|k| aj.as_ptr().add(k.start));
+    let zero = _mm256_set1_pd(0.0);
+    let neg0 = _mm256_set1_pd(-0.0);
+    // mm[c][a] = M_ac (column c), gr[a].
+    let mut mm = [[zero; 3]; 3];
+    let mut gr = [zero; 3];
+    for k in 0..m {
+        let e = g0.map(|p| p.add(6 * k));
+        let [dx, dy, dz, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
+        let f = _mm256_setr_pd(*e[0].add(5), *e[1].add(5), *e[2].add(5), *e[3].add(5));
+        let j = j0.map(|p| *p.add(k) as usize);
+        let volj = _mm256_setr_pd(*vp.add(j[0]), *vp.add(j[1]), *vp.add(j[2]), *vp.add(j[3]));
+        let rhoj = _mm256_setr_pd(*rp.add(j[0]), *rp.add(j[1]), *rp.add(j[2]), *rp.add(j[3]));
+        let s = _mm256_mul_pd(f, volj);
+        let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s), _mm256_mul_pd(dz, s)];
+        let nd = [dx, dy, dz].map(|d| _mm256_xor_pd(d, neg0));
+        for c in 0..3 {
+            for a in 0..3 {
+                mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
+            }
+        }
+        let t = _mm256_sub_pd(rhoj, rhoi);
+        for a in 0..3 {
+            gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
+        }
+    }
+    let out = |v: __m256d| {
+        let mut x = [0.0; 4];
+        _mm256_storeu_pd(x.as_mut_ptr(), v);
+        x
+    };
+    let mm = mm.map(|col| col.map(out));
+    let gr = gr.map(out);
+    [0, 1, 2, 3].map(|q| {
+        let col = |c: usize| DVec3::new(mm[c][0][q], mm[c][1][q], mm[c][2][q]);
+        (
+            glam::DMat3::from_cols(col(0), col(1), col(2)),
+            DVec3::new(gr[0][q], gr[1][q], gr[2][q]),
+        )
+    })
+}
