@@ -272,23 +272,30 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     }
 }
 
-/// The 3D force loop's AVX2 lanes (four particles at once, `physics::lanes`) do the scalar
-/// loop's operations lane by lane: with `TSPH_SIMD=off` (the scalar loop) the energy tables must
-/// be the same bytes, for the default term set (δ-SPH, shifting) and the plain one. Catches a
-/// lane reading another particle's row or neighbour, a term in another order or fused into an
-/// FMA, or the scalar tail not carrying on from the lanes' sums.
+/// The 3D pair passes' AVX2 lanes (`physics::lanes`: the force loop and the fused derived
+/// pass, four particles at once; `neighbours::lanes`: the geometry, four pairs at once) do the
+/// scalar loops' operations lane by lane: with `TSPH_SIMD=off` (the scalar loops) the energy
+/// tables must be the same bytes, for the default term set (δ-SPH, shifting), the plain one and
+/// the eddy-viscosity closure's (ν_t). Catches a lane reading another particle's row or
+/// neighbour, a term in another order or fused into an FMA, or a scalar tail not carrying on
+/// from the lanes' sums.
 #[test]
 fn simd_lanes_give_the_scalar_bits() {
-    for (name, extra) in [
-        ("default", ""),
-        ("plain", "--set=sph.delta_sph=0 --set=sph.shifting=0"),
+    for (name, case, extra) in [
+        ("default", "cases/tgv3d.toml", ""),
+        (
+            "plain",
+            "cases/tgv3d.toml",
+            "--set=sph.delta_sph=0 --set=sph.shifting=0",
+        ),
+        ("eddy", "cases/tgv3d-eddy.toml", ""),
     ] {
         let mut tables = Vec::new();
         for simd in ["on", "off"] {
             let out = tmp(&format!("lanes-{name}-{simd}"));
             let mut args = vec![
                 "run",
-                "cases/tgv3d.toml",
+                case,
                 "--set=resolution=12",
                 "--set=t_end=0.3",
                 "--set=output.snapshots=false",

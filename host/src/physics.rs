@@ -345,7 +345,10 @@ fn derived_group<D: Dim>(
         // and g, their j index vol and rho.
         let sums = unsafe { lanes::derived4(aj, g, ks.clone(), &inp.vol, inp.rho, is.start) };
         for (q, (m, gr)) in sums.into_iter().enumerate() {
-            let (m, gr) = (D::M::from_fn(|a, b| m.col(b)[a]), D::V::from_slice_(&gr.to_array()));
+            let (m, gr) = (
+                D::M::from_fn(|a, b| m.col(b)[a]),
+                D::V::from_slice_(&gr.to_array()),
+            );
             let from = ks[q].start + ks.iter().map(|k| k.len()).min().unwrap();
             let i = is.start + q;
             derived_row_with::<D, _, true>(rows, inp, out, i, from..ks[q].end, (m, gr));
@@ -471,9 +474,14 @@ pub fn derived_fused<D: Dim>(
     let (inp, chunks) = derived_prepare(pr, vel, rho, mass, need, out);
     let three = std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D3>();
     let lanes_on = three && simd_lanes();
-    crate::neighbours::update_geometry_with::<D, _>(grid, kernel, pos, nb, chunks, |rows, c, is| {
-        derived_group::<D>(rows, &inp, c, is, lanes_on)
-    });
+    crate::neighbours::update_geometry_with::<D, _>(
+        grid,
+        kernel,
+        pos,
+        nb,
+        chunks,
+        |rows, c, is| derived_group::<D>(rows, &inp, c, is, lanes_on),
+    );
     let vol = inp.vol;
     derived_finish::<D, _>(&*nb, &vol, need, out);
 }
@@ -744,6 +752,12 @@ impl Terms {
         shifting: false,
         ..Terms::DEFAULT
     };
+    /// An eddy-viscosity closure's set (the shipped `tgv3d-eddy` and LES cases): the default
+    /// with ν_t in Morris's viscosity.
+    const EDDY: Terms = Terms {
+        nu_t: true,
+        ..Terms::DEFAULT
+    };
 
     fn of<D: Dim>(pr: &Params, inp: &ForceIn<'_, D>) -> Terms {
         Terms {
@@ -791,13 +805,16 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
         forces_with::<D, G, 1>(pr, geo, inp, acc, drho, shift, t)
     } else if t == Terms::PLAIN {
         forces_with::<D, G, 2>(pr, geo, inp, acc, drho, shift, t)
+    } else if t == Terms::EDDY {
+        forces_with::<D, G, 3>(pr, geo, inp, acc, drho, shift, t)
     } else {
         forces_with::<D, G, 0>(pr, geo, inp, acc, drho, shift, t)
     }
 }
 
-/// The force loop's SIMD lanes where they apply ([`lanes`]): 3D, the default or the plain term
-/// set, a stored active list, AVX2 (and `TSPH_SIMD` not `off`); elsewhere `rows4` is `None`.
+/// The force loop's SIMD lanes where they apply ([`lanes`]): 3D, the default, plain or eddy
+/// term set, a stored active list, AVX2 (and `TSPH_SIMD` not `off`); elsewhere `rows4` is
+/// `None`.
 struct Lanes<'a, D: Dim> {
     #[cfg(target_arch = "x86_64")]
     on: Option<LanesOn<'a>>,
@@ -810,8 +827,9 @@ struct LanesOn<'a> {
     st: crate::neighbours::Stored<'a>,
     parts: &'a [PairData<glam::DVec3>],
     grad: &'a [f64],
+    nu_t: &'a [f64],
     consts: lanes::Consts,
-    plain: bool,
+    set: u8,
 }
 
 impl<'a, D: Dim> Lanes<'a, D> {
@@ -822,7 +840,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
             use std::any::TypeId;
             let three = TypeId::of::<D>() == TypeId::of::<tsph_sdk::D3>();
             let st = geo.stored();
-            (three && (set == 1 || set == 2) && lanes::available() && st.is_some()).then(|| {
+            (three && (1..=3).contains(&set) && lanes::available() && st.is_some()).then(|| {
                 // D is D3, so D::V is DVec3 and the particles are PairData<DVec3>.
                 let n = inp.particles.len();
                 let ptr = inp.particles.as_ptr() as *const PairData<glam::DVec3>;
@@ -830,13 +848,15 @@ impl<'a, D: Dim> Lanes<'a, D> {
                     st: st.unwrap(),
                     parts: unsafe { std::slice::from_raw_parts(ptr, n) },
                     grad: bytemuck::cast_slice(inp.grad_rho),
+                    nu_t: inp.nu_t,
                     consts: lanes::Consts {
                         nu: pr.nu + 0.0,
+                        nu0: pr.nu,
                         eta2: pr.eta2,
                         delta: delta_hc(pr),
                         inv_wdx: 1.0 / pr.w_dx,
                     },
-                    plain: set == 2,
+                    set,
                 }
             })
         };
@@ -854,12 +874,14 @@ impl<'a, D: Dim> Lanes<'a, D> {
         #[cfg(target_arch = "x86_64")]
         if let Some(o) = &self.on {
             // Safety: AVX2 was detected, the list is the particles' own, i + 4 ≤ n (the
-            // caller's chunk holds rows i..i + 4) and grad holds 3 values per particle.
+            // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1
+            // and 3) and nu_t one (set 3).
+            let (st, p, g, nt, k) = (&o.st, o.parts, o.grad, o.nu_t, &o.consts);
             let (sums, m) = unsafe {
-                if o.plain {
-                    lanes::rows4::<true>(&o.st, o.parts, o.grad, &o.consts, i)
-                } else {
-                    lanes::rows4::<false>(&o.st, o.parts, o.grad, &o.consts, i)
+                match o.set {
+                    1 => lanes::rows4::<false, false>(st, p, g, nt, k, i),
+                    2 => lanes::rows4::<true, false>(st, p, g, nt, k, i),
+                    _ => lanes::rows4::<false, true>(st, p, g, nt, k, i),
                 }
             };
             let v = |x: glam::DVec3| D::V::from_slice_(&x.to_array());
@@ -921,82 +943,68 @@ fn row<D: Dim, G: PairGeom<D>>(
         ..
     } = *k;
     let is_fluid = |i: usize| !t.walls || inp.kind[i] == crate::walls::FLUID;
-        let pd = &inp.particles[i];
-        let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
-        let inv_rhoi = 1.0 / rhoi;
-        let nui = pr.nu + if t.nu_t { inp.nu_t[i] } else { 0.0 };
-        let gi = if t.grad_rho {
-            inp.grad_rho[i]
-        } else {
-            D::V::ZERO
-        };
-        let (mut a, mut sh, mut dr) = sums;
-        for k in ks {
-            let (j, dx, r, w, f) = geo.pair(i, k);
-            let pj = &inp.particles[j];
-            let (mj, rhoj, vj, pj_r2) = (pj.m, pj.rho, pj.vol, pj.p_r2);
-            let dv = vi - pj.v;
-            let gw = dx * f;
-            let r2 = r * r;
-            if t.continuity {
-                dr += match inp.wall_continuity {
-                    Some((mode, axis)) if t.wall_continuity && !is_fluid(j) => {
-                        terms::wall_continuity(
-                            mode,
-                            axis,
-                            mj,
-                            vi,
-                            pj.v,
-                            inp.wall_vel[j],
-                            gw,
-                        )
-                    }
-                    _ => terms::continuity(mj, dv, gw),
-                };
-            }
-            if t.diffusion && is_fluid(j) {
-                let gj = if t.grad_rho {
-                    inp.grad_rho[j]
-                } else {
-                    D::V::ZERO
-                };
-                dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
-            }
-            let mut coef = 0.0;
-            if t.pressure {
-                coef += terms::pressure(mj, pi_r2, pj_r2);
-            }
-            let vdotx = dv.dot_(dx);
-            if t.artificial {
-                coef +=
-                    terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
-            }
-            if let Some(form) = t.viscosity {
-                let nuj = pr.nu + if t.nu_t { inp.nu_t[j] } else { 0.0 };
-                match form {
-                    ViscosityForm::Morris => {
-                        a += dv
-                            * terms::viscosity_morris(
-                                mj, vj, inv_rhoi, nui, nuj, r2, f, eta2,
-                            );
-                    }
-                    ViscosityForm::MonaghanCleary => {
-                        coef += terms::viscosity_mcg(
-                            mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2,
-                        );
-                    }
+    let pd = &inp.particles[i];
+    let (vi, rhoi, pi_r2) = (pd.v, pd.rho, pd.p_r2);
+    let inv_rhoi = 1.0 / rhoi;
+    let nui = pr.nu + if t.nu_t { inp.nu_t[i] } else { 0.0 };
+    let gi = if t.grad_rho {
+        inp.grad_rho[i]
+    } else {
+        D::V::ZERO
+    };
+    let (mut a, mut sh, mut dr) = sums;
+    for k in ks {
+        let (j, dx, r, w, f) = geo.pair(i, k);
+        let pj = &inp.particles[j];
+        let (mj, rhoj, vj, pj_r2) = (pj.m, pj.rho, pj.vol, pj.p_r2);
+        let dv = vi - pj.v;
+        let gw = dx * f;
+        let r2 = r * r;
+        if t.continuity {
+            dr += match inp.wall_continuity {
+                Some((mode, axis)) if t.wall_continuity && !is_fluid(j) => {
+                    terms::wall_continuity(mode, axis, mj, vi, pj.v, inp.wall_vel[j], gw)
+                }
+                _ => terms::continuity(mj, dv, gw),
+            };
+        }
+        if t.diffusion && is_fluid(j) {
+            let gj = if t.grad_rho {
+                inp.grad_rho[j]
+            } else {
+                D::V::ZERO
+            };
+            dr += terms::density_diffusion(delta, vj, rhoi, rhoj, gi, gj, dx, f);
+        }
+        let mut coef = 0.0;
+        if t.pressure {
+            coef += terms::pressure(mj, pi_r2, pj_r2);
+        }
+        let vdotx = dv.dot_(dx);
+        if t.artificial {
+            coef += terms::artificial_viscosity(mj, alpha_h_c, vdotx, r2, eta2, rhoi, rhoj);
+        }
+        if let Some(form) = t.viscosity {
+            let nuj = pr.nu + if t.nu_t { inp.nu_t[j] } else { 0.0 };
+            match form {
+                ViscosityForm::Morris => {
+                    a += dv * terms::viscosity_morris(mj, vj, inv_rhoi, nui, nuj, r2, f, eta2);
+                }
+                ViscosityForm::MonaghanCleary => {
+                    coef += terms::viscosity_mcg(mj, mcg, nui, nuj, vdotx, rhoi, rhoj, r2, eta2);
                 }
             }
-            a += gw * coef;
-            if t.shifting {
-                sh += gw * terms::shifting_weight(vj, w, inv_wdx);
-            }
         }
-        (a, sh, dr)
+        a += gw * coef;
+        if t.shifting {
+            sh += gw * terms::shifting_weight(vj, w, inv_wdx);
+        }
+    }
+    (a, sh, dr)
 }
 
 /// [`forces`] with the term set `t`, a constant when `SET` names one (1: [`Terms::DEFAULT`],
-/// 2: [`Terms::PLAIN`]; 0: `t` as given).
+/// 2: [`Terms::PLAIN`], 3: [`Terms::EDDY`]; 0: `t` as given).
 #[allow(clippy::too_many_arguments)]
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
@@ -1014,6 +1022,7 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
     let terms = move || match SET {
         1 => Terms::DEFAULT,
         2 => Terms::PLAIN,
+        3 => Terms::EDDY,
         _ => t,
     };
     let k = Coeffs::of(pr);

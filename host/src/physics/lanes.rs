@@ -28,6 +28,8 @@ pub(super) struct Sums {
 pub(super) struct Consts {
     /// `pr.nu + 0.0`: ν_i and ν_j without ν_t.
     pub nu: f64,
+    /// `pr.nu`, to which ν_t is added (`NU_T`).
+    pub nu0: f64,
     pub eta2: f64,
     pub delta: f64,
     pub inv_wdx: f64,
@@ -61,16 +63,18 @@ unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
 }
 
 /// The sums of rows `i..i + 4` over their first `m` entries, `m` the shortest row's length;
-/// returns them with `m`. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default.
+/// returns them with `m`. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default;
+/// `NU_T`: with the eddy viscosity `nu_t` (one value per particle) in ν_i and ν_j.
 ///
 /// # Safety
 /// AVX2 must be present; `st` must be the stored active list of the particles `parts`,
-/// `i + 4 ≤ n`; `grad` holds 3 values per particle (unless `PLAIN`).
+/// `i + 4 ≤ n`; `grad` holds 3 values per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn rows4<const PLAIN: bool>(
+pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
     st: &Stored<'_>,
     parts: &[PairData<DVec3>],
     grad: &[f64],
+    nu_t: &[f64],
     c: &Consts,
     i: usize,
 ) -> ([Sums; 4], usize) {
@@ -88,7 +92,17 @@ pub(super) unsafe fn rows4<const PLAIN: bool>(
     let inv_rhoi = _mm256_div_pd(_mm256_set1_pd(1.0), rhoi);
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[3 * (i + q) + d] };
     let gi = [0, 1, 2].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
-    let (nu, eta2) = (_mm256_set1_pd(c.nu), _mm256_set1_pd(c.eta2));
+    let (nu, nu0, eta2) = (
+        _mm256_set1_pd(c.nu),
+        _mm256_set1_pd(c.nu0),
+        _mm256_set1_pd(c.eta2),
+    );
+    // ν_i = ν + ν_t,i (or ν + 0).
+    let nui = if NU_T {
+        _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
+    } else {
+        nu
+    };
     let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
     let (zero, neg0) = (_mm256_set1_pd(0.0), _mm256_set1_pd(-0.0));
     let (half, m2, p2, one) = (
@@ -118,7 +132,11 @@ pub(super) unsafe fn rows4<const PLAIN: bool>(
             _mm256_sub_pd(viy, vjy),
             _mm256_sub_pd(viz, vjz),
         );
-        let (gwx, gwy, gwz) = (_mm256_mul_pd(dx, f), _mm256_mul_pd(dy, f), _mm256_mul_pd(dz, f));
+        let (gwx, gwy, gwz) = (
+            _mm256_mul_pd(dx, f),
+            _mm256_mul_pd(dy, f),
+            _mm256_mul_pd(dz, f),
+        );
         let r2 = _mm256_mul_pd(r, r);
         // Continuity: m_j dv·gw.
         let dot = _mm256_add_pd(
@@ -147,9 +165,16 @@ pub(super) unsafe fn rows4<const PLAIN: bool>(
         let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
         let coef = _mm256_add_pd(zero, _mm256_xor_pd(p, neg0));
         // Morris: (ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²).
+        let nuj = if NU_T {
+            let t = nu_t.as_ptr();
+            let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
+            _mm256_add_pd(nu0, nt)
+        } else {
+            nu
+        };
         let nv = _mm256_add_pd(
-            _mm256_mul_pd(nu, vj),
-            _mm256_mul_pd(nu, _mm256_mul_pd(mj, inv_rhoi)),
+            _mm256_mul_pd(nui, vj),
+            _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
         );
         let visc = _mm256_div_pd(
             _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
@@ -230,7 +255,11 @@ pub(super) unsafe fn derived4(
         let volj = _mm256_setr_pd(*vp.add(j[0]), *vp.add(j[1]), *vp.add(j[2]), *vp.add(j[3]));
         let rhoj = _mm256_setr_pd(*rp.add(j[0]), *rp.add(j[1]), *rp.add(j[2]), *rp.add(j[3]));
         let s = _mm256_mul_pd(f, volj);
-        let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s), _mm256_mul_pd(dz, s)];
+        let vgw = [
+            _mm256_mul_pd(dx, s),
+            _mm256_mul_pd(dy, s),
+            _mm256_mul_pd(dz, s),
+        ];
         let nd = [dx, dy, dz].map(|d| _mm256_xor_pd(d, neg0));
         for c in 0..3 {
             for a in 0..3 {
