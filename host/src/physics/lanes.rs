@@ -47,6 +47,15 @@ pub(super) fn available() -> bool {
     })
 }
 
+/// `(a₀b₀ + a₁b₁) + a₂b₂`, the order of glam's `dot`.
+#[inline(always)]
+unsafe fn dot3(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
+    _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+        _mm256_mul_pd(a[2], b[2]),
+    )
+}
+
 /// Transposes four rows `[x y z w]` into the columns `x`, `y`, `z`, `w`.
 #[inline(always)]
 unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
@@ -127,36 +136,19 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
         let j = j0.map(|p| *p.add(k) as usize);
         let [vjx, vjy, vjz, rhoj] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
         let [mj, vj, pj_r2, _] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j + 4))));
-        let (dvx, dvy, dvz) = (
-            _mm256_sub_pd(vix, vjx),
-            _mm256_sub_pd(viy, vjy),
-            _mm256_sub_pd(viz, vjz),
-        );
-        let (gwx, gwy, gwz) = (
-            _mm256_mul_pd(dx, f),
-            _mm256_mul_pd(dy, f),
-            _mm256_mul_pd(dz, f),
-        );
+        let dv = [(vix, vjx), (viy, vjy), (viz, vjz)].map(|(a, b)| _mm256_sub_pd(a, b));
+        let [dvx, dvy, dvz] = dv;
+        let gw = [dx, dy, dz].map(|d| _mm256_mul_pd(d, f));
+        let [gwx, gwy, gwz] = gw;
         let r2 = _mm256_mul_pd(r, r);
         // Continuity: m_j dv·gw.
-        let dot = _mm256_add_pd(
-            _mm256_add_pd(_mm256_mul_pd(dvx, gwx), _mm256_mul_pd(dvy, gwy)),
-            _mm256_mul_pd(dvz, gwz),
-        );
-        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot));
+        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot3(dv, gw)));
         if !PLAIN {
             // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
             let gp = j.map(|j| grad.as_ptr().add(3 * j));
             let [gjx, gjy, gjz, _] = transpose(gp.map(|p| _mm256_maskload_pd(p, mask3)));
-            let (sx, sy, sz) = (
-                _mm256_add_pd(gi[0], gjx),
-                _mm256_add_pd(gi[1], gjy),
-                _mm256_add_pd(gi[2], gjz),
-            );
-            let sdot = _mm256_add_pd(
-                _mm256_add_pd(_mm256_mul_pd(sx, dx), _mm256_mul_pd(sy, dy)),
-                _mm256_mul_pd(sz, dz),
-            );
+            let sum = [(gi[0], gjx), (gi[1], gjy), (gi[2], gjz)].map(|(a, b)| _mm256_add_pd(a, b));
+            let sdot = dot3(sum, [dx, dy, dz]);
             let diff = _mm256_add_pd(_mm256_sub_pd(rhoj, rhoi), _mm256_mul_pd(half, sdot));
             let k = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
             dr = _mm256_add_pd(dr, _mm256_mul_pd(k, diff));
