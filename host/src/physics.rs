@@ -317,7 +317,7 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
     out: &mut DerivedChunk<'_, D>,
     i: usize,
 ) {
-    let zero = (D::M::ZERO_M, D::V::ZERO);
+    let zero = (D::M::ZERO_M, D::M::ZERO_M, D::V::ZERO);
     if inp.need == DerivedNeeds::DELTA_SPH {
         derived_row_with::<D, G, true>(geo, inp, out, i, geo.range(i), zero)
     } else {
@@ -326,9 +326,9 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
 }
 
 /// [`derived_row`] of the particles `is` of the fused pass's group of rows: four at once in
-/// AVX2 lanes for δ-SPH's set in 3D ([`lanes::derived4`]: M and ∇ρ over the entries below the
-/// shortest row, the rest of each row by [`derived_row_with`] from the lanes' sums, the same
-/// bits), else one at a time.
+/// AVX2 lanes in 3D for δ-SPH's set, with or without a closure's ∇u ([`lanes::derived4`]: M,
+/// ∇u and ∇ρ over the entries below the shortest row, the rest of each row by
+/// [`derived_row_with`] from the lanes' sums, the same bits), else one at a time.
 #[inline(always)]
 fn derived_group<D: Dim>(
     rows: &crate::neighbours::Rows<'_>,
@@ -337,32 +337,44 @@ fn derived_group<D: Dim>(
     is: std::ops::Range<usize>,
     lanes_on: bool,
 ) {
+    let n = inp.need;
+    let fits = n.corrected && n.grad_rho && !n.smoothed_v && !n.grad_smoothed_v;
     #[cfg(target_arch = "x86_64")]
-    if lanes_on && is.len() == 4 && inp.need == DerivedNeeds::DELTA_SPH {
+    if lanes_on && fits && is.len() == 4 {
         let ks = [0, 1, 2, 3].map(|q| PairGeom::<D>::range(rows, is.start + q));
         let (aj, g) = rows.arrays();
-        // Safety: AVX2 detected (lanes_on), D is D3 (lanes_on), the rows' entries lie in aj
-        // and g, their j index vol and rho.
-        let sums = unsafe { lanes::derived4(aj, g, ks.clone(), &inp.vol, inp.rho, is.start) };
-        for (q, (m, gr)) in sums.into_iter().enumerate() {
-            let (m, gr) = (
-                D::M::from_fn(|a, b| m.col(b)[a]),
-                D::V::from_slice_(&gr.to_array()),
-            );
-            let from = ks[q].start + ks.iter().map(|k| k.len()).min().unwrap();
-            let i = is.start + q;
-            derived_row_with::<D, _, true>(rows, inp, out, i, from..ks[q].end, (m, gr));
+        let vel: &[f64] = bytemuck::cast_slice(inp.vel);
+        let (vol, rho, i0) = (&inp.vol[..], inp.rho, is.start);
+        // Safety: AVX2 detected and D is D3 (lanes_on), the rows' entries lie in aj and g,
+        // their j index vol, rho and vel (3 values per particle), i0 + 4 ≤ n.
+        let sums = unsafe {
+            if n.grad_v {
+                lanes::derived4::<true>(aj, g, ks.clone(), vol, rho, vel, i0)
+            } else {
+                lanes::derived4::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
+            }
+        };
+        let from = ks.iter().map(|k| k.len()).min().unwrap();
+        for (q, (m, gv, gr)) in sums.into_iter().enumerate() {
+            let mat = |m: glam::DMat3| D::M::from_fn(|a, b| m.col(b)[a]);
+            let s = (mat(m), mat(gv), D::V::from_slice_(&gr.to_array()));
+            let (i, ks) = (is.start + q, ks[q].start + from..ks[q].end);
+            if n == DerivedNeeds::DELTA_SPH {
+                derived_row_with::<D, _, true>(rows, inp, out, i, ks, s);
+            } else {
+                derived_row_with::<D, _, false>(rows, inp, out, i, ks, s);
+            }
         }
         return;
     }
-    let _ = lanes_on;
+    let _ = (lanes_on, fits);
     for i in is {
         derived_row::<D, _>(rows, inp, out, i)
     }
 }
 
 /// [`derived_row`] with `inp.need`, a constant when `DELTA_SPH`, over the entries `ks` of the
-/// row with M and the ∇ρ sum starting from `sums`.
+/// row with the sums of M, ∇u and ∇ρ starting from `sums`.
 #[inline(always)]
 fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
     geo: &G,
@@ -370,7 +382,7 @@ fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
     out: &mut DerivedChunk<'_, D>,
     i: usize,
     ks: std::ops::Range<usize>,
-    sums: (D::M, D::V),
+    sums: (D::M, D::M, D::V),
 ) {
     let need = if DELTA_SPH {
         DerivedNeeds::DELTA_SPH
@@ -382,8 +394,7 @@ fn derived_row_with<D: Dim, G: PairGeom<D>, const DELTA_SPH: bool>(
     {
         let l = i - out.first;
         let (vi, rhoi) = (vel[i], rho[i]);
-        let (mut m, mut gr) = sums;
-        let mut g = D::M::ZERO_M;
+        let (mut m, mut g, mut gr) = sums;
         let mut sv = vi * (vol[i] * inp.w0);
         let mut shepard = vol[i] * inp.w0;
         for k in ks {

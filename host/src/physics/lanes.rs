@@ -211,33 +211,44 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums; 4] {
     })
 }
 
-/// δ-SPH's derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their
-/// entries in `aj` and `g`) over their first `m` entries, `m` the shortest row's length: the
-/// Bonet–Lok matrix `M = Σ (−x_ij) ⊗ x_ij F V_j` and `Σ x_ij F V_j (ρ_j − ρ_i)`, each lane the
-/// scalar row's operations in its order (`physics::derived_row_with`).
+/// The derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their entries
+/// in `aj` and `g`) over their first `m` entries, `m` the shortest row's length: the Bonet–Lok
+/// matrix `M = Σ (−x_ij) ⊗ x_ij F V_j`, with `GRAD_V` the velocity gradient's
+/// `Σ (u_j − u_i) ⊗ x_ij F V_j`, and `Σ x_ij F V_j (ρ_j − ρ_i)`, each lane the scalar row's
+/// operations in its order (`physics::derived_row_with`).
 ///
 /// # Safety
 /// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (6 values each) and their
-/// `j` index `vol` and `rho`; `i + 4 ≤ rho.len()`.
+/// `j` index `vol`, `rho` and `vel` (3 values per particle); `i + 4 ≤ rho.len()`.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn derived4(
+pub(super) unsafe fn derived4<const GRAD_V: bool>(
     aj: &[u32],
     g: &[f64],
     ks: [std::ops::Range<usize>; 4],
     vol: &[f64],
     rho: &[f64],
+    vel: &[f64],
     i: usize,
-) -> [(glam::DMat3, DVec3); 4] {
+) -> [(glam::DMat3, glam::DMat3, DVec3); 4] {
     let m = ks.iter().map(|k| k.len()).min().unwrap();
     debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 6 * k.end <= g.len()));
     let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
-    let (vp, rp) = (vol.as_ptr(), rho.as_ptr());
+    let (vp, rp, up) = (vol.as_ptr(), rho.as_ptr(), vel.as_ptr());
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let vi = if GRAD_V {
+        let [x, y, z, _] =
+            transpose([0, 1, 2, 3].map(|q| _mm256_maskload_pd(up.add(3 * (i + q)), mask3)));
+        [x, y, z]
+    } else {
+        [_mm256_setzero_pd(); 3]
+    };
     let g0 = ks.clone().map(|k| g.as_ptr().add(6 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
     let neg0 = _mm256_set1_pd(-0.0);
-    // mm[c][a] = M_ac (column c), gr[a].
+    // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
     let mut mm = [[zero; 3]; 3];
+    let mut gv = [[zero; 3]; 3];
     let mut gr = [zero; 3];
     for k in 0..m {
         let e = g0.map(|p| p.add(6 * k));
@@ -258,6 +269,15 @@ pub(super) unsafe fn derived4(
                 mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
             }
         }
+        if GRAD_V {
+            let [ux, uy, uz, _] = transpose(j.map(|j| _mm256_maskload_pd(up.add(3 * j), mask3)));
+            let du = [(ux, vi[0]), (uy, vi[1]), (uz, vi[2])].map(|(a, b)| _mm256_sub_pd(a, b));
+            for c in 0..3 {
+                for a in 0..3 {
+                    gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
+                }
+            }
+        }
         let t = _mm256_sub_pd(rhoj, rhoi);
         for a in 0..3 {
             gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
@@ -268,13 +288,12 @@ pub(super) unsafe fn derived4(
         _mm256_storeu_pd(x.as_mut_ptr(), v);
         x
     };
-    let mm = mm.map(|col| col.map(out));
-    let gr = gr.map(out);
+    let (mm, gv, gr) = (mm.map(|c| c.map(out)), gv.map(|c| c.map(out)), gr.map(out));
     [0, 1, 2, 3].map(|q| {
-        let col = |c: usize| DVec3::new(mm[c][0][q], mm[c][1][q], mm[c][2][q]);
-        (
-            glam::DMat3::from_cols(col(0), col(1), col(2)),
-            DVec3::new(gr[0][q], gr[1][q], gr[2][q]),
-        )
+        let mat = |x: &[[[f64; 4]; 3]; 3]| {
+            let col = |c: usize| DVec3::new(x[c][0][q], x[c][1][q], x[c][2][q]);
+            glam::DMat3::from_cols(col(0), col(1), col(2))
+        };
+        (mat(&mm), mat(&gv), DVec3::new(gr[0][q], gr[1][q], gr[2][q]))
     })
 }
