@@ -19,6 +19,12 @@ pub fn simd_lanes() -> bool {
     false
 }
 
+/// Whether the lanes run for dimension `D`: they are written for `D3` (so `D::V` is `DVec3`,
+/// which the casts to it rely on), and [`simd_lanes`].
+fn lanes_3d<D: Dim>() -> bool {
+    std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D3>() && simd_lanes()
+}
+
 /// Constants of the discretisation.
 #[derive(Clone, Debug)]
 pub struct Params {
@@ -483,8 +489,7 @@ pub fn derived_fused<D: Dim>(
     out: &mut Derived<D>,
 ) {
     let (inp, chunks) = derived_prepare(pr, vel, rho, mass, need, out);
-    let three = std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D3>();
-    let lanes_on = three && simd_lanes();
+    let lanes_on = lanes_3d::<D>();
     crate::neighbours::update_geometry_with::<D, _>(
         grid,
         kernel,
@@ -839,7 +844,7 @@ struct LanesOn<'a> {
     parts: &'a [PairData<glam::DVec3>],
     grad: &'a [f64],
     nu_t: &'a [f64],
-    consts: lanes::Consts,
+    consts: Coeffs,
     set: u8,
 }
 
@@ -848,10 +853,8 @@ impl<'a, D: Dim> Lanes<'a, D> {
     fn new<G: PairGeom<D>>(geo: &'a G, inp: &ForceIn<'a, D>, set: u8, pr: &Params) -> Self {
         #[cfg(target_arch = "x86_64")]
         let on = {
-            use std::any::TypeId;
-            let three = TypeId::of::<D>() == TypeId::of::<tsph_sdk::D3>();
             let st = geo.stored();
-            (three && (1..=3).contains(&set) && lanes::available() && st.is_some()).then(|| {
+            (lanes_3d::<D>() && (1..=3).contains(&set) && st.is_some()).then(|| {
                 // D is D3, so D::V is DVec3 and the particles are PairData<DVec3>.
                 let n = inp.particles.len();
                 let ptr = inp.particles.as_ptr() as *const PairData<glam::DVec3>;
@@ -860,13 +863,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                     parts: unsafe { std::slice::from_raw_parts(ptr, n) },
                     grad: bytemuck::cast_slice(inp.grad_rho),
                     nu_t: inp.nu_t,
-                    consts: lanes::Consts {
-                        nu: pr.nu + 0.0,
-                        nu0: pr.nu,
-                        eta2: pr.eta2,
-                        delta: delta_hc(pr),
-                        inv_wdx: 1.0 / pr.w_dx,
-                    },
+                    consts: Coeffs::of(pr),
                     set,
                 }
             })
@@ -896,7 +893,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 }
             };
             let v = |x: glam::DVec3| D::V::from_slice_(&x.to_array());
-            return Some((sums.map(|s| (v(s.a), v(s.sh), s.dr)), m));
+            return Some((sums.map(|(a, sh, dr)| (v(a), v(sh), dr)), m));
         }
         None
     }
@@ -905,6 +902,8 @@ impl<'a, D: Dim> Lanes<'a, D> {
 /// The force loop's constants of a run.
 #[derive(Clone, Copy)]
 struct Coeffs {
+    /// ν (ν_i = ν + ν_t,i, or ν + 0 without ν_t).
+    nu: f64,
     eta2: f64,
     delta: f64,
     zeta: f64,
@@ -917,6 +916,7 @@ struct Coeffs {
 impl Coeffs {
     fn of(pr: &Params) -> Coeffs {
         Coeffs {
+            nu: pr.nu,
             eta2: pr.eta2,
             delta: delta_hc(pr),
             zeta: zeta_of(pr),

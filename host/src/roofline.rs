@@ -143,7 +143,11 @@ pub fn machine() -> Machine {
         bandwidth_large: triad(1536 << 20),
         llc_bytes: llc_bytes(),
         flops: flop_rate(),
-        lanes: if crate::simd().starts_with("avx2") { 4.0 } else { 2.0 },
+        lanes: if crate::simd().starts_with("avx2") {
+            4.0
+        } else {
+            2.0
+        },
         divsqrt: divsqrt_rate(),
     }
 }

@@ -10,30 +10,11 @@
 //! into lanes would be a different sum. The rows are read as they are stored (`x_ij, r, W, F`
 //! per entry, one `PairData` cache line per neighbour) and transposed in registers.
 
-use super::PairData;
+use super::{Coeffs, PairData, Sums};
 use crate::neighbours::Stored;
 use core::arch::x86_64::*;
 use glam::DVec3;
-
-/// Sums of one particle's pair terms: acceleration, shifting sum, dρ/dt.
-#[derive(Clone, Copy, Default)]
-pub(super) struct Sums {
-    pub a: DVec3,
-    pub sh: DVec3,
-    pub dr: f64,
-}
-
-/// The loop's constants (the scalar loop's `nui`, `nuj`, `eta2`, `delta`, `inv_wdx`).
-#[derive(Clone, Copy)]
-pub(super) struct Consts {
-    /// `pr.nu + 0.0`: ν_i and ν_j without ν_t.
-    pub nu: f64,
-    /// `pr.nu`, to which ν_t is added (`NU_T`).
-    pub nu0: f64,
-    pub eta2: f64,
-    pub delta: f64,
-    pub inv_wdx: f64,
-}
+use tsph_sdk::D3;
 
 /// Whether this process runs [`rows4`] (AVX2 present and `TSPH_SIMD` not `off`: the switch
 /// lets a user or a test time or check the scalar loop on the same machine).
@@ -54,6 +35,14 @@ unsafe fn dot3(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
         _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
         _mm256_mul_pd(a[2], b[2]),
     )
+}
+
+/// The four lanes of `v`.
+#[inline(always)]
+unsafe fn out(v: __m256d) -> [f64; 4] {
+    let mut x = [0.0; 4];
+    _mm256_storeu_pd(x.as_mut_ptr(), v);
+    x
 }
 
 /// Transposes four rows `[x y z w]` into the columns `x`, `y`, `z`, `w`.
@@ -84,9 +73,9 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
     parts: &[PairData<DVec3>],
     grad: &[f64],
     nu_t: &[f64],
-    c: &Consts,
+    c: &Coeffs,
     i: usize,
-) -> ([Sums; 4], usize) {
+) -> ([Sums<D3>; 4], usize) {
     let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
     let m = (0..4).map(|q| row(q).len()).min().unwrap();
     let pd = parts.as_ptr() as *const f64;
@@ -102,8 +91,8 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[3 * (i + q) + d] };
     let gi = [0, 1, 2].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
     let (nu, nu0, eta2) = (
+        _mm256_set1_pd(c.nu + 0.0),
         _mm256_set1_pd(c.nu),
-        _mm256_set1_pd(c.nu0),
         _mm256_set1_pd(c.eta2),
     );
     // ν_i = ν + ν_t,i (or ν + 0).
@@ -197,18 +186,10 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
 
 /// The lanes' sums, lane by lane.
 #[inline(always)]
-unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums; 4] {
-    let out = |v: __m256d| {
-        let mut x = [0.0; 4];
-        _mm256_storeu_pd(x.as_mut_ptr(), v);
-        x
-    };
-    let (a, sh, dr) = (a.map(out), sh.map(out), out(dr));
-    [0, 1, 2, 3].map(|q| Sums {
-        a: DVec3::new(a[0][q], a[1][q], a[2][q]),
-        sh: DVec3::new(sh[0][q], sh[1][q], sh[2][q]),
-        dr: dr[q],
-    })
+unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums<D3>; 4] {
+    let (a, sh, dr) = (a.map(|v| out(v)), sh.map(|v| out(v)), out(dr));
+    let v = |x: [[f64; 4]; 3], q: usize| DVec3::new(x[0][q], x[1][q], x[2][q]);
+    [0, 1, 2, 3].map(|q| (v(a, q), v(sh, q), dr[q]))
 }
 
 /// The derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their entries
@@ -283,12 +264,11 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
             gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
         }
     }
-    let out = |v: __m256d| {
-        let mut x = [0.0; 4];
-        _mm256_storeu_pd(x.as_mut_ptr(), v);
-        x
-    };
-    let (mm, gv, gr) = (mm.map(|c| c.map(out)), gv.map(|c| c.map(out)), gr.map(out));
+    let (mm, gv, gr) = (
+        mm.map(|c| c.map(|v| out(v))),
+        gv.map(|c| c.map(|v| out(v))),
+        gr.map(|v| out(v)),
+    );
     [0, 1, 2, 3].map(|q| {
         let mat = |x: &[[[f64; 4]; 3]; 3]| {
             let col = |c: usize| DVec3::new(x[c][0][q], x[c][1][q], x[c][2][q]);
