@@ -227,22 +227,23 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
     );
 }
 
-/// `sph.pair_geometry = "stored"` and `"computed"` are the same arithmetic in another order of
+/// `sph.pair_geometry = "stored"`, `"indexed"` and `"computed"` are the same arithmetic in another order of
 /// memory traffic: the energy tables must agree byte for byte in 2D and 3D, with the default
 /// scheme's δ-SPH, shifting and derived-field pass all reading the geometry. Catches: a pass
 /// reading a stale or mirrored geometry, or a computed path that rounds differently (r² from
 /// the squared root, the skin test, the image shift).
 #[test]
 fn stored_and_computed_pair_geometry_give_the_same_bits() {
-    // auto: stored at these sizes, ∇ρ in its own pass in 2D and fused in 3D; fused: ∇ρ inside the
-    // geometry pass;
-    // computed: each pass evaluates the kernel over the whole Verlet list.
+    // auto: stored at these sizes in 2D, ∇ρ in its own pass; indexed in 3D where the lanes run
+    // (else stored), ∇ρ fused; fused: ∇ρ inside the geometry pass; computed: each pass
+    // evaluates the kernel over the whole Verlet list; stored and indexed: as named (indexed:
+    // x_ij and r recomputed by each pass from the positions, W and F stored).
     for (case, sets) in [
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
         ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
     ] {
         let mut tables = Vec::new();
-        for mode in ["auto", "fused", "computed"] {
+        for mode in ["auto", "fused", "computed", "stored", "indexed"] {
             let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
             let geometry = match mode {
                 "fused" => "sph.fuse_derived=\"on\"".to_string(),
@@ -269,6 +270,8 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
             tables[1], tables[2],
             "{case}: stored and computed geometry differ"
         );
+        assert_eq!(tables[2], tables[3], "{case}: computed and stored differ");
+        assert_eq!(tables[3], tables[4], "{case}: stored and indexed differ");
     }
 }
 

@@ -435,12 +435,12 @@ fn cmd_bench(
             c.forces,
             c.closure,
             r.bytes_per_particle,
-            if !r.stored_geometry {
-                " (geometry computed)"
-            } else if r.fused_derived {
-                " (derived fused into geometry)"
-            } else {
-                ""
+            match (r.geometry.as_str(), r.fused_derived) {
+                ("computed", _) => " (geometry computed)",
+                ("indexed", true) => " (geometry indexed, derived fused into it)",
+                ("indexed", false) => " (geometry indexed)",
+                (_, true) => " (derived fused into geometry)",
+                _ => "",
             }
         );
     });

@@ -499,7 +499,9 @@ pub fn derived_fused<D: Dim>(
         |rows, c, is| derived_group::<D>(rows, &inp, c, is, lanes_on),
     );
     let vol = inp.vol;
-    derived_finish::<D, _>(&*nb, &vol, need, out);
+    crate::with_geom!(&*nb, grid, kernel, pos, |g| derived_finish::<D, _>(
+        g, &vol, need, out
+    ));
 }
 
 /// Computes the requested derived fields.
@@ -840,7 +842,9 @@ struct Lanes<'a, D: Dim> {
 /// What [`lanes::rows4`] reads.
 #[cfg(target_arch = "x86_64")]
 struct LanesOn<'a> {
-    st: crate::neighbours::Stored<'a>,
+    /// The stored active list, or (`None`) the indexed one `ix`.
+    st: Option<crate::neighbours::Stored<'a>>,
+    ix: Option<lanes::Indexed3<'a>>,
     parts: &'a [PairData<glam::DVec3>],
     grad: &'a [f64],
     nu_t: &'a [f64],
@@ -854,12 +858,23 @@ impl<'a, D: Dim> Lanes<'a, D> {
         #[cfg(target_arch = "x86_64")]
         let on = {
             let st = geo.stored();
-            (lanes_3d::<D>() && (1..=3).contains(&set) && st.is_some()).then(|| {
+            let ix = geo.indexed().map(|x| lanes::Indexed3 {
+                astart: &x.nb.astart,
+                aend: &x.nb.aend,
+                aj: &x.nb.aj,
+                ashift: &x.nb.ashift,
+                pos: bytemuck::cast_slice(x.pos),
+                table: x.table.map(|t| [t.get(0), t.get(1), t.get(D::D - 1), 0.0]),
+                wf: &x.nb.geom,
+            });
+            let listed = st.is_some() || ix.is_some();
+            (lanes_3d::<D>() && (1..=3).contains(&set) && listed).then(|| {
                 // D is D3, so D::V is DVec3 and the particles are PairData<DVec3>.
                 let n = inp.particles.len();
                 let ptr = inp.particles.as_ptr() as *const PairData<glam::DVec3>;
                 LanesOn {
-                    st: st.unwrap(),
+                    st,
+                    ix,
                     parts: unsafe { std::slice::from_raw_parts(ptr, n) },
                     grad: bytemuck::cast_slice(inp.grad_rho),
                     nu_t: inp.nu_t,
@@ -884,18 +899,40 @@ impl<'a, D: Dim> Lanes<'a, D> {
             // Safety: AVX2 was detected, the list is the particles' own, i + 4 ≤ n (the
             // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1
             // and 3) and nu_t one (set 3).
-            let (st, p, g, nt, k) = (&o.st, o.parts, o.grad, o.nu_t, &o.consts);
             let (sums, m) = unsafe {
-                match o.set {
-                    1 => lanes::rows4::<false, false>(st, p, g, nt, k, i),
-                    2 => lanes::rows4::<true, false>(st, p, g, nt, k, i),
-                    _ => lanes::rows4::<false, true>(st, p, g, nt, k, i),
+                match (&o.st, &o.ix) {
+                    (Some(st), _) => {
+                        let (g, m) = lanes::StoredRows::new(st, i);
+                        (o.rows4(&g, m, i), m)
+                    }
+                    (None, Some(ix)) => {
+                        let (g, m) = lanes::IndexedRows::new(ix, i);
+                        (o.rows4(&g, m, i), m)
+                    }
+                    (None, None) => unreachable!("LanesOn has a list"),
                 }
             };
             let v = |x: glam::DVec3| D::V::from_slice_(&x.to_array());
             return Some((sums.map(|(a, sh, dr)| (v(a), v(sh), dr)), m));
         }
         None
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LanesOn<'_> {
+    /// [`lanes::rows4`] of the term set over `m` entries of `geo`, rows `i..i + 4`.
+    ///
+    /// # Safety
+    /// As [`lanes::rows4`].
+    #[inline(always)]
+    unsafe fn rows4<G: lanes::Geo4>(&self, geo: &G, m: usize, i: usize) -> [Sums<tsph_sdk::D3>; 4] {
+        let (p, g, nt, k) = (self.parts, self.grad, self.nu_t, &self.consts);
+        match self.set {
+            1 => lanes::rows4::<false, false, G>(geo, m, p, g, nt, k, i),
+            2 => lanes::rows4::<true, false, G>(geo, m, p, g, nt, k, i),
+            _ => lanes::rows4::<false, true, G>(geo, m, p, g, nt, k, i),
+        }
     }
 }
 

@@ -178,9 +178,22 @@ pub struct PassModel {
 
 /// The default scheme's passes in dimension `d` per listed pair, `active` the fraction of
 /// listed pairs within the support (the rest, the Verlet skin, only the geometry pass visits).
-pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
+/// With `indexed` (`sph.pair_geometry = "indexed"`) the active list holds j, the image code, W
+/// and F, and the force loop recomputes x_ij and r (the positions it reads, 8d B per
+/// particle, stay in cache and are not counted).
+pub fn pass_model(d: usize, active: f64, indexed: bool) -> [(&'static str, PassModel); 3] {
     let d = d as f64;
-    let stored = (d + 3.0) * 8.0 + 4.0; // x_ij, r, W, F and the index j of an active pair
+    let stored = if indexed {
+        crate::neighbours::INDEXED_PAIR_BYTES as f64
+    } else {
+        (d + 3.0) * 8.0 + 4.0 // x_ij, r, W, F and the index j of an active pair
+    };
+    // The force loop's x_ij, r² and √ when indexed.
+    let (re_flops, re_sqrt) = if indexed {
+        (4.0 * d - 1.0, 1.0)
+    } else {
+        (0.0, 0.0)
+    };
     [
         (
             // Every listed pair: read j and its image code (5 B); x_i − x_j − shift (2d),
@@ -197,6 +210,7 @@ pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
         ),
         (
             // Active pairs: read them; V_j F x_ij (d + 1), M += (−x_ij) ⊗ (2d²), ∇ρ (2d + 1).
+            // (Indexed, it runs fused: the rows come from the geometry pass's scratch.)
             "derived",
             PassModel {
                 bytes: active * stored,
@@ -212,8 +226,8 @@ pub fn pass_model(d: usize, active: f64) -> [(&'static str, PassModel); 3] {
             "forces",
             PassModel {
                 bytes: active * stored,
-                flops: active * (14.0 * d + 26.0),
-                divsqrt: active,
+                flops: active * (14.0 * d + 26.0 + re_flops),
+                divsqrt: active * (1.0 + re_sqrt),
             },
         ),
     ]
@@ -249,17 +263,22 @@ pub struct PassLimit {
 /// per listed pair (`geometry`, `derived`, `forces`), the active fraction and the listed
 /// pairs' count (for the working set). With `fused` the derived fields were computed in the
 /// geometry pass: one row for both, with the geometry's bytes (the derived part reads the
-/// rows from cache) and both passes' operations.
+/// rows from cache) and both passes' operations. `indexed`: see [`pass_model`].
 pub fn limits(
     m: &Machine,
     d: usize,
     active: f64,
     pairs: f64,
     measured: [f64; 3],
-    fused: bool,
+    (fused, indexed): (bool, bool),
 ) -> Vec<PassLimit> {
-    let bw = m.bandwidth_for(pairs * ((d as f64 + 3.0) * 8.0 + 9.0));
-    let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active)
+    let per = if indexed {
+        crate::neighbours::INDEXED_PAIR_BYTES as f64 + 5.0
+    } else {
+        (d as f64 + 3.0) * 8.0 + 9.0
+    };
+    let bw = m.bandwidth_for(pairs * per);
+    let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active, indexed)
         .iter()
         .zip(measured)
         .map(|(&(name, model), ns)| (name, model, ns))

@@ -104,6 +104,8 @@ pub struct Sim<D: Dim> {
     /// `sph.pair_geometry = "auto"`: store it while the array is below
     /// [`neighbours::STORE_LIMIT_BYTES`].
     auto_geometry: bool,
+    /// `sph.pair_geometry = "indexed"` (see [`Sim::indexes_geometry`]).
+    index_geometry: bool,
     /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
     fuse: crate::case::FuseDerived,
     /// Positions at the last list build (Verlet reference).
@@ -366,6 +368,7 @@ impl<D: Dim> Sim<D> {
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
+            index_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Indexed,
             fuse: case.sph.fuse_derived,
             pos_ref: Vec::new(),
             skin,
@@ -628,6 +631,7 @@ impl<D: Dim> Sim<D> {
             self.rebuilds += 1;
             self.times.list_build += t1.elapsed().as_secs_f64();
         }
+        self.nb.index_only = self.indexes_geometry();
         if fuse {
             physics::derived_fused::<D>(
                 &self.pr,
@@ -687,6 +691,7 @@ impl<D: Dim> Sim<D> {
             + b(&nb.aend)
             + b(&nb.aj)
             + b(&nb.geom)
+            + b(&nb.ashift)
             + b(&nb.shift)
             + b(&nb.cell_start)
             + nb.buffer_bytes();
@@ -715,19 +720,38 @@ impl<D: Dim> Sim<D> {
         })
     }
 
-    /// Whether this step's pair geometry is stored (see `store_geometry`). Under `auto` it is
+    /// Whether this step's active list is built, with its geometry stored (see
+    /// `store_geometry`) or indexed ([`Sim::indexes_geometry`]). Under `auto` it is
     /// computed only where that measured faster (docs/results/geometry): when the force loop is
     /// the one host pass that reads it and the array exceeds [`neighbours::STORE_LIMIT_BYTES`].
     /// With a second pass (δ-SPH's ∇ρ, a closure's derived fields, summation density) the
     /// stored array wins or ties at every size measured, up to [`neighbours::STORE_MAX_BYTES`]
     /// where memory decides.
     pub fn stores_geometry(&self) -> bool {
+        if self.indexes_geometry() {
+            return true;
+        }
         let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
         let bytes = self.geometry_bytes();
         self.store_geometry
             || (self.auto_geometry
                 && bytes <= neighbours::STORE_MAX_BYTES
                 && (!one_pass || bytes <= neighbours::STORE_LIMIT_BYTES))
+    }
+
+    /// Whether the active list keeps the pairs' indices and kernel values only and each pass
+    /// recomputes `x_ij` and `r` ([`neighbours::Indexed`]): under `sph.pair_geometry =
+    /// "indexed"`, and under `auto` in 3D with the AVX2 lanes up to
+    /// [`neighbours::STORE_MAX_BYTES`] (measured faster there than stored, and than computed
+    /// for the plain scheme: docs/results/bench/indexed.md; in 2D, whose lists fit in cache,
+    /// slower, and without the lanes no faster); never where a closure or the walls read the
+    /// stored geometry (`store_geometry`).
+    pub fn indexes_geometry(&self) -> bool {
+        let auto = self.auto_geometry
+            && D::D == 3
+            && physics::simd_lanes()
+            && self.nb.pairs() * neighbours::INDEXED_PAIR_BYTES <= neighbours::STORE_MAX_BYTES;
+        (self.index_geometry || auto) && !self.store_geometry
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).

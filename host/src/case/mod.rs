@@ -349,6 +349,10 @@ pub enum PairGeometry {
     Stored,
     /// Computed by each pass from the positions (no per-pair array).
     Computed,
+    /// The pairs within the support listed once per step (an index and a shift code per
+    /// pair), each pass recomputing their geometry: the stored list's pairs at a tenth of its
+    /// memory traffic. Stored instead where a closure or the walls read the geometry.
+    Indexed,
 }
 
 /// Whether the derived fields (∇ρ, ∇u, ⟨u⟩) are computed inside the geometry pass, each

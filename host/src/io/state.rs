@@ -116,6 +116,7 @@ impl<D: Dim> Sim<D> {
             &mut self.nb,
         );
         if self.stores_geometry() {
+            self.nb.index_only = self.indexes_geometry();
             neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         }
         Ok(())

@@ -39,8 +39,8 @@ struct Src<'a, D: Dim> {
     shifts: &'a [u8],
 }
 
-/// Writes `j` and `x_ij` of the `L` listed pairs `k..k + L` of the particle at `xi` at the
-/// cursor `o` of its chunk's part of the active list, with r² in the slot of r, and returns the
+/// Writes `j`, the shift code and `x_ij` of the `L` listed pairs `k..k + L` of the particle at
+/// `xi` at the cursor `o` of `out`, with r² in the slot of r, and returns the
 /// cursor moved past those within the support. [`row_kernel`] then fills in r, W and F of the
 /// kept pairs only: the skin's pairs (a sixth of the list in 2D, a third in 3D) never reach the
 /// square root and the kernel's division.
@@ -49,8 +49,7 @@ fn row_block<D: Dim, const L: usize>(
     src: &Src<'_, D>,
     xi: D::V,
     k: usize,
-    aj: &mut [u32],
-    g: &mut [f64],
+    out: &mut Out<'_>,
     mut o: usize,
 ) -> usize {
     let stride = D::D + 3;
@@ -64,12 +63,13 @@ fn row_block<D: Dim, const L: usize>(
         // Every pair is written at the cursor and the cursor moves on only for a pair within
         // the support: no branch to mispredict on the skin's pairs, which lie scattered
         // through the list (the slot is always inside the chunk's extent: o ≤ pairs seen).
-        aj[o] = js[l];
-        let out = &mut g[o * stride..(o + 1) * stride];
+        out.aj[o] = js[l];
+        out.ash[o] = shifts[l];
+        let g = &mut out.g[o * stride..(o + 1) * stride];
         for c in 0..D::D {
-            out[c] = d.get(c);
+            g[c] = d.get(c);
         }
-        out[D::D] = r2;
+        g[D::D] = r2;
         o += (r2 < r2max) as usize;
     }
     o
@@ -93,20 +93,21 @@ fn row_kernel<D: Dim, const L: usize>(kernel: &Kernel, g: &mut [f64], o: usize) 
     }
 }
 
-/// One chunk's freshly written rows of the active list, as a pass reads them.
+/// One group of rows (up to four particles' in a row) of the active list, as a pass fused
+/// into the geometry pass reads them while they are in cache: the chunk's own part of the
+/// stored list, or (`sph.pair_geometry = "indexed"`) a per-thread scratch that the list keeps
+/// only the indices of.
 pub struct Rows<'a> {
-    // Row i: entries astart[i − first] − base .. aend[i − first] − base of aj and g.
+    // Row `first + q`: entries bounds[q]..bounds[q + 1] of aj and g.
     first: usize,
-    base: usize,
-    astart: &'a [u32],
-    aend: &'a [u32],
+    bounds: [usize; 5],
     aj: &'a [u32],
     g: &'a [f64],
 }
 
 impl Rows<'_> {
-    /// The chunk's neighbour indices and geometry (`dim + 3` values per entry), which the
-    /// entries of [`PairGeom::range`] index.
+    /// The neighbour indices and geometry (`dim + 3` values per entry) that the entries of
+    /// [`PairGeom::range`] index.
     pub fn arrays(&self) -> (&[u32], &[f64]) {
         (self.aj, self.g)
     }
@@ -115,8 +116,8 @@ impl Rows<'_> {
 impl<D: Dim> PairGeom<D> for Rows<'_> {
     #[inline(always)]
     fn range(&self, i: usize) -> std::ops::Range<usize> {
-        let l = i - self.first;
-        self.astart[l] as usize - self.base..self.aend[l] as usize - self.base
+        let q = i - self.first;
+        self.bounds[q]..self.bounds[q + 1]
     }
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
@@ -124,10 +125,67 @@ impl<D: Dim> PairGeom<D> for Rows<'_> {
     }
 }
 
+/// Where one chunk's rows are written: `aj`, `ash` (shift codes) and `g` (`dim + 3` values
+/// per entry) from the cursor on.
+struct Out<'a> {
+    aj: &'a mut [u32],
+    ash: &'a mut [u8],
+    g: &'a mut [f64],
+}
+
+/// Writes the active row of particle `i` (its listed pairs within the support, with their
+/// geometry) into `out` at the cursor `o`, and returns the cursor past it.
+#[inline(always)]
+fn row_into<D: Dim>(
+    src: &Src<'_, D>,
+    #[cfg(target_arch = "x86_64")] src3: &Option<super::lanes::Src3<'_>>,
+    start: &[u32],
+    i: usize,
+    out: &mut Out<'_>,
+    mut o: usize,
+) -> usize {
+    let xi = src.pos[i];
+    let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+    let (mut k, o0) = (k0, o);
+    #[cfg(target_arch = "x86_64")]
+    if let Some(s3) = src3 {
+        let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
+        // Safety: AVX2 detected; `out` holds a slot for each of the row's pairs from `o`
+        // (the caller sizes it by the Verlet rows), their j index pos, shift codes < 3³.
+        (k, o) = unsafe { super::lanes::row3(s3, x, k, k1, out.aj, out.ash, out.g, o) };
+    }
+    while k + LANES <= k1 {
+        o = row_block::<D, LANES>(src, xi, k, out, o);
+        k += LANES;
+    }
+    while k < k1 {
+        o = row_block::<D, 1>(src, xi, k, out, o);
+        k += 1;
+    }
+    // The kept pairs' r, W and F, while the row is in L1.
+    let mut m = o0;
+    while m + LANES <= o {
+        row_kernel::<D, LANES>(src.kernel, out.g, m);
+        m += LANES;
+    }
+    while m < o {
+        row_kernel::<D, 1>(src.kernel, out.g, m);
+        m += 1;
+    }
+    o
+}
+
+thread_local! {
+    /// The indexed mode's scratch for one group of rows: indices, shift codes, geometry.
+    static SCRATCH: std::cell::RefCell<(Vec<u32>, Vec<u8>, Vec<f64>)> = Default::default();
+}
+
 /// [`update_geometry`], and after each group of four particles' rows (fewer at a chunk's end),
 /// while they are in cache, `after(rows, payload, particles)` with its chunk's item of
 /// `payloads` (one per chunk of [`CHUNK`] particles, or none): a pass fused into this one reads
-/// the geometry from cache instead of memory.
+/// the geometry from cache instead of memory. With `nb.index_only` the list keeps the kept
+/// pairs' indices and shift codes only (each group's geometry lives in a scratch that `after`
+/// reads), and later passes recompute it ([`super::Indexed`]).
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn update_geometry_with<D: Dim, T: Send>(
     grid: &Grid,
@@ -140,10 +198,14 @@ pub fn update_geometry_with<D: Dim, T: Send>(
     let n = pos.len();
     let stride = D::D + 3;
     let table = shift_table::<D>(grid);
+    let index_only = nb.index_only;
     nb.astart.resize(n, 0);
     nb.aend.resize(n, 0);
     nb.aj.resize(nb.j.len(), 0);
-    nb.geom.resize(nb.j.len() * stride, 0.0);
+    nb.ashift.resize(nb.j.len(), 0);
+    // Indexed: W and F of each entry (the passes recompute x_ij and r, not the kernel).
+    let per = if index_only { 2 } else { stride };
+    nb.geom.resize(nb.j.len() * per, 0.0);
     let (start, js, shifts) = (&nb.start, &nb.j, &nb.shift);
     let src = Src {
         kernel,
@@ -161,69 +223,94 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         r2max: kernel.support * kernel.support,
     });
     let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
-    let (mut j_rest, mut g_rest) = (&mut nb.aj[..], &mut nb.geom[..]);
+    let (mut j_rest, mut s_rest) = (&mut nb.aj[..], &mut nb.ashift[..]);
+    let mut g_rest = &mut nb.geom[..];
     let ranges = nb.astart.chunks_mut(CHUNK).zip(nb.aend.chunks_mut(CHUNK));
     for (c, (s0, e0)) in ranges.enumerate() {
         let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         let len = (start[b] - start[a]) as usize;
         let (j0, j1) = std::mem::take(&mut j_rest).split_at_mut(len);
-        let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * stride);
-        (j_rest, g_rest) = (j1, g1);
-        work.push((a, s0, e0, j0, g0, None));
+        let (h0, h1) = std::mem::take(&mut s_rest).split_at_mut(len);
+        let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * per);
+        (j_rest, s_rest, g_rest) = (j1, h1, g1);
+        let out = Out {
+            aj: j0,
+            ash: h0,
+            g: g0,
+        };
+        work.push((a, s0, e0, out, None));
     }
     for (w, p) in work.iter_mut().zip(payloads) {
-        w.5 = Some(p);
+        w.4 = Some(p);
     }
     work.into_par_iter()
-        .for_each(|(a, s0, e0, aj, g, mut payload)| {
+        .for_each(|(a, s0, e0, out, mut payload)| {
             let base = start[a] as usize;
+            // `o`: the chunk's cursor; `o` and `bounds` of a group are relative to `out`
+            // (stored) or to the scratch (indexed).
             let mut o = 0;
-            for l in 0..s0.len() {
-                let i = a + l;
-                let xi = pos[i];
-                s0[l] = (base + o) as u32;
-                let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-                let (mut k, o0) = (k0, o);
-                #[cfg(target_arch = "x86_64")]
-                if let Some(s3) = &src3 {
-                    let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
-                    // Safety: AVX2 detected; the row's pairs lie in this chunk's part of the
-                    // list (aj, g), their j in pos and shift codes below 3³.
-                    (k, o) = unsafe { super::lanes::row3(s3, x, k, k1, aj, g, o) };
+            for l0 in (0..s0.len()).step_by(4) {
+                let group = l0..(l0 + 4).min(s0.len());
+                let mut scratch = index_only.then(|| SCRATCH.with(|s| s.take()));
+                let mut w = match scratch.as_mut() {
+                    Some((sj, sh, sg)) => {
+                        let i0 = a + l0;
+                        let need = (start[a + group.end] - start[i0]) as usize;
+                        if sj.len() < need {
+                            (sj.resize(need, 0), sh.resize(need, 0));
+                            sg.resize(need * stride, 0.0);
+                        }
+                        Out {
+                            aj: sj,
+                            ash: sh,
+                            g: sg,
+                        }
+                    }
+                    None => Out {
+                        aj: &mut *out.aj,
+                        ash: &mut *out.ash,
+                        g: &mut *out.g,
+                    },
+                };
+                let mut c = if index_only { 0 } else { o };
+                let mut bounds = [c; 5];
+                for (q, l) in group.clone().enumerate() {
+                    #[cfg(target_arch = "x86_64")]
+                    let next = row_into::<D>(&src, &src3, start, a + l, &mut w, c);
+                    #[cfg(not(target_arch = "x86_64"))]
+                    let next = row_into::<D>(&src, start, a + l, &mut w, c);
+                    bounds[q + 1..].fill(next);
+                    c = next;
                 }
-                while k + LANES <= k1 {
-                    o = row_block::<D, LANES>(&src, xi, k, aj, g, o);
-                    k += LANES;
-                }
-                while k < k1 {
-                    o = row_block::<D, 1>(&src, xi, k, aj, g, o);
-                    k += 1;
-                }
-                // The kept pairs' r, W and F, while the row is in L1.
-                let mut m = o0;
-                while m + LANES <= o {
-                    row_kernel::<D, LANES>(kernel, g, m);
-                    m += LANES;
-                }
-                while m < o {
-                    row_kernel::<D, 1>(kernel, g, m);
-                    m += 1;
-                }
-                e0[l] = (base + o) as u32;
-                // Groups of four rows, so that a fused pass can run four at once in lanes.
-                let group = l + 1 == s0.len() || (l + 1) % 4 == 0;
-                if let (Some(p), true) = (payload.as_mut(), group) {
+                if let Some(p) = payload.as_mut() {
                     let rows = Rows {
-                        first: a,
-                        base,
-                        astart: s0,
-                        aend: e0,
-                        aj,
-                        g,
+                        first: a + l0,
+                        bounds,
+                        aj: w.aj,
+                        g: w.g,
                     };
-                    after(&rows, p, a + (l & !3)..i + 1);
+                    after(&rows, p, a + group.start..a + group.end);
+                }
+                // The rows' extents in the list, and in the indexed mode their indices.
+                let shift = if index_only { o } else { 0 };
+                if let Some((sj, sh, sg)) = &scratch {
+                    out.aj[o..o + c].copy_from_slice(&sj[..c]);
+                    out.ash[o..o + c].copy_from_slice(&sh[..c]);
+                    let wf = out.g[2 * o..2 * (o + c)].chunks_exact_mut(2);
+                    for (wf, g) in wf.zip(sg.chunks_exact(stride)) {
+                        wf.copy_from_slice(&g[D::D + 1..]);
+                    }
+                }
+                for (q, l) in group.enumerate() {
+                    s0[l] = (base + shift + bounds[q]) as u32;
+                    e0[l] = (base + shift + bounds[q + 1]) as u32;
+                }
+                o = shift + c;
+                if let Some(s) = scratch {
+                    SCRATCH.with(|t| t.replace(s));
                 }
             }
         });
-    nb.stored = true;
+    nb.stored = !index_only;
+    nb.indexed = index_only;
 }

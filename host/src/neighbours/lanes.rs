@@ -25,13 +25,13 @@ pub(super) fn available() -> bool {
     crate::physics::simd_lanes()
 }
 
-/// Writes `j` and `[x_ij, r²]` of the listed pairs `k0..` of the particle at `xi`, four at a
+/// Writes `j`, the shift code and `[x_ij, r²]` of the listed pairs `k0..` of the particle at `xi`, four at a
 /// time while four are left before `k1`, at the cursor `o` (moved past those within the
 /// support); returns the first entry not done and the cursor.
 ///
 /// # Safety
 /// AVX2 must be present; `k1 ≤ js.len()`, every `j` a particle of `pos`, every shift code
-/// below 27; `aj[o..]` and `g[6 o..]` must hold a slot for each pair of `k0..k1` (the cursor
+/// below 27; `aj[o..]`, `ash[o..]` and `g[6 o..]` must hold a slot for each pair of `k0..k1` (the cursor
 /// never passes the pairs seen).
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn row3(
@@ -40,6 +40,7 @@ pub(super) unsafe fn row3(
     k0: usize,
     k1: usize,
     aj: &mut [u32],
+    ash: &mut [u8],
     g: &mut [f64],
     mut o: usize,
 ) -> (usize, usize) {
@@ -48,13 +49,14 @@ pub(super) unsafe fn row3(
     let lim = _mm256_set1_pd(src.r2max);
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
     let (pos, ajp, gp) = (src.pos.as_ptr(), aj.as_mut_ptr(), g.as_mut_ptr());
+    let shp = ash.as_mut_ptr();
     let mut k = k0;
     while k + 4 <= k1 {
         let js = [0, 1, 2, 3].map(|q| *src.js.get_unchecked(k + q));
+        let sc = [0, 1, 2, 3].map(|q| *src.shifts.get_unchecked(k + q));
         let d = [0, 1, 2, 3].map(|q| {
             let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
-            let s = *src.shifts.get_unchecked(k + q) as usize;
-            let t = _mm256_loadu_pd(src.table.get_unchecked(s).as_ptr());
+            let t = _mm256_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
             _mm256_sub_pd(_mm256_sub_pd(xi4, p), t)
         });
         let sq = d.map(|d| _mm256_mul_pd(d, d));
@@ -76,6 +78,7 @@ pub(super) unsafe fn row3(
             // As the scalar block: every pair written at the cursor, kept by moving it on.
             _mm256_storeu_pd(gp.add(6 * o), rows[q]);
             *ajp.add(o) = js[q];
+            *shp.add(o) = sc[q];
             o += (keep >> q) & 1;
         }
         k += 4;

@@ -37,6 +37,10 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 /// (docs/results/bench), so a 10⁷-particle 3D case needs about 89 GB stored and 13 GB computed.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
 
+/// Bytes per listed pair of an indexed active list ([`Indexed`]: W, F, index, shift code; sized
+/// by the Verlet list, as the stored one's `8 (dim + 3) + 4`).
+pub const INDEXED_PAIR_BYTES: usize = 2 * 8 + 4 + 1;
+
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
 
@@ -56,10 +60,18 @@ pub struct Neighbours {
     pub aend: Vec<u32>,
     /// Active list neighbour indices (r < support), in the Verlet list's order.
     pub aj: Vec<u32>,
-    /// Per active pair `dim + 3` values: `x_ij`, `r`, `W`, `F`.
+    /// Active list: periodic image code of each entry's j.
+    pub ashift: Vec<u8>,
+    /// Per active pair `dim + 3` values: `x_ij`, `r`, `W`, `F` (`W`, `F` when `indexed`).
     pub geom: Vec<f64>,
-    /// Whether [`update_geometry`] has filled the active list for this step.
+    /// Whether [`update_geometry`] has filled the active list and its geometry for this step.
     pub stored: bool,
+    /// Whether [`update_geometry`] has filled the active list's indices only for this step
+    /// (the passes recompute the geometry of those pairs: [`Indexed`]).
+    pub indexed: bool,
+    /// Set by the caller: [`update_geometry`] keeps the indices only (`sph.pair_geometry =
+    /// "indexed"`).
+    pub index_only: bool,
     /// First particle of each cell, `ncells + 1` (after sorting).
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
@@ -102,8 +114,10 @@ impl Neighbours {
     /// Drops the stored geometry (the passes compute it from the positions).
     pub fn forget_geometry(&mut self) {
         self.stored = false;
+        self.indexed = false;
         self.geom.clear();
         self.aj.clear();
+        self.ashift.clear();
         self.astart.clear();
         self.aend.clear();
     }
@@ -123,6 +137,11 @@ pub trait PairGeom<D: Dim>: Sync {
     /// The stored active list itself, for a pass that reads several rows at once in SIMD
     /// lanes (`physics::lanes`); `None` when the geometry is computed.
     fn stored(&self) -> Option<Stored<'_>> {
+        None
+    }
+    /// The indexed active list, for a pass that reads several rows at once in SIMD lanes and
+    /// recomputes their geometry; `None` unless the list is [`Indexed`].
+    fn indexed(&self) -> Option<&Indexed<'_, D>> {
         None
     }
 }
@@ -148,6 +167,7 @@ impl<D: Dim> PairGeom<D> for Neighbours {
     }
     #[inline(always)]
     fn pair(&self, _i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
+        debug_assert!(!self.indexed, "an indexed list is read through `Indexed`");
         entry::<D>(&self.aj, &self.geom, k)
     }
     #[inline(always)]
@@ -173,6 +193,54 @@ pub(crate) fn entry<D: Dim>(aj: &[u32], geom: &[f64], k: usize) -> (usize, D::V,
         g[D::D + 1],
         g[D::D + 2],
     )
+}
+
+/// The active list's indices and kernel values (`sph.pair_geometry = "indexed"`), each pass
+/// recomputing `x_ij` and `r` of its pairs from the positions: the pairs within the support
+/// only, as stored, at 21 bytes per pair (index, shift code, W, F) instead of `8 (dim + 3) + 4`;
+/// the same operations as [`update_geometry`], so the same bits as the stored list.
+pub struct Indexed<'a, D: Dim> {
+    /// The list (`astart`, `aend`, `aj`, `ashift`).
+    pub nb: &'a Neighbours,
+    /// The positions.
+    pub pos: &'a [D::V],
+    /// The kernel.
+    pub kernel: &'a Kernel,
+    /// The periodic image offsets by shift code.
+    pub table: [D::V; 27],
+}
+
+impl<'a, D: Dim> Indexed<'a, D> {
+    /// The view of `nb`'s indexed active list at positions `pos`.
+    pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &'a Kernel, pos: &'a [D::V]) -> Self {
+        debug_assert!(nb.indexed);
+        Indexed {
+            nb,
+            pos,
+            kernel,
+            table: geometry::shift_table::<D>(grid),
+        }
+    }
+}
+
+impl<D: Dim> PairGeom<D> for Indexed<'_, D> {
+    #[inline(always)]
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.nb.astart[i] as usize..self.nb.aend[i] as usize
+    }
+    #[inline(always)]
+    fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
+        // `update_geometry`'s operations: r = √r²; W and F as it stored them.
+        let j = self.nb.aj[k] as usize;
+        let d = self.pos[i] - self.pos[j] - self.table[self.nb.ashift[k] as usize];
+        let r = d.norm2().sqrt();
+        let wf = &self.nb.geom[2 * k..2 * k + 2];
+        (j, d, r, wf[0], wf[1])
+    }
+    #[inline(always)]
+    fn indexed(&self) -> Option<&Indexed<'_, D>> {
+        Some(self)
+    }
 }
 
 /// The geometry computed from the current positions, pass by pass.
@@ -219,12 +287,17 @@ impl<D: Dim> PairGeom<D> for Live<'_, D> {
 }
 
 /// Runs `$body` with `$g` bound to the pass geometry: the stored array when `$nb` holds it,
-/// else a [`Live`] view at `$pos` (each arm is compiled for its own type).
+/// an [`Indexed`] view at `$pos` when it holds the indices only, else a [`Live`] view at `$pos`
+/// (each arm is compiled for its own type).
 #[macro_export]
 macro_rules! with_geom {
     ($nb:expr, $grid:expr, $kernel:expr, $pos:expr, |$g:ident| $body:expr) => {
         if $nb.has_geometry() {
             let $g = $nb;
+            $body
+        } else if $nb.indexed {
+            let ix = $crate::neighbours::Indexed::new($nb, $grid, $kernel, $pos);
+            let $g = &ix;
             $body
         } else {
             let live = $crate::neighbours::Live::new($nb, $grid, $kernel, $pos);
@@ -309,6 +382,27 @@ mod tests {
             "the skin must hold pairs the active list drops"
         );
         assert!(wraps > 0, "test must exercise the periodic wrap");
+        // The indexed list: the same rows, and the same bits for every pair's geometry.
+        let mut ix = nb.clone();
+        ix.index_only = true;
+        update_geometry::<D>(&grid, &kernel, &sorted, &mut ix);
+        assert!(ix.indexed && !ix.stored && ix.geom.len() == 2 * ix.j.len());
+        let view = Indexed::<D>::new(&ix, &grid, &kernel, &sorted);
+        for i in 0..n {
+            let (a, b) = (PairGeom::<D>::range(&nb, i), PairGeom::<D>::range(&view, i));
+            assert_eq!(nb.aj[a.clone()], ix.aj[b.clone()], "particle {i}");
+            for (k, m) in a.zip(b) {
+                let (s, x) = (
+                    PairGeom::<D>::pair(&nb, i, k),
+                    PairGeom::<D>::pair(&view, i, m),
+                );
+                let bits = |p: (usize, D::V, f64, f64, f64)| {
+                    let v: Vec<u64> = (0..dim).map(|c| p.1.get(c).to_bits()).collect();
+                    (p.0, v, p.2.to_bits(), p.3.to_bits(), p.4.to_bits())
+                };
+                assert_eq!(bits(s), bits(x), "particle {i} entry {k}");
+            }
+        }
     }
 
     #[test]

@@ -60,24 +60,152 @@ unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
     ]
 }
 
-/// The sums of rows `i..i + 4` over their first `m` entries, `m` the shortest row's length;
-/// returns them with `m`. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default;
+/// Where [`rows4`] gets the geometry of entry `k` of its four rows.
+pub(super) trait Geo4 {
+    /// The four rows' neighbours `j` at entry `k` and their `[x_ij (3), r, W, F]` in lanes.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `k` below the shortest row's length.
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]);
+}
+
+/// Four rows of a stored active list.
+pub(super) struct StoredRows {
+    g0: [*const f64; 4],
+    j0: [*const u32; 4],
+}
+
+impl StoredRows {
+    /// Rows `i..i + 4` of `st`, with the shortest row's length.
+    pub(super) fn new(st: &Stored<'_>, i: usize) -> (Self, usize) {
+        let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
+        let m = (0..4).map(|q| row(q).len()).min().unwrap();
+        assert!((0..4).all(|q| row(q).end <= st.aj.len() && 6 * row(q).end <= st.geom.len()));
+        let g0 = [0, 1, 2, 3].map(|q| st.geom[row(q).start * 6..].as_ptr());
+        let j0 = [0, 1, 2, 3].map(|q| st.aj[row(q).start..].as_ptr());
+        (StoredRows { g0, j0 }, m)
+    }
+}
+
+// The `at`s use loops, not closures: a closure has no target features of its own, so the
+// intrinsics in it would not inline (`at` inlines into rows4, which has AVX2).
+impl Geo4 for StoredRows {
+    #[inline(always)]
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]) {
+        let mut rows = [_mm256_setzero_pd(); 4];
+        let mut wf = [_mm_setzero_pd(); 4];
+        let mut j = [0; 4];
+        for q in 0..4 {
+            let e = self.g0[q].add(6 * k);
+            rows[q] = _mm256_loadu_pd(e);
+            wf[q] = _mm_loadu_pd(e.add(4));
+            j[q] = *self.j0[q].add(k) as usize;
+        }
+        let [dx, dy, dz, r] = transpose(rows);
+        // W and F of the four entries: [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked.
+        let t0 = _mm256_set_m128d(wf[2], wf[0]);
+        let t1 = _mm256_set_m128d(wf[3], wf[1]);
+        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+        (j, [dx, dy, dz, r, w, f])
+    }
+}
+
+/// An indexed active list (`neighbours::Indexed` in 3D) as [`IndexedRows`] reads it.
+pub(super) struct Indexed3<'a> {
+    pub astart: &'a [u32],
+    pub aend: &'a [u32],
+    pub aj: &'a [u32],
+    pub ashift: &'a [u8],
+    /// Three values per particle.
+    pub pos: &'a [f64],
+    /// The image offsets padded to four values (the fourth 0).
+    pub table: [[f64; 4]; 27],
+    /// W and F of each entry.
+    pub wf: &'a [f64],
+}
+
+/// Four rows of an indexed active list, their geometry recomputed entry by entry with
+/// `neighbours::update_geometry`'s operations (`x_ij = (x_i − x_j) − t`, `r² = (x² + y²) + z²`,
+/// `r = √r²`; W and F as stored), so the same bits as the stored rows.
+pub(super) struct IndexedRows<'a> {
+    ix: &'a Indexed3<'a>,
+    k0: [usize; 4],
+    xi: [__m256d; 4],
+}
+
+impl<'a> IndexedRows<'a> {
+    /// Rows `i..i + 4` of `ix`, with the shortest row's length.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `i + 4` at most the number of particles.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn new(ix: &'a Indexed3<'a>, i: usize) -> (Self, usize) {
+        let row = |q: usize| ix.astart[i + q] as usize..ix.aend[i + q] as usize;
+        let m = (0..4).map(|q| row(q).len()).min().unwrap();
+        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && 2 * e <= ix.wf.len();
+        assert!((0..4).all(|q| fits(row(q).end)));
+        assert!(3 * (i + 4) <= ix.pos.len());
+        let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+        let xi = [0, 1, 2, 3].map(|q| _mm256_maskload_pd(ix.pos.as_ptr().add(3 * (i + q)), mask3));
+        let k0 = [0, 1, 2, 3].map(|q| row(q).start);
+        (IndexedRows { ix, k0, xi }, m)
+    }
+}
+
+impl Geo4 for IndexedRows<'_> {
+    #[inline(always)]
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]) {
+        let ix = self.ix;
+        let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+        let mut d = [_mm256_setzero_pd(); 4];
+        let mut sq = d;
+        let mut j = [0; 4];
+        for q in 0..4 {
+            j[q] = *ix.aj.get_unchecked(self.k0[q] + k) as usize;
+            let s = *ix.ashift.get_unchecked(self.k0[q] + k) as usize;
+            let p = _mm256_maskload_pd(ix.pos.as_ptr().add(3 * j[q]), mask3);
+            let t = _mm256_loadu_pd(ix.table.get_unchecked(s).as_ptr());
+            d[q] = _mm256_sub_pd(_mm256_sub_pd(self.xi[q], p), t);
+            sq[q] = _mm256_mul_pd(d[q], d[q]);
+        }
+        // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3 (as `neighbours::lanes`).
+        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
+        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
+        let r2 = _mm256_add_pd(
+            _mm256_permute2f128_pd(h01, h23, 0x20),
+            _mm256_permute2f128_pd(h01, h23, 0x31),
+        );
+        let r = _mm256_sqrt_pd(r2);
+        let [dx, dy, dz, _] = transpose(d);
+        let mut wf = [_mm_setzero_pd(); 4];
+        for q in 0..4 {
+            wf[q] = _mm_loadu_pd(ix.wf.as_ptr().add(2 * (self.k0[q] + k)));
+        }
+        // [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked, as the stored rows.
+        let t0 = _mm256_set_m128d(wf[2], wf[0]);
+        let t1 = _mm256_set_m128d(wf[3], wf[1]);
+        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+        (j, [dx, dy, dz, r, w, f])
+    }
+}
+
+/// The sums of rows `i..i + 4` over their first `m` entries (`geo`'s), `m` the shortest
+/// row's length. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default;
 /// `NU_T`: with the eddy viscosity `nu_t` (one value per particle) in ν_i and ν_j.
 ///
 /// # Safety
-/// AVX2 must be present; `st` must be the stored active list of the particles `parts`,
+/// AVX2 must be present; `geo` must be rows `i..i + 4` of the particles `parts`' active list,
 /// `i + 4 ≤ n`; `grad` holds 3 values per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
-    st: &Stored<'_>,
+pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
+    geo: &G,
+    m: usize,
     parts: &[PairData<DVec3>],
     grad: &[f64],
     nu_t: &[f64],
     c: &Coeffs,
     i: usize,
-) -> ([Sums<D3>; 4], usize) {
-    let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
-    let m = (0..4).map(|q| row(q).len()).min().unwrap();
+) -> [Sums<D3>; 4] {
     let pd = parts.as_ptr() as *const f64;
     debug_assert_eq!(std::mem::size_of::<PairData<DVec3>>(), 64);
     let own = |q: usize| &parts[i + q];
@@ -110,19 +238,10 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
         _mm256_set1_pd(1.0),
     );
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let g0 = [0, 1, 2, 3].map(|q| st.geom.as_ptr().add(row(q).start * 6));
-    let j0 = [0, 1, 2, 3].map(|q| st.aj.as_ptr().add(row(q).start));
     let (mut ax, mut ay, mut az, mut dr) = (zero, zero, zero, zero);
     let (mut shx, mut shy, mut shz) = (zero, zero, zero);
     for k in 0..m {
-        let e = g0.map(|p| p.add(6 * k));
-        let [dx, dy, dz, r] = transpose(e.map(|p| _mm256_loadu_pd(p)));
-        // W and F of the four entries: [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked.
-        let wf = e.map(|p| _mm_loadu_pd(p.add(4)));
-        let t0 = _mm256_set_m128d(wf[2], wf[0]);
-        let t1 = _mm256_set_m128d(wf[3], wf[1]);
-        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
-        let j = j0.map(|p| *p.add(k) as usize);
+        let (j, [dx, dy, dz, r, w, f]) = geo.at(k);
         let [vjx, vjy, vjz, rhoj] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
         let [mj, vj, pj_r2, _] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j + 4))));
         let dv = [(vix, vjx), (viy, vjy), (viz, vjz)].map(|(a, b)| _mm256_sub_pd(a, b));
@@ -180,8 +299,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool>(
             shz = _mm256_add_pd(shz, _mm256_mul_pd(gwz, sw));
         }
     }
-    let sums = sums_of([ax, ay, az], [shx, shy, shz], dr);
-    (sums, m)
+    sums_of([ax, ay, az], [shx, shy, shz], dr)
 }
 
 /// The lanes' sums, lane by lane.

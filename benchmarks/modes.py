@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""One tsph binary, several settings of a speed-only option, timed in turns.
+
+`sph.pair_geometry` (and `sph.fuse_derived`) change where the pair passes get their geometry,
+never the arithmetic: every setting of a case must give the same energy.csv bytes, which this
+checks. This host's speed moves by tens of per cent between runs, so the settings run in turns,
+ROUNDS times, each a `tsph run` of the case, and the table gives each setting's best and median
+round with the phase times from summary.json (neighbours = the geometry pass, with the derived
+fields when they are fused into it; forces = the force loop) and the peak resident memory.
+
+    benchmarks/modes.py --out docs/results/bench/indexed --rounds 4 \\
+        --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
+        --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
+
+Writes OUT/modes.json (every round) and OUT/modes.md (the table).
+"""
+import argparse, json, os, shutil, statistics, subprocess, sys
+
+
+def run(tsph, case, sets, out):
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [tsph, "run", case, "--out", out, "--set", "output.snapshots=false"]
+    for s in sets:
+        cmd += ["--set", s]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    with open(os.path.join(out, "summary.json")) as f:
+        s = json.load(f)
+    with open(os.path.join(out, "energy.csv"), "rb") as f:
+        energy = f.read()
+    ph = s["phase_seconds"]
+    return {"wall": s["wall_seconds"], "neighbours": ph["neighbours"], "forces": ph["forces"],
+            "list_build": ph["list_build"], "sps": s["particle_steps_per_second"],
+            "rss": s.get("peak_rss_bytes"), "simd": s.get("simd")}, energy
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tsph", default="target/release/tsph")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--case", action="append", required=True, help="LABEL=FILE[:k=v,...]")
+    ap.add_argument("--mode", action="append", required=True, help="LABEL=k=v[,k=v...]")
+    a = ap.parse_args()
+    cases = []
+    for c in a.case:
+        label, spec = c.split("=", 1)
+        path, _, sets = spec.partition(":")
+        cases.append((label, path, [s for s in sets.split(",") if s]))
+    modes = [(m.split("=", 1)[0], m.split("=", 1)[1].split(",")) for m in a.mode]
+    os.makedirs(a.out, exist_ok=True)
+    tmp = os.path.join(a.out, ".runs")
+    rounds, same = {}, {}
+    for r in range(a.rounds):
+        for label, path, sets in cases:
+            for mode, msets in modes:
+                res, energy = run(a.tsph, path, sets + msets, os.path.join(tmp, "run"))
+                rounds.setdefault(label, {}).setdefault(mode, []).append(res)
+                first = same.setdefault(label, {"energy": energy, "same": True})
+                first["same"] &= first["energy"] == energy
+                print(f"round {r + 1} {label} {mode}: {res['wall']:.2f} s", file=sys.stderr)
+    shutil.rmtree(tmp, ignore_errors=True)
+    doc = {"tsph": a.tsph, "rounds": a.rounds,
+           "cases": [{"case": l, "file": p, "sets": s, "same_bits": same[l]["same"],
+                      "modes": {m: rounds[l][m] for m, _ in modes}} for l, p, s in cases],
+           "modes": {m: s for m, s in modes}}
+    with open(os.path.join(a.out, "modes.json"), "w") as f:
+        json.dump(doc, f, indent=1)
+    lines = ["| case | setting | wall s best / median | geometry pass s | force loop s | "
+             "particle-steps/s median | peak RSS MB | same bits |", "|" + "---|" * 8]
+    for c in doc["cases"]:
+        for m, rs in c["modes"].items():
+            def bm(k):
+                v = [x[k] for x in rs]
+                return f"{min(v):.2f} / {statistics.median(v):.2f}"
+            rss = max(x["rss"] or 0 for x in rs) / 1e6
+            sps = statistics.median(x["sps"] for x in rs)
+            lines.append(f"| {c['case']} | {m} | {bm('wall')} | {bm('neighbours')} | "
+                         f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
+                         f"{'yes' if c['same_bits'] else 'NO'} |")
+    settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in modes)
+    md = (f"# Pair-geometry settings timed in turns\n\n`benchmarks/modes.py`, {a.rounds} rounds, "
+          f"2 threads, simd {rs[0]['simd']}. Settings: {settings}. Same bits: every setting's "
+          f"energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
+    with open(os.path.join(a.out, "modes.md"), "w") as f:
+        f.write(md)
+    print(md)
+    if not all(c["same_bits"] for c in doc["cases"]):
+        sys.exit("settings gave different bits")
+
+
+if __name__ == "__main__":
+    main()
