@@ -175,6 +175,42 @@ fn row_into<D: Dim>(
     o
 }
 
+/// A chunk's work item of the geometry pass: its first particle, its rows' `astart` and `aend`,
+/// its part of the list, its payload.
+type Work<'a, T> = (usize, &'a mut [u32], &'a mut [u32], Out<'a>, Option<T>);
+
+/// Splits the list's arrays into the chunks' parts (each chunk of [`CHUNK`] particles writes in
+/// its Verlet rows' extent: `per` geometry values per entry).
+fn split_chunks<'a, T>(
+    start: &[u32],
+    astart: &'a mut [u32],
+    aend: &'a mut [u32],
+    aj: &'a mut [u32],
+    ashift: &'a mut [u8],
+    geom: &'a mut [f64],
+    per: usize,
+) -> Vec<Work<'a, T>> {
+    let n = astart.len();
+    let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
+    let (mut j_rest, mut s_rest, mut g_rest) = (aj, ashift, geom);
+    let ranges = astart.chunks_mut(CHUNK).zip(aend.chunks_mut(CHUNK));
+    for (c, (s0, e0)) in ranges.enumerate() {
+        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        let len = (start[b] - start[a]) as usize;
+        let (j0, j1) = std::mem::take(&mut j_rest).split_at_mut(len);
+        let (h0, h1) = std::mem::take(&mut s_rest).split_at_mut(len);
+        let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * per);
+        (j_rest, s_rest, g_rest) = (j1, h1, g1);
+        let out = Out {
+            aj: j0,
+            ash: h0,
+            g: g0,
+        };
+        work.push((a, s0, e0, out, None));
+    }
+    work
+}
+
 thread_local! {
     /// The indexed mode's scratch for one group of rows: indices, shift codes, geometry.
     static SCRATCH: std::cell::RefCell<(Vec<u32>, Vec<u8>, Vec<f64>)> = Default::default();
@@ -222,24 +258,15 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         shifts,
         r2max: kernel.support * kernel.support,
     });
-    let mut work = Vec::with_capacity(n.div_ceil(CHUNK));
-    let (mut j_rest, mut s_rest) = (&mut nb.aj[..], &mut nb.ashift[..]);
-    let mut g_rest = &mut nb.geom[..];
-    let ranges = nb.astart.chunks_mut(CHUNK).zip(nb.aend.chunks_mut(CHUNK));
-    for (c, (s0, e0)) in ranges.enumerate() {
-        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-        let len = (start[b] - start[a]) as usize;
-        let (j0, j1) = std::mem::take(&mut j_rest).split_at_mut(len);
-        let (h0, h1) = std::mem::take(&mut s_rest).split_at_mut(len);
-        let (g0, g1) = std::mem::take(&mut g_rest).split_at_mut(len * per);
-        (j_rest, s_rest, g_rest) = (j1, h1, g1);
-        let out = Out {
-            aj: j0,
-            ash: h0,
-            g: g0,
-        };
-        work.push((a, s0, e0, out, None));
-    }
+    let mut work = split_chunks(
+        start,
+        &mut nb.astart,
+        &mut nb.aend,
+        &mut nb.aj,
+        &mut nb.ashift,
+        &mut nb.geom,
+        per,
+    );
     for (w, p) in work.iter_mut().zip(payloads) {
         w.4 = Some(p);
     }
