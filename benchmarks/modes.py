@@ -30,7 +30,8 @@ def run(tsph, case, sets, out):
     ph = s["phase_seconds"]
     return {"wall": s["wall_seconds"], "neighbours": ph["neighbours"], "forces": ph["forces"],
             "list_build": ph["list_build"], "sps": s["particle_steps_per_second"],
-            "rss": s.get("peak_rss_bytes"), "simd": s.get("simd")}, energy
+            "rss": s.get("peak_rss_bytes"), "simd": s.get("simd"),
+            "git_commit": s.get("provenance", {}).get("git_commit")}, energy
 
 
 def main():
@@ -79,7 +80,7 @@ def main():
                          f"{'yes' if c['same_bits'] else 'NO'} |")
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in modes)
     md = (f"# Pair-geometry settings timed in turns\n\n`benchmarks/modes.py`, {a.rounds} rounds, "
-          f"2 threads, simd {rs[0]['simd']}. Settings: {settings}. Same bits: every setting's "
+          f"2 threads, simd {rs[0]['simd']}, tsph {rs[0]['git_commit']}. Settings: {settings}. Same bits: every setting's "
           f"energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
     with open(os.path.join(a.out, "modes.md"), "w") as f:
         f.write(md)
