@@ -46,7 +46,8 @@ def main(out):
         paired = [rn["particle_steps_per_second"] / rb["particle_steps_per_second"]
                   for rb, rn in zip(b[key], n[key])]
         table.append({"case": key[0], "threads": key[1], "dimension": n[key][0]["dimension"],
-                      "stored_geometry": n[key][0]["stored_geometry"], "base_sps": sb, "new_sps": sn,
+                      "stored_geometry": n[key][0]["stored_geometry"],
+                      "geometry": n[key][0].get("geometry", ""), "base_sps": sb, "new_sps": sn,
                       "ratio": sn / sb, "best_ratio": best_n / best_b,
                       "paired_ratios": paired, "ns_per_pair": passes,
                       "base_sps_rounds": [r["particle_steps_per_second"] for r in b[key]],

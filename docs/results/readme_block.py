@@ -560,7 +560,7 @@ def bench():
         c = r.get("ns_per_pair")
         cost = ([f'{c["neighbours"]:.1f}', f'{c["derived"]:.1f}', f'{c["forces"]:.1f}'] if c
                 else ["–", "–", "–"])
-        geometry = "stored" if r.get("stored_geometry", True) else "computed"
+        geometry = layout(r)
         body.append([r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
                      sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}', geometry]
                     + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
@@ -610,6 +610,11 @@ def roofline():
                  "bound", "measured ns", "measured ÷ limit", "scalar limit ns", "measured ÷ scalar limit"], body))
 
 
+def layout(r):
+    """A bench row's pair-geometry layout (`geometry`; older files: `stored_geometry` only)."""
+    return r.get("geometry") or ("stored" if r.get("stored_geometry", True) else "computed")
+
+
 def scaling_rows(b):
     """A scaling bench file's rows: particle-steps/s and ns per particle-step against N."""
     body, first = [], {}
@@ -618,7 +623,7 @@ def scaling_rows(b):
         ns = 1e9 / r["particle_steps_per_second"]
         first.setdefault(dim, ns)
         body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"]), f"{ns:.0f}",
-                     f"{ns / first[dim]:.2f}", "stored" if r.get("stored_geometry", True) else "computed",
+                     f"{ns / first[dim]:.2f}", layout(r),
                      f'{r["bytes_per_particle"]:.0f}'])
     return table(["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
                   "pair geometry", "B/particle"], body)
@@ -667,8 +672,9 @@ def ab_summary(rows):
         return f"{min(v):.2f}–{max(v):.2f}×"
     groups = [("the 2D rows", [r for r in rows if r["dimension"] == 2]),
               ("the 3D rows", [r for r in rows if r["dimension"] == 3]),
-              ("the rows with stored geometry", [r for r in rows if r["stored_geometry"]]),
-              ("the rows with computed geometry", [r for r in rows if not r["stored_geometry"]])]
+              ("the rows with stored geometry", [r for r in rows if layout(r) == "stored"]),
+              ("the rows with indexed geometry", [r for r in rows if layout(r) == "indexed"]),
+              ("the rows with computed geometry", [r for r in rows if layout(r) == "computed"])]
     parts = [f"{name} {span(rs, 'ratio')} by the medians and {span(rs, 'best_ratio')} by the best rounds"
              for name, rs in groups if rs]
     wide = max(rows, key=lambda r: max(r["base_sps_rounds"]) / min(r["base_sps_rounds"]))
@@ -696,13 +702,14 @@ def scaling():
                  f"{host}):\n\n" + scaling_rows(c))
     big = [r for r in b["rows"] if r["case"].startswith("tgv3d") and r["particles"] >= 10**6]
     p3 = os.path.join(HERE, "bench/bench.json")
-    stored = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
+    d3 = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
         if os.path.exists(p3) else []
-    if big and stored:
+    if big and d3:
         text += (f"\n\nAt these bytes per particle a 10⁷-particle 3D case holds "
-                 f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry computed and "
-                 f"{1e7 * stored[0]['bytes_per_particle'] / 1e9:.0f} GB stored (the 32³ default case's "
-                 f"{stored[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
+                 f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry {layout(big[-1])} "
+                 f"(the 10⁶ plain row) and {1e7 * d3[0]['bytes_per_particle'] / 1e9:.0f} GB "
+                 f"{layout(d3[0])} (the 32³ default case's {d3[0]['bytes_per_particle']:.0f} "
+                 "B/particle, `bench/bench.json`).")
     text += closure
     cost = []
     for run in ("re400-64/sps/sps", "les-8x8-256/msph"):
