@@ -12,7 +12,8 @@ fields when they are fused into it; forces = the force loop) and the peak reside
         --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
         --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
 
-Writes OUT/modes.json (every round) and OUT/modes.md (the table).
+Writes OUT/modes.json (every round) and OUT/modes.md (the table); `--retable` writes the
+table again from OUT/modes.json.
 """
 import argparse, json, os, shutil, statistics, subprocess, sys
 
@@ -34,14 +35,49 @@ def run(tsph, case, sets, out):
             "git_commit": s.get("provenance", {}).get("git_commit")}, energy
 
 
+def write_table(doc, out):
+    """OUT/modes.md from the rounds: per case and setting, best / median and the wall time's
+    ratio to the first setting's, round by round (runs of one round are taken together)."""
+    lines = ["| case | setting | wall s best / median | geometry pass s | force loop s | "
+             "particle-steps/s median | peak RSS MB | wall ÷ first setting, round by round: "
+             "median (range) | same bits |", "|" + "---|" * 9]
+    simd = commit = None
+    for c in doc["cases"]:
+        first = next(iter(c["modes"].values()))
+        for m, rs in c["modes"].items():
+            def bm(k):
+                v = [x[k] for x in rs]
+                return f"{min(v):.2f} / {statistics.median(v):.2f}"
+            rss = max(x["rss"] or 0 for x in rs) / 1e6
+            sps = statistics.median(x["sps"] for x in rs)
+            ratios = [x["wall"] / f["wall"] for x, f in zip(rs, first)]
+            simd, commit = rs[0].get("simd"), rs[0].get("git_commit")
+            lines.append(f"| {c['case']} | {m} | {bm('wall')} | {bm('neighbours')} | "
+                         f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
+                         f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
+                         f"{'yes' if c['same_bits'] else 'NO'} |")
+    settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())
+    md = (f"# Pair-geometry settings timed in turns\n\n`benchmarks/modes.py`, {doc['rounds']} "
+          f"rounds, 2 threads, simd {simd}, tsph {commit}. Settings: {settings}. Same bits: every "
+          "setting's energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
+    with open(os.path.join(out, "modes.md"), "w") as f:
+        f.write(md)
+    return md
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--tsph", default="target/release/tsph")
     ap.add_argument("--out", required=True)
     ap.add_argument("--rounds", type=int, default=4)
-    ap.add_argument("--case", action="append", required=True, help="LABEL=FILE[:k=v,...]")
-    ap.add_argument("--mode", action="append", required=True, help="LABEL=k=v[,k=v...]")
+    ap.add_argument("--case", action="append", default=[], help="LABEL=FILE[:k=v,...]")
+    ap.add_argument("--mode", action="append", default=[], help="LABEL=k=v[,k=v...]")
+    ap.add_argument("--retable", action="store_true", help="only write OUT/modes.md again")
     a = ap.parse_args()
+    if a.retable:
+        with open(os.path.join(a.out, "modes.json")) as f:
+            print(write_table(json.load(f), a.out))
+        return
     cases = []
     for c in a.case:
         label, spec = c.split("=", 1)
@@ -66,25 +102,7 @@ def main():
            "modes": {m: s for m, s in modes}}
     with open(os.path.join(a.out, "modes.json"), "w") as f:
         json.dump(doc, f, indent=1)
-    lines = ["| case | setting | wall s best / median | geometry pass s | force loop s | "
-             "particle-steps/s median | peak RSS MB | same bits |", "|" + "---|" * 8]
-    for c in doc["cases"]:
-        for m, rs in c["modes"].items():
-            def bm(k):
-                v = [x[k] for x in rs]
-                return f"{min(v):.2f} / {statistics.median(v):.2f}"
-            rss = max(x["rss"] or 0 for x in rs) / 1e6
-            sps = statistics.median(x["sps"] for x in rs)
-            lines.append(f"| {c['case']} | {m} | {bm('wall')} | {bm('neighbours')} | "
-                         f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
-                         f"{'yes' if c['same_bits'] else 'NO'} |")
-    settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in modes)
-    md = (f"# Pair-geometry settings timed in turns\n\n`benchmarks/modes.py`, {a.rounds} rounds, "
-          f"2 threads, simd {rs[0]['simd']}, tsph {rs[0]['git_commit']}. Settings: {settings}. Same bits: every setting's "
-          f"energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
-    with open(os.path.join(a.out, "modes.md"), "w") as f:
-        f.write(md)
-    print(md)
+    print(write_table(doc, a.out))
     if not all(c["same_bits"] for c in doc["cases"]):
         sys.exit("settings gave different bits")
 

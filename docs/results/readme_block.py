@@ -704,12 +704,26 @@ def scaling():
     p3 = os.path.join(HERE, "bench/bench.json")
     d3 = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
         if os.path.exists(p3) else []
-    if big and d3:
+    if big and d3 and layout(big[-1]) == "indexed":
+        # Sim::array_bytes counts the active list's arrays by length: an indexed list holds
+        # 21 B per listed pair (F, W, j, image code) and 8 B of row bounds per particle, a
+        # stored one 52 B per listed pair (x_ij, r, W, F, j) and the same bounds, a computed
+        # run neither.
+        r = big[-1]
+        nb = r["neighbours_per_particle"]
+        computed = r["bytes_per_particle"] - 21 * nb - 8
+        text += (f"\n\nA 10⁷-particle 3D case: under `auto` the geometry is computed there (an "
+                 f"indexed list would pass 4 GiB). The 10⁶ plain row's {r['bytes_per_particle']:.0f} "
+                 f"B/particle less its indexed list ({nb:.1f} listed pairs × 21 B + 8 B of row bounds) "
+                 f"leave {computed:.0f} B/particle: {1e7 * computed / 1e9:.0f} GB at 10⁷ computed, "
+                 f"{1e7 * r['bytes_per_particle'] / 1e9:.0f} GB indexed and "
+                 f"{1e7 * (computed + 52 * nb + 8) / 1e9:.0f} GB stored (the 32³ default case, "
+                 f"{layout(d3[0])}: {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
+    elif big and d3:
         text += (f"\n\nAt these bytes per particle a 10⁷-particle 3D case holds "
                  f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry {layout(big[-1])} "
-                 f"(the 10⁶ plain row) and {1e7 * d3[0]['bytes_per_particle'] / 1e9:.0f} GB "
-                 f"{layout(d3[0])} (the 32³ default case's {d3[0]['bytes_per_particle']:.0f} "
-                 "B/particle, `bench/bench.json`).")
+                 f"and {1e7 * d3[0]['bytes_per_particle'] / 1e9:.0f} GB {layout(d3[0])} (the 32³ "
+                 f"default case's {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     text += closure
     cost = []
     for run in ("re400-64/sps/sps", "les-8x8-256/msph"):
