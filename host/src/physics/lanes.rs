@@ -196,7 +196,10 @@ impl Geo4 for IndexedRows<'_> {
 /// # Safety
 /// AVX2 must be present; `geo` must be rows `i..i + 4` of the particles `parts`' active list,
 /// `i + 4 ≤ n`; `grad` holds 3 values per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
-#[target_feature(enable = "avx2")]
+// Compiled for AVX-512's register file too where the CPU has it (AVX2 operations, 32 vector
+// registers instead of 16: the loop's sums, constants and row pointers spilled to the stack
+// with 16); the same operations either way.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
 pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
     geo: &G,
     m: usize,
@@ -319,7 +322,10 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums<D3>; 
 /// # Safety
 /// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (6 values each) and their
 /// `j` index `vol`, `rho` and `vel` (3 values per particle); `i + 4 ≤ rho.len()`.
-#[target_feature(enable = "avx2")]
+// Compiled for AVX-512's register file too where the CPU has it (AVX2 operations, 32 vector
+// registers instead of 16: the sums spilled to the stack
+// with 16); the same operations either way.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
 pub(super) unsafe fn derived4<const GRAD_V: bool>(
     aj: &[u32],
     g: &[f64],
