@@ -9,6 +9,7 @@ import csv
 import json
 import math
 import os
+import statistics
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -772,6 +773,34 @@ def geometry():
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
 
+def layouts():
+    """The pair-geometry layouts timed in turns on one binary (benchmarks/modes.py): what sets
+    `auto` to indexed in 3D."""
+    body, runs = [], []
+    for d in ("indexed", "indexed-32", "indexed-48"):
+        p = os.path.join(HERE, "bench", d, "modes.json")
+        if not os.path.exists(p):
+            continue
+        doc = json.load(open(p))
+        runs.append(f"`bench/{d}/`: {doc['rounds']} rounds")
+        for c in doc["cases"]:
+            first = next(iter(c["modes"].values()))
+            for m, rs in c["modes"].items():
+                walls = [x["wall"] for x in rs]
+                ratio = [x["wall"] / f["wall"] for x, f in zip(rs, first)]
+                body.append([c["case"], f"`{d}`", m, f"{min(walls):.2f} / {statistics.median(walls):.2f}",
+                             f"{statistics.median(ratio):.2f} ({min(ratio):.2f}–{max(ratio):.2f})",
+                             f"{max(x['rss'] or 0 for x in rs) / 1e6:.0f}",
+                             "yes" if c["same_bits"] else "NO"])
+    if not body:
+        return ""
+    return ("Pair-geometry layouts timed in turns on one binary (`benchmarks/modes.py`, make.sh step "
+            "`bench-geometry`; " + ", ".join(runs) + "; `tsph run` to the case's t_end, 2 threads; the "
+            "ratio is each round's wall time over the first setting's in that round):\n\n" + table(
+                ["case", "run", "setting", "wall s best / median", "÷ first setting, median (range)",
+                 "peak RSS MB", "same bits"], body))
+
+
 def kernels():
     """Kernel and h/Δx against speed and accuracy (`kernels/2d`, `kernels/3d`: tsph sweep)."""
     out = []
@@ -1209,6 +1238,7 @@ def block():
         aim_64(),
         scaling(),
         geometry(),
+        layouts(),
         fusion(),
         kernels(),
         kernels_wc2(),

@@ -864,7 +864,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 aj: &x.nb.aj,
                 ashift: &x.nb.ashift,
                 pos: bytemuck::cast_slice(x.pos),
-                table: x.table.map(|t| [t.get(0), t.get(1), t.get(D::D - 1), 0.0]),
+                table: crate::neighbours::padded_table::<D>(&x.table),
                 wf: &x.nb.geom,
             });
             let listed = st.is_some() || ix.is_some();

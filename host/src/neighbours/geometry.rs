@@ -253,7 +253,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
     #[cfg(target_arch = "x86_64")]
     let src3 = (D::D == 3 && super::lanes::available()).then(|| super::lanes::Src3 {
         pos: bytemuck::cast_slice(pos),
-        table: table.map(|t| [t.get(0), t.get(1), t.get(D::D - 1), 0.0]),
+        table: super::padded_table::<D>(&table),
         js,
         shifts,
         r2max: kernel.support * kernel.support,

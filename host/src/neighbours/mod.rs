@@ -181,6 +181,11 @@ impl<D: Dim> PairGeom<D> for Neighbours {
     }
 }
 
+/// The image offsets of `table` as `[x, y, z, 0]`, one 256-bit load each in the 3D lanes.
+pub(crate) fn padded_table<D: Dim>(table: &[D::V; 27]) -> [[f64; 4]; 27] {
+    table.map(|t| [t.get(0), t.get(1), t.get(D::D - 1), 0.0])
+}
+
 /// Entry `k` of an active list: its neighbour index and stored geometry.
 #[inline(always)]
 pub(crate) fn entry<D: Dim>(aj: &[u32], geom: &[f64], k: usize) -> (usize, D::V, f64, f64, f64) {
@@ -204,20 +209,17 @@ pub struct Indexed<'a, D: Dim> {
     pub nb: &'a Neighbours,
     /// The positions.
     pub pos: &'a [D::V],
-    /// The kernel.
-    pub kernel: &'a Kernel,
     /// The periodic image offsets by shift code.
     pub table: [D::V; 27],
 }
 
 impl<'a, D: Dim> Indexed<'a, D> {
     /// The view of `nb`'s indexed active list at positions `pos`.
-    pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &'a Kernel, pos: &'a [D::V]) -> Self {
+    pub fn new(nb: &'a Neighbours, grid: &Grid, pos: &'a [D::V]) -> Self {
         debug_assert!(nb.indexed);
         Indexed {
             nb,
             pos,
-            kernel,
             table: geometry::shift_table::<D>(grid),
         }
     }
@@ -296,7 +298,7 @@ macro_rules! with_geom {
             let $g = $nb;
             $body
         } else if $nb.indexed {
-            let ix = $crate::neighbours::Indexed::new($nb, $grid, $kernel, $pos);
+            let ix = $crate::neighbours::Indexed::new($nb, $grid, $pos);
             let $g = &ix;
             $body
         } else {
@@ -387,7 +389,7 @@ mod tests {
         ix.index_only = true;
         update_geometry::<D>(&grid, &kernel, &sorted, &mut ix);
         assert!(ix.indexed && !ix.stored && ix.geom.len() == 2 * ix.j.len());
-        let view = Indexed::<D>::new(&ix, &grid, &kernel, &sorted);
+        let view = Indexed::<D>::new(&ix, &grid, &sorted);
         for i in 0..n {
             let (a, b) = (PairGeom::<D>::range(&nb, i), PairGeom::<D>::range(&view, i));
             assert_eq!(nb.aj[a.clone()], ix.aj[b.clone()], "particle {i}");
