@@ -52,14 +52,18 @@ pub(super) unsafe fn row3(
     let shp = ash.as_mut_ptr();
     let mut k = k0;
     while k + 4 <= k1 {
-        let js = [0, 1, 2, 3].map(|q| *src.js.get_unchecked(k + q));
-        let sc = [0, 1, 2, 3].map(|q| *src.shifts.get_unchecked(k + q));
-        let d = [0, 1, 2, 3].map(|q| {
+        // Loops, not `map` closures: a closure has no target features of its own, so the
+        // intrinsics in it would not inline wherever this function is not inlined itself.
+        let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
+        let (mut d, mut sq) = ([_mm256_setzero_pd(); 4], [_mm256_setzero_pd(); 4]);
+        for q in 0..4 {
+            js[q] = *src.js.get_unchecked(k + q);
+            sc[q] = *src.shifts.get_unchecked(k + q);
             let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
             let t = _mm256_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
-            _mm256_sub_pd(_mm256_sub_pd(xi4, p), t)
-        });
-        let sq = d.map(|d| _mm256_mul_pd(d, d));
+            d[q] = _mm256_sub_pd(_mm256_sub_pd(xi4, p), t);
+            sq[q] = _mm256_mul_pd(d[q], d[q]);
+        }
         // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3.
         let h01 = _mm256_hadd_pd(sq[0], sq[1]);
         let h23 = _mm256_hadd_pd(sq[2], sq[3]);
@@ -84,4 +88,66 @@ pub(super) unsafe fn row3(
         k += 4;
     }
     (k, o)
+}
+
+/// The Verlet list build's candidate test, four candidates at a time: appends to `js` and
+/// `codes` the particles `j` of `lo..hi` (the part of one stencil run wholly below or wholly
+/// above `i`) within `r2max` of the particle at `xi`, the run's image shift being `sh` (fourth
+/// lanes 0) and its code `code`, while four are left; returns the first `j` not done.
+/// `LOWER` (j < i) tests `((x_j + s) − x_i)²`, else `((x_i − s) − x_j)²`: `verlet`'s scalar
+/// operations, so the same pairs.
+///
+/// # Safety
+/// AVX2 must be present; `pos` holds three values per particle and `hi` at most its particles.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn search3<const LOWER: bool>(
+    pos: &[f64],
+    xi: __m256d,
+    sh: __m256d,
+    (lo, hi): (usize, usize),
+    r2max: f64,
+    code: u8,
+    js: &mut Vec<u32>,
+    codes: &mut Vec<u8>,
+) -> usize {
+    debug_assert!(3 * hi <= pos.len());
+    let lim = _mm256_set1_pd(r2max);
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let xs = _mm256_sub_pd(xi, sh);
+    let mut j = lo;
+    while j + 4 <= hi {
+        js.reserve(4);
+        codes.reserve(4);
+        let mut sq = [_mm256_setzero_pd(); 4];
+        for q in 0..4 {
+            let p = _mm256_maskload_pd(pos.as_ptr().add(3 * (j + q)), mask3);
+            let d = if LOWER {
+                _mm256_sub_pd(_mm256_add_pd(p, sh), xi)
+            } else {
+                _mm256_sub_pd(xs, p)
+            };
+            sq[q] = _mm256_mul_pd(d, d);
+        }
+        // [x0²+y0², x1²+y1², z0², z1²] and the same for 2, 3: r² = (x² + y²) + z².
+        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
+        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
+        let r2 = _mm256_add_pd(
+            _mm256_permute2f128_pd(h01, h23, 0x20),
+            _mm256_permute2f128_pd(h01, h23, 0x31),
+        );
+        let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
+        // Every candidate written past the end, the length moved on only for those kept.
+        let (n, jp, cp) = (js.len(), js.as_mut_ptr(), codes.as_mut_ptr());
+        let mut o = n;
+        for q in 0..4 {
+            *jp.add(o) = (j + q) as u32;
+            *cp.add(o) = code;
+            o += (keep >> q) & 1;
+        }
+        js.set_len(o);
+        codes.set_len(o);
+        j += 4;
+    }
+    j
 }

@@ -10,7 +10,7 @@
 
 //!
 //! `grid.rs`: the periodic cell grid, the counting sort by cell and the stencils; `verlet.rs`:
-//! the list build (half stencil, mirrored); `geometry.rs`: the per-step pair geometry.
+//! the list build (each row searched by its own particle); `geometry.rs`: the per-step pair geometry.
 
 mod geometry;
 mod grid;
@@ -76,10 +76,6 @@ pub struct Neighbours {
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
     pub bufs: Vec<ChunkBuf>,
-    /// Scratch: lower-entry counts.
-    pub(super) lower: Vec<u32>,
-    /// Scratch: fill cursors.
-    pub(super) cursor: Vec<u32>,
 }
 
 /// One chunk's part of the list while it is being built.
@@ -98,7 +94,7 @@ impl Neighbours {
             .iter()
             .map(|b| b.counts.len() * 4 + b.j.len() * 4 + b.shift.len())
             .sum();
-        bufs + (self.lower.len() + self.cursor.len()) * 4
+        bufs
     }
 
     /// Whether [`update_geometry`] has stored this step's geometry (else passes compute it).
@@ -356,6 +352,24 @@ mod tests {
             cell_start,
             &mut nb,
         );
+        // The Verlet list: the brute-force set within support + skin, each row ascending, and
+        // symmetric (j in row i with image code c exactly when i is in row j with the
+        // opposite code): the rows are searched separately, the 3D ones four candidates at a
+        // time where AVX2 is present.
+        let skinned = brute(&grid, &sorted, kernel.support * 1.1);
+        let flip = 3u8.pow(dim as u32) - 1;
+        for i in 0..n {
+            let row = nb.start[i] as usize..nb.start[i + 1] as usize;
+            assert_eq!(nb.j[row.clone()], skinned[i][..], "Verlet row {i}");
+            for k in row {
+                let j = nb.j[k] as usize;
+                let back = nb.start[j] as usize
+                    + nb.j[nb.start[j] as usize..nb.start[j + 1] as usize]
+                        .binary_search(&(i as u32))
+                        .unwrap();
+                assert_eq!(nb.shift[back], flip - nb.shift[k], "pair {i} {j}");
+            }
+        }
         update_geometry::<D>(&grid, &kernel, &sorted, &mut nb);
         let bf = brute(&grid, &sorted, kernel.support);
         let mut wraps = 0;

@@ -1,43 +1,104 @@
-//! The Verlet list build: pairs closer than support + skin, found once from the lower index
-//! and mirrored, in an order that depends only on positions.
+//! The Verlet list build: pairs closer than support + skin, each row searched by its own
+//! particle with the pair's lower-index test, in an order that depends only on positions.
 
 use super::grid::{Grid, StencilCell};
-use super::{Neighbours, CHUNK};
+use super::{ChunkBuf, Neighbours, CHUNK};
 use rayon::prelude::*;
 use tsph_sdk::{Dim, Vector};
 
-/// Visits the neighbours of particle `i` (sorted particles, `cell_start` from [`sort_by_cell`]).
+/// Appends the neighbours of particle `i` (sorted particles, `cell_start` from
+/// [`sort_by_cell`]) to `buf` in ascending index, with the periodic image code of each as seen
+/// from `i`; returns how many.
+///
+/// Each pair's test is the one its lower index makes, operation for operation, so both rows
+/// agree on every pair at the edge of the radius (the list is symmetric): the lower particle `a`
+/// of the pair (a, b), whose stencil gives b the image shift `s`, tests `((x_a − s) − x_b)²`; from
+/// the upper one, whose stencil gives a the shift `−s`, the same value is `((x_a + (−s)) − x_b)²`,
+/// since negating a shift is exact.
 #[inline(always)]
-fn for_each_neighbour<D: Dim>(
+fn search_row<D: Dim>(
     grid: &Grid,
     stencil: &[Vec<StencilCell>],
     cell_start: &[u32],
     pos: &[D::V],
     r2max: f64,
     i: usize,
-    mut f: impl FnMut(usize, u8),
-) {
+    buf: &mut ChunkBuf,
+) -> u32 {
+    let before = buf.j.len();
     let xi = pos[i];
+    #[cfg(target_arch = "x86_64")]
+    let lanes = D::D == 3 && super::lanes::available();
     for (c0, c1, shift, code) in &stencil[grid.cell_of(xi)] {
-        let xs = xi - D::V::from_slice_(shift);
-        // Half stencil: only j > i (the pair's lower index finds it).
-        let lo = (cell_start[*c0 as usize] as usize).max(i + 1);
-        for j in lo..cell_start[*c1 as usize] as usize {
+        let sh = D::V::from_slice_(shift);
+        let xs = xi - sh;
+        let (lo, hi) = (
+            cell_start[*c0 as usize] as usize,
+            cell_start[*c1 as usize] as usize,
+        );
+        let (below, above) = ((lo, hi.min(i).max(lo)), (lo.max(i + 1), hi.max(i + 1)));
+        // j < i: the lower particle j's own test; then j > i.
+        let mut j = below.0;
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // Safety: AVX2 detected; `p` holds three values per particle, `hi ≤ n`.
+            j = unsafe { search3::<D, true>(pos, xi, shift, below, r2max, *code, buf) };
+        }
+        for j in j..below.1 {
+            if ((pos[j] + sh) - xi).norm2() < r2max {
+                (buf.j.push(j as u32), buf.shift.push(*code));
+            }
+        }
+        let mut j = above.0;
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // Safety: as above.
+            j = unsafe { search3::<D, false>(pos, xi, shift, above, r2max, *code, buf) };
+        }
+        for j in j..above.1 {
             if (xs - pos[j]).norm2() < r2max {
-                f(j, *code);
+                (buf.j.push(j as u32), buf.shift.push(*code));
             }
         }
     }
+    (buf.j.len() - before) as u32
 }
+
+/// [`super::lanes::search3`] on `D::V` positions.
+///
+/// # Safety
+/// AVX2 must be present, `D::D` 3, `range.1` at most the number of particles.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn search3<D: Dim, const LOWER: bool>(
+    pos: &[D::V],
+    xi: D::V,
+    shift: &[f64; 3],
+    range: (usize, usize),
+    r2max: f64,
+    code: u8,
+    buf: &mut ChunkBuf,
+) -> usize {
+    use core::arch::x86_64::_mm256_setr_pd;
+    let p: &[f64] = bytemuck::cast_slice(pos);
+    let x4 = _mm256_setr_pd(xi.get(0), xi.get(1), xi.get(D::D - 1), 0.0);
+    let s4 = _mm256_setr_pd(shift[0], shift[1], shift[2], 0.0);
+    let (bj, bs) = (&mut buf.j, &mut buf.shift);
+    super::lanes::search3::<LOWER>(p, x4, s4, range, r2max, code, bj, bs)
+}
+
+/// Chunks searched at once (in parallel) before their rows are appended to the list: the build
+/// buffers hold this many chunks' rows, not the whole list.
+const WAVE: usize = 32;
 
 /// Builds the neighbour list (indices and periodic image codes, no geometry) of particles
 /// already sorted by cell, for pairs closer than `radius` (support + Verlet skin).
 ///
-/// Each unordered pair is found once, from its lower index (half stencil): chunks fill
-/// persistent buffers with their "upper" entries (j > i) in parallel, the upper parts are copied
-/// into the CSR in parallel, then one sequential pass writes the mirrored "lower" entries. Each
-/// list holds its lower entries (ascending i) then its upper entries (cell order), so the order
-/// depends only on positions.
+/// Each row is searched in full (both halves of the stencil) by its own particle, in waves of
+/// [`WAVE`] chunks searched in parallel into persistent buffers whose rows are then appended to
+/// the CSR in order (a copy; no pass over the pairs is serial otherwise). Each row lists its
+/// neighbours in ascending index (the stencil's runs are in cell order and particles are sorted
+/// by cell), so the order depends only on positions.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn build<D: Dim>(
     grid: &Grid,
@@ -50,84 +111,30 @@ pub fn build<D: Dim>(
     let n = pos.len();
     let r2max = radius * radius;
     let nchunks = n.div_ceil(CHUNK);
-    let flip = 3u8.pow(D::D as u32) - 1;
-    nb.bufs.resize_with(nchunks, Default::default);
-    nb.bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
-        let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-        buf.counts.clear();
-        buf.j.clear();
-        buf.shift.clear();
-        for i in a..b {
-            let before = buf.j.len();
-            for_each_neighbour::<D>(grid, stencil, &cell_start, pos, r2max, i, |j, code| {
-                buf.j.push(j as u32);
-                buf.shift.push(code);
-            });
-            buf.counts.push((buf.j.len() - before) as u32);
-        }
-    });
-    nb.lower.clear();
-    nb.lower.resize(n, 0);
-    for buf in &nb.bufs {
-        for &j in &buf.j {
-            nb.lower[j as usize] += 1;
-        }
-    }
+    nb.bufs.resize_with(WAVE.min(nchunks), Default::default);
     nb.start.clear();
     nb.start.push(0);
-    let mut i = 0;
-    for buf in &nb.bufs {
-        for &c in &buf.counts {
-            let last = *nb.start.last().unwrap();
-            nb.start.push(last + c + nb.lower[i]);
-            i += 1;
-        }
-    }
-    let total = nb.start[n] as usize;
-    nb.j.resize(total, 0);
-    nb.shift.resize(total, 0);
-    {
-        let mut work = Vec::with_capacity(nchunks);
-        let (mut js, mut ss) = (&mut nb.j[..], &mut nb.shift[..]);
-        for (c, buf) in nb.bufs.iter().enumerate() {
-            let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-            let len = (nb.start[b] - nb.start[a]) as usize;
-            let (j0, j1) = std::mem::take(&mut js).split_at_mut(len);
-            let (s0, s1) = std::mem::take(&mut ss).split_at_mut(len);
-            js = j1;
-            ss = s1;
-            work.push((a, buf, j0, s0));
-        }
-        let (start, lower) = (&nb.start, &nb.lower);
-        work.into_par_iter().for_each(|(a, buf, j, sh)| {
-            let base = start[a] as usize;
-            let mut src = 0;
-            for (l, &cnt) in buf.counts.iter().enumerate() {
-                let i = a + l;
-                let dst = start[i] as usize + lower[i] as usize - base;
-                let cnt = cnt as usize;
-                j[dst..dst + cnt].copy_from_slice(&buf.j[src..src + cnt]);
-                sh[dst..dst + cnt].copy_from_slice(&buf.shift[src..src + cnt]);
-                src += cnt;
+    nb.j.clear();
+    nb.shift.clear();
+    for w0 in (0..nchunks).step_by(WAVE) {
+        let bufs = &mut nb.bufs[..WAVE.min(nchunks - w0)];
+        bufs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+            let (a, b) = ((w0 + c) * CHUNK, ((w0 + c + 1) * CHUNK).min(n));
+            buf.counts.clear();
+            buf.j.clear();
+            buf.shift.clear();
+            for i in a..b {
+                let c = search_row::<D>(grid, stencil, &cell_start, pos, r2max, i, buf);
+                buf.counts.push(c);
             }
         });
-    }
-    nb.cursor.clear();
-    nb.cursor.extend_from_slice(&nb.start[..n]);
-    let mut i = 0u32;
-    for buf in &nb.bufs {
-        let mut src = 0;
-        for &cnt in &buf.counts {
-            for e in src..src + cnt as usize {
-                let j = buf.j[e] as usize;
-                let dst = nb.cursor[j] as usize;
-                nb.cursor[j] += 1;
-                nb.j[dst] = i;
-                // The mirrored pair sees the opposite image.
-                nb.shift[dst] = flip - buf.shift[e];
+        for buf in bufs.iter() {
+            for &c in &buf.counts {
+                let last = *nb.start.last().unwrap();
+                nb.start.push(last + c);
             }
-            src += cnt as usize;
-            i += 1;
+            nb.j.extend_from_slice(&buf.j);
+            nb.shift.extend_from_slice(&buf.shift);
         }
     }
     nb.cell_start = cell_start;
