@@ -275,11 +275,11 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     }
 }
 
-/// The 3D pair passes' AVX2 lanes (`physics::lanes`: the force loop and the fused derived
-/// pass, four particles at once; `neighbours::lanes`: the geometry, four pairs at once) do the
-/// scalar loops' operations lane by lane: with `TSPH_SIMD=off` (the scalar loops) the energy
-/// tables must be the same bytes, for the default term set (δ-SPH, shifting), the plain one and
-/// the eddy-viscosity closure's (ν_t). Catches a lane reading another particle's row or
+/// The pair passes' AVX2 lanes (`physics::lanes`: the 3D and 2D force loops and the 3D fused
+/// derived pass, four particles at once; `neighbours::lanes`: the 3D geometry and list build,
+/// four pairs at once) do the scalar loops' operations lane by lane: with `TSPH_SIMD=off` (the
+/// scalar loops) the energy tables must be the same bytes, in 3D and 2D, for the default term
+/// set (δ-SPH, shifting), the plain one and the eddy-viscosity closure's (ν_t). Catches a lane reading another particle's row or
 /// neighbour, a term in another order or fused into an FMA, or a scalar tail not carrying on
 /// from the lanes' sums.
 #[test]
@@ -292,6 +292,13 @@ fn simd_lanes_give_the_scalar_bits() {
             "--set=sph.delta_sph=0 --set=sph.shifting=0",
         ),
         ("eddy", "cases/tgv3d-eddy.toml", ""),
+        ("2D default", "cases/tgv2d.toml", ""),
+        (
+            "2D plain",
+            "cases/tgv2d.toml",
+            "--set=sph.delta_sph=0 --set=sph.shifting=0",
+        ),
+        ("2D eddy", "cases/tgv2d-eddy.toml", ""),
     ] {
         let mut tables = Vec::new();
         for simd in ["on", "off"] {

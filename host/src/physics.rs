@@ -10,7 +10,7 @@ use tsph_sdk::{DensityMode, Dim, Matrix, Vector};
 #[cfg(target_arch = "x86_64")]
 mod lanes;
 
-/// Whether the 3D force loop runs four particles in AVX2 lanes ([`lanes`]; `TSPH_SIMD=off`
+/// Whether the force loops (3D and 2D) run four particles in AVX2 lanes ([`lanes`]; `TSPH_SIMD=off`
 /// turns it off, for timing or checking the scalar loop: both give the same bits).
 pub fn simd_lanes() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -23,6 +23,12 @@ pub fn simd_lanes() -> bool {
 /// which the casts to it rely on), and [`simd_lanes`].
 fn lanes_3d<D: Dim>() -> bool {
     std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D3>() && simd_lanes()
+}
+
+/// Whether the 2D force loop runs in lanes ([`lanes::rows4_2d`]): `D` is 2D and
+/// [`simd_lanes`].
+fn lanes_2d<D: Dim>() -> bool {
+    std::any::TypeId::of::<D>() == std::any::TypeId::of::<tsph_sdk::D2>() && simd_lanes()
 }
 
 /// Constants of the discretisation.
@@ -830,9 +836,9 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
     }
 }
 
-/// The force loop's SIMD lanes where they apply ([`lanes`]): 3D, the default, plain or eddy
-/// term set, a stored active list, AVX2 (and `TSPH_SIMD` not `off`); elsewhere `rows4` is
-/// `None`.
+/// The force loop's SIMD lanes where they apply ([`lanes`]): 3D (stored or indexed list) or 2D
+/// (stored list), the default, plain or eddy term set, AVX2 (and `TSPH_SIMD` not `off`);
+/// elsewhere `rows4` is `None`.
 struct Lanes<'a, D: Dim> {
     #[cfg(target_arch = "x86_64")]
     on: Option<LanesOn<'a>>,
@@ -845,7 +851,9 @@ struct LanesOn<'a> {
     /// The stored active list, or (`None`) the indexed one `ix`.
     st: Option<crate::neighbours::Stored<'a>>,
     ix: Option<lanes::Indexed3<'a>>,
+    /// The particles in 3D (empty in 2D), in 2D (empty in 3D).
     parts: &'a [PairData<glam::DVec3>],
+    parts2: &'a [PairData<glam::DVec2>],
     grad: &'a [f64],
     nu_t: &'a [f64],
     consts: Coeffs,
@@ -868,14 +876,17 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 wf: &x.nb.geom,
             });
             let listed = st.is_some() || ix.is_some();
-            (lanes_3d::<D>() && (1..=3).contains(&set) && listed).then(|| {
-                // D is D3, so D::V is DVec3 and the particles are PairData<DVec3>.
+            let d2 = lanes_2d::<D>() && st.is_some();
+            ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {
+                // D is D3 (D::V is DVec3, the particles PairData<DVec3>) or D2 (DVec2).
                 let n = inp.particles.len();
-                let ptr = inp.particles.as_ptr() as *const PairData<glam::DVec3>;
+                let (n3, n2) = if d2 { (0, n) } else { (n, 0) };
+                let ptr = inp.particles.as_ptr();
                 LanesOn {
                     st,
                     ix,
-                    parts: unsafe { std::slice::from_raw_parts(ptr, n) },
+                    parts: unsafe { std::slice::from_raw_parts(ptr as *const _, n3) },
+                    parts2: unsafe { std::slice::from_raw_parts(ptr as *const _, n2) },
                     grad: bytemuck::cast_slice(inp.grad_rho),
                     nu_t: inp.nu_t,
                     consts: Coeffs::of(pr),
@@ -899,6 +910,20 @@ impl<'a, D: Dim> Lanes<'a, D> {
             // Safety: AVX2 was detected, the list is the particles' own, i + 4 ≤ n (the
             // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1
             // and 3) and nu_t one (set 3).
+            if !o.parts2.is_empty() {
+                let st = o.st.as_ref().expect("the 2D lanes read a stored list");
+                let (p, g, nt, k) = (o.parts2, o.grad, o.nu_t, &o.consts);
+                // Safety: as below, with grad 2 values per particle.
+                let (sums, m) = unsafe {
+                    match o.set {
+                        1 => lanes::rows4_2d::<false, false>(st, p, g, nt, k, i),
+                        2 => lanes::rows4_2d::<true, false>(st, p, g, nt, k, i),
+                        _ => lanes::rows4_2d::<false, true>(st, p, g, nt, k, i),
+                    }
+                };
+                let v = |x: glam::DVec2| D::V::from_slice_(&x.to_array());
+                return Some((sums.map(|(a, sh, dr)| (v(a), v(sh), dr)), m));
+            }
             let (sums, m) = unsafe {
                 match (&o.st, &o.ix) {
                     (Some(st), _) => {

@@ -1,5 +1,5 @@
-//! The 3D force loop of the default and plain term sets with four particles in the four f64
-//! lanes of an AVX2 register: lane `q` walks row `i + q` of the stored active list, entry `k`
+//! The 3D force loop of the default and plain term sets (and [`rows4_2d`], its 2D twin) with
+//! four particles in the four f64 lanes of an AVX2 register: lane `q` walks row `i + q` of the stored active list, entry `k`
 //! of every row at once, for `k` below the shortest of the four rows; the rest of each row is
 //! left to the scalar loop, which carries on from the lane's sums.
 //!
@@ -35,6 +35,12 @@ unsafe fn dot3(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
         _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
         _mm256_mul_pd(a[2], b[2]),
     )
+}
+
+/// `a₀b₀ + a₁b₁`, the order of glam's 2D `dot`.
+#[inline(always)]
+unsafe fn dot2(a: [__m256d; 2], b: [__m256d; 2]) -> __m256d {
+    _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1]))
 }
 
 /// The four lanes of `v`.
@@ -400,4 +406,167 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
         };
         (mat(&mm), mat(&gv), DVec3::new(gr[0][q], gr[1][q], gr[2][q]))
     })
+}
+
+/// Entry `k` of four stored 2D rows (`g0`, `j0`: the rows' first entries): the neighbours `j`,
+/// `[x_ij, y_ij, r, W, F]` and the neighbours' `[v_x, v_y, ρ, m, V, p/ρ²]` in lanes (`pd`: the
+/// particles' [`PairData`], `per` values each).
+#[inline(always)]
+unsafe fn entry2d(
+    g0: &[*const f64; 4],
+    j0: &[*const u32; 4],
+    pd: *const f64,
+    per: usize,
+    k: usize,
+) -> ([usize; 4], [__m256d; 5], [__m256d; 6]) {
+    // `V, p/ρ², pad` and, masked out, the next particle's first value.
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let (mut rows, mut a, mut b) = (
+        [_mm256_setzero_pd(); 4],
+        [_mm256_setzero_pd(); 4],
+        [_mm256_setzero_pd(); 4],
+    );
+    let (mut fs, mut j) = ([0.0; 4], [0usize; 4]);
+    for q in 0..4 {
+        let e = g0[q].add(5 * k);
+        rows[q] = _mm256_loadu_pd(e);
+        fs[q] = *e.add(4);
+        j[q] = *j0[q].add(k) as usize;
+        a[q] = _mm256_loadu_pd(pd.add(per * j[q]));
+        b[q] = _mm256_maskload_pd(pd.add(per * j[q] + 4), mask3);
+    }
+    let [dx, dy, r, w] = transpose(rows);
+    let [vjx, vjy, rhoj, mj] = transpose(a);
+    let [vj, pj_r2, _, _] = transpose(b);
+    (
+        j,
+        [dx, dy, r, w, _mm256_loadu_pd(fs.as_ptr())],
+        [vjx, vjy, rhoj, mj, vj, pj_r2],
+    )
+}
+
+/// The 2D force loop of the default and plain term sets (and with `NU_T` the eddy set) in
+/// the same lanes, over four rows of a stored 2D active list (`x_ij (2), r, W, F` per entry):
+/// [`rows4`]'s operations with the z components left out, so the 2D scalar loop's bits
+/// (glam's 2D dot is `a₀b₀ + a₁b₁`).
+///
+/// # Safety
+/// AVX2 must be present; `st` must be the particles' active list, `i + 4 ≤ n`, `grad` 2 values
+/// per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
+    st: &Stored<'_>,
+    parts: &[PairData<glam::DVec2>],
+    grad: &[f64],
+    nu_t: &[f64],
+    c: &Coeffs,
+    i: usize,
+) -> ([Sums<tsph_sdk::D2>; 4], usize) {
+    let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
+    let m = (0..4).map(|q| row(q).len()).min().unwrap();
+    assert!((0..4).all(|q| row(q).end <= st.aj.len() && 5 * row(q).end <= st.geom.len()));
+    assert!(i + 4 <= parts.len() && (PLAIN || 2 * parts.len() <= grad.len()));
+    let mut g0 = [std::ptr::null(); 4];
+    let mut j0 = [std::ptr::null(); 4];
+    for q in 0..4 {
+        g0[q] = st.geom.as_ptr().add(5 * row(q).start);
+        j0[q] = st.aj.as_ptr().add(row(q).start);
+    }
+    // f64 values per particle (56 bytes: v, ρ, m | V, p/ρ², pad).
+    let per = std::mem::size_of::<PairData<glam::DVec2>>() / 8;
+    let pd = parts.as_ptr() as *const f64;
+    let own = |q: usize| &parts[i + q];
+    let lanes = |f: &dyn Fn(&PairData<glam::DVec2>) -> f64| {
+        _mm256_setr_pd(f(own(0)), f(own(1)), f(own(2)), f(own(3)))
+    };
+    let (vix, viy) = (lanes(&|p| p.v.x), lanes(&|p| p.v.y));
+    let rhoi = lanes(&|p| p.rho);
+    let pi_r2 = lanes(&|p| p.p_r2);
+    let inv_rhoi = _mm256_div_pd(_mm256_set1_pd(1.0), rhoi);
+    let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[2 * (i + q) + d] };
+    let (gix, giy) = (
+        _mm256_setr_pd(gl(0, 0), gl(1, 0), gl(2, 0), gl(3, 0)),
+        _mm256_setr_pd(gl(0, 1), gl(1, 1), gl(2, 1), gl(3, 1)),
+    );
+    let (nu, nu0, eta2) = (
+        _mm256_set1_pd(c.nu + 0.0),
+        _mm256_set1_pd(c.nu),
+        _mm256_set1_pd(c.eta2),
+    );
+    let nui = if NU_T {
+        _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
+    } else {
+        nu
+    };
+    let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
+    let (zero, neg0) = (_mm256_set1_pd(0.0), _mm256_set1_pd(-0.0));
+    let (half, m2, p2, one) = (
+        _mm256_set1_pd(0.5),
+        _mm256_set1_pd(-2.0),
+        _mm256_set1_pd(0.2),
+        _mm256_set1_pd(1.0),
+    );
+    let (mut ax, mut ay, mut dr) = (zero, zero, zero);
+    let (mut shx, mut shy) = (zero, zero);
+    for k in 0..m {
+        let (j, [dx, dy, r, w, f], [vjx, vjy, rhoj, mj, vj, pj_r2]) = entry2d(&g0, &j0, pd, per, k);
+        let (dvx, dvy) = (_mm256_sub_pd(vix, vjx), _mm256_sub_pd(viy, vjy));
+        let (gwx, gwy) = (_mm256_mul_pd(dx, f), _mm256_mul_pd(dy, f));
+        let r2 = _mm256_mul_pd(r, r);
+        // Continuity: m_j dv·gw.
+        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot2([dvx, dvy], [gwx, gwy])));
+        if !PLAIN {
+            // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
+            let mut gj = [_mm_setzero_pd(); 4];
+            for q in 0..4 {
+                gj[q] = _mm_loadu_pd(grad.as_ptr().add(2 * j[q]));
+            }
+            let t0 = _mm256_set_m128d(gj[2], gj[0]);
+            let t1 = _mm256_set_m128d(gj[3], gj[1]);
+            let (gjx, gjy) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+            let sum = [_mm256_add_pd(gix, gjx), _mm256_add_pd(giy, gjy)];
+            let sdot = dot2(sum, [dx, dy]);
+            let diff = _mm256_add_pd(_mm256_sub_pd(rhoj, rhoi), _mm256_mul_pd(half, sdot));
+            let kd = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
+            dr = _mm256_add_pd(dr, _mm256_mul_pd(kd, diff));
+        }
+        // Pressure: 0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²)).
+        let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
+        let coef = _mm256_add_pd(zero, _mm256_xor_pd(p, neg0));
+        // Morris: (ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²).
+        let nuj = if NU_T {
+            let t = nu_t.as_ptr();
+            let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
+            _mm256_add_pd(nu0, nt)
+        } else {
+            nu
+        };
+        let nv = _mm256_add_pd(
+            _mm256_mul_pd(nui, vj),
+            _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
+        );
+        let visc = _mm256_div_pd(
+            _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
+            _mm256_add_pd(r2, eta2),
+        );
+        ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
+        ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
+        ax = _mm256_add_pd(ax, _mm256_mul_pd(gwx, coef));
+        ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
+        if !PLAIN {
+            // Shifting weight V_j (1 + 0.2 q²q²), q = W/W(Δx).
+            let q = _mm256_mul_pd(w, inv_wdx);
+            let q2 = _mm256_mul_pd(q, q);
+            let sw = _mm256_mul_pd(
+                vj,
+                _mm256_add_pd(one, _mm256_mul_pd(_mm256_mul_pd(p2, q2), q2)),
+            );
+            shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
+            shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
+        }
+    }
+    let (ax, ay, shx, shy, dr) = (out(ax), out(ay), out(shx), out(shy), out(dr));
+    let v = |x: [f64; 4], y: [f64; 4], q: usize| glam::DVec2::new(x[q], y[q]);
+    let sums = [0, 1, 2, 3].map(|q| (v(ax, ay, q), v(shx, shy, q), dr[q]));
+    (sums, m)
 }
