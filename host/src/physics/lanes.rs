@@ -43,6 +43,45 @@ unsafe fn dot2(a: [__m256d; 2], b: [__m256d; 2]) -> __m256d {
     _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1]))
 }
 
+/// Pressure: `0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²))`, the scalar `0.0 + terms::pressure`.
+#[inline(always)]
+unsafe fn pressure4(mj: __m256d, pi_r2: __m256d, pj_r2: __m256d) -> __m256d {
+    let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
+    _mm256_add_pd(_mm256_set1_pd(0.0), _mm256_xor_pd(p, _mm256_set1_pd(-0.0)))
+}
+
+/// Morris: `(ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²)`, as `terms::viscosity_morris`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn morris4(
+    nui: __m256d,
+    nuj: __m256d,
+    vj: __m256d,
+    mj: __m256d,
+    inv_rhoi: __m256d,
+    r2: __m256d,
+    f: __m256d,
+    eta2: __m256d,
+) -> __m256d {
+    let nv = _mm256_add_pd(
+        _mm256_mul_pd(nui, vj),
+        _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
+    );
+    _mm256_div_pd(
+        _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
+        _mm256_add_pd(r2, eta2),
+    )
+}
+
+/// Shifting weight `V_j (1 + 0.2 q²q²)`, `q = W/W(Δx)`, as `terms::shifting_weight`.
+#[inline(always)]
+unsafe fn shift_weight4(vj: __m256d, w: __m256d, inv_wdx: __m256d) -> __m256d {
+    let q = _mm256_mul_pd(w, inv_wdx);
+    let q2 = _mm256_mul_pd(q, q);
+    let t = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(0.2), q2), q2);
+    _mm256_mul_pd(vj, _mm256_add_pd(_mm256_set1_pd(1.0), t))
+}
+
 /// The four lanes of `v`.
 #[inline(always)]
 unsafe fn out(v: __m256d) -> [f64; 4] {
@@ -239,13 +278,8 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
         nu
     };
     let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
-    let (zero, neg0) = (_mm256_set1_pd(0.0), _mm256_set1_pd(-0.0));
-    let (half, m2, p2, one) = (
-        _mm256_set1_pd(0.5),
-        _mm256_set1_pd(-2.0),
-        _mm256_set1_pd(0.2),
-        _mm256_set1_pd(1.0),
-    );
+    let zero = _mm256_set1_pd(0.0);
+    let (half, m2) = (_mm256_set1_pd(0.5), _mm256_set1_pd(-2.0));
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
     let (mut ax, mut ay, mut az, mut dr) = (zero, zero, zero, zero);
     let (mut shx, mut shy, mut shz) = (zero, zero, zero);
@@ -270,10 +304,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
             let k = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
             dr = _mm256_add_pd(dr, _mm256_mul_pd(k, diff));
         }
-        // Pressure: 0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²)).
-        let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
-        let coef = _mm256_add_pd(zero, _mm256_xor_pd(p, neg0));
-        // Morris: (ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²).
+        let coef = pressure4(mj, pi_r2, pj_r2);
         let nuj = if NU_T {
             let t = nu_t.as_ptr();
             let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
@@ -281,14 +312,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
         } else {
             nu
         };
-        let nv = _mm256_add_pd(
-            _mm256_mul_pd(nui, vj),
-            _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
-        );
-        let visc = _mm256_div_pd(
-            _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
-            _mm256_add_pd(r2, eta2),
-        );
+        let visc = morris4(nui, nuj, vj, mj, inv_rhoi, r2, f, eta2);
         ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
         ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
         az = _mm256_add_pd(az, _mm256_mul_pd(dvz, visc));
@@ -296,13 +320,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
         ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
         az = _mm256_add_pd(az, _mm256_mul_pd(gwz, coef));
         if !PLAIN {
-            // Shifting weight V_j (1 + 0.2 q²q²), q = W/W(Δx).
-            let q = _mm256_mul_pd(w, inv_wdx);
-            let q2 = _mm256_mul_pd(q, q);
-            let sw = _mm256_mul_pd(
-                vj,
-                _mm256_add_pd(one, _mm256_mul_pd(_mm256_mul_pd(p2, q2), q2)),
-            );
+            let sw = shift_weight4(vj, w, inv_wdx);
             shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
             shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
             shz = _mm256_add_pd(shz, _mm256_mul_pd(gwz, sw));
@@ -499,13 +517,8 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
         nu
     };
     let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
-    let (zero, neg0) = (_mm256_set1_pd(0.0), _mm256_set1_pd(-0.0));
-    let (half, m2, p2, one) = (
-        _mm256_set1_pd(0.5),
-        _mm256_set1_pd(-2.0),
-        _mm256_set1_pd(0.2),
-        _mm256_set1_pd(1.0),
-    );
+    let zero = _mm256_set1_pd(0.0);
+    let (half, m2) = (_mm256_set1_pd(0.5), _mm256_set1_pd(-2.0));
     let (mut ax, mut ay, mut dr) = (zero, zero, zero);
     let (mut shx, mut shy) = (zero, zero);
     for k in 0..m {
@@ -530,10 +543,7 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
             let kd = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
             dr = _mm256_add_pd(dr, _mm256_mul_pd(kd, diff));
         }
-        // Pressure: 0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²)).
-        let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
-        let coef = _mm256_add_pd(zero, _mm256_xor_pd(p, neg0));
-        // Morris: (ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²).
+        let coef = pressure4(mj, pi_r2, pj_r2);
         let nuj = if NU_T {
             let t = nu_t.as_ptr();
             let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
@@ -541,26 +551,13 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
         } else {
             nu
         };
-        let nv = _mm256_add_pd(
-            _mm256_mul_pd(nui, vj),
-            _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
-        );
-        let visc = _mm256_div_pd(
-            _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
-            _mm256_add_pd(r2, eta2),
-        );
+        let visc = morris4(nui, nuj, vj, mj, inv_rhoi, r2, f, eta2);
         ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
         ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
         ax = _mm256_add_pd(ax, _mm256_mul_pd(gwx, coef));
         ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
         if !PLAIN {
-            // Shifting weight V_j (1 + 0.2 q²q²), q = W/W(Δx).
-            let q = _mm256_mul_pd(w, inv_wdx);
-            let q2 = _mm256_mul_pd(q, q);
-            let sw = _mm256_mul_pd(
-                vj,
-                _mm256_add_pd(one, _mm256_mul_pd(_mm256_mul_pd(p2, q2), q2)),
-            );
+            let sw = shift_weight4(vj, w, inv_wdx);
             shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
             shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
         }
