@@ -138,7 +138,7 @@ struct Out<'a> {
 #[inline(always)]
 fn row_into<D: Dim>(
     src: &Src<'_, D>,
-    #[cfg(target_arch = "x86_64")] src3: &Option<super::lanes::Src3<'_>>,
+    #[cfg(target_arch = "x86_64")] src3: &Option<super::lanes::LaneSrc<'_>>,
     start: &[u32],
     i: usize,
     out: &mut Out<'_>,
@@ -151,8 +151,14 @@ fn row_into<D: Dim>(
     if let Some(s3) = src3 {
         let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
         // Safety: AVX2 detected; `out` holds a slot for each of the row's pairs from `o`
-        // (the caller sizes it by the Verlet rows), their j index pos, shift codes < 3³.
-        (k, o) = unsafe { super::lanes::row3(s3, x, k, k1, out.aj, out.ash, out.g, o) };
+        // (the caller sizes it by the Verlet rows), their j index pos, shift codes < 3^dim.
+        (k, o) = unsafe {
+            if D::D == 3 {
+                super::lanes::row3(s3, x, k, k1, out.aj, out.ash, out.g, o)
+            } else {
+                super::lanes::row2(s3, [x[0], x[1]], k, k1, out.aj, out.ash, out.g, o)
+            }
+        };
     }
     while k + LANES <= k1 {
         o = row_block::<D, LANES>(src, xi, k, out, o);
@@ -251,7 +257,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         shifts,
     };
     #[cfg(target_arch = "x86_64")]
-    let src3 = (D::D == 3 && super::lanes::available()).then(|| super::lanes::Src3 {
+    let src3 = super::lanes::available().then(|| super::lanes::LaneSrc {
         pos: bytemuck::cast_slice(pos),
         table: super::padded_table::<D>(&table),
         js,

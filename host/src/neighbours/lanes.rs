@@ -1,17 +1,17 @@
-//! The 3D geometry pass's first half in AVX2: four listed pairs at once, each pair's
-//! `x_ij = x_i − x_j − shift` in one register `[x y z 0]`, the four r² from two horizontal adds,
-//! one store of `[x y z r²]` per pair at the row's cursor (`geometry::row_block` does the same
-//! one scalar at a time: three loads, three subtractions and four stores per pair).
+//! The geometry pass's first half in AVX2: four listed pairs at once, each pair's
+//! `x_ij = x_i − x_j − shift` in one register (`[x y z 0]` in 3D, `[x y]` in 2D), the four r²
+//! from horizontal adds, one store of `[x y z r²]` (2D: `[x y r² r²]`) per pair at the row's
+//! cursor (`geometry::row_block` does the same one scalar at a time, each store bounds-checked).
 //!
 //! Same bits: each pair's operations are the scalar ones, `(x_i − x_j) − t` component by
-//! component and `r² = (x² + y²) + z²` (the horizontal add's `z² + 0` is `z²`); pairs are
-//! independent, so nothing is summed across lanes.
+//! component and `r² = (x² + y²) + z²` (the horizontal add's `z² + 0` is `z²`; in 2D
+//! `x² + y²`); pairs are independent, so nothing is summed across lanes.
 
 use core::arch::x86_64::*;
 
-/// What [`row3`] reads: positions and image offsets as plain f64, the Verlet list.
-pub(super) struct Src3<'a> {
-    /// Three values per particle.
+/// What [`row3`] and [`row2`] read: positions and image offsets as plain f64, the Verlet list.
+pub(super) struct LaneSrc<'a> {
+    /// `dim` values per particle.
     pub pos: &'a [f64],
     /// The image offsets padded to four values (the fourth 0).
     pub table: [[f64; 4]; 27],
@@ -20,7 +20,7 @@ pub(super) struct Src3<'a> {
     pub r2max: f64,
 }
 
-/// Whether this process runs [`row3`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
+/// Whether this process runs [`row3`] and [`row2`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
 pub(super) fn available() -> bool {
     crate::physics::simd_lanes()
 }
@@ -35,7 +35,7 @@ pub(super) fn available() -> bool {
 /// never passes the pairs seen).
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn row3(
-    src: &Src3<'_>,
+    src: &LaneSrc<'_>,
     xi: [f64; 3],
     k0: usize,
     k1: usize,
@@ -81,6 +81,62 @@ pub(super) unsafe fn row3(
         for q in 0..4 {
             // As the scalar block: every pair written at the cursor, kept by moving it on.
             _mm256_storeu_pd(gp.add(6 * o), rows[q]);
+            *ajp.add(o) = js[q];
+            *shp.add(o) = sc[q];
+            o += (keep >> q) & 1;
+        }
+        k += 4;
+    }
+    (k, o)
+}
+
+/// [`row3`] in 2D: `[x_ij, y_ij, r², r²]` per pair at `g[5 o..]` (the second r² lands in the
+/// W slot, which `geometry::row_kernel` overwrites).
+///
+/// # Safety
+/// As [`row3`], with two position values per particle and `g[5 o..]` the slots.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn row2(
+    src: &LaneSrc<'_>,
+    xi: [f64; 2],
+    k0: usize,
+    k1: usize,
+    aj: &mut [u32],
+    ash: &mut [u8],
+    g: &mut [f64],
+    mut o: usize,
+) -> (usize, usize) {
+    debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
+    let xi2 = _mm_setr_pd(xi[0], xi[1]);
+    let lim = _mm256_set1_pd(src.r2max);
+    let (pos, ajp, gp) = (src.pos.as_ptr(), aj.as_mut_ptr(), g.as_mut_ptr());
+    let shp = ash.as_mut_ptr();
+    let mut k = k0;
+    while k + 4 <= k1 {
+        let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
+        let mut d = [_mm_setzero_pd(); 4];
+        for q in 0..4 {
+            js[q] = *src.js.get_unchecked(k + q);
+            sc[q] = *src.shifts.get_unchecked(k + q);
+            let p = _mm_loadu_pd(pos.add(2 * js[q] as usize));
+            let t = _mm_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
+            d[q] = _mm_sub_pd(_mm_sub_pd(xi2, p), t);
+        }
+        // [x0² + y0², x1² + y1²] and the same for pairs 2, 3.
+        let r01 = _mm_hadd_pd(_mm_mul_pd(d[0], d[0]), _mm_mul_pd(d[1], d[1]));
+        let r23 = _mm_hadd_pd(_mm_mul_pd(d[2], d[2]), _mm_mul_pd(d[3], d[3]));
+        let r2 = _mm256_set_m128d(r23, r01);
+        let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
+        let r2s = [
+            _mm_unpacklo_pd(r01, r01),
+            _mm_unpackhi_pd(r01, r01),
+            _mm_unpacklo_pd(r23, r23),
+            _mm_unpackhi_pd(r23, r23),
+        ];
+        for q in 0..4 {
+            // As the scalar block: every pair written at the cursor, kept by moving it on.
+            _mm256_storeu_pd(gp.add(5 * o), _mm256_set_m128d(r2s[q], d[q]));
             *ajp.add(o) = js[q];
             *shp.add(o) = sc[q];
             o += (keep >> q) & 1;
