@@ -275,7 +275,7 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     }
 }
 
-/// The pair passes' AVX2 lanes (`physics::lanes`: the 3D and 2D force loops and the 3D fused
+/// The pair passes' AVX2 lanes (`physics::lanes`: the 3D and 2D force loops and the 3D and 2D
 /// derived pass, four particles at once; `neighbours::lanes`: the 3D and 2D geometry and the 3D
 /// list build, four pairs at once) do the scalar loops' operations lane by lane: with `TSPH_SIMD=off` (the
 /// scalar loops) the energy tables must be the same bytes, in 3D and 2D, for the default term

@@ -308,14 +308,24 @@ pub fn derived_prepare<'a, D: Dim>(
 }
 
 /// The derived fields of one chunk's particles: one fused sweep of each particle's pairs for
-/// M, ∇u, ∇ρ and ⟨u⟩, then the corrections.
+/// M, ∇u, ∇ρ and ⟨u⟩, then the corrections; over a stored list, four rows at a time in AVX2
+/// lanes where [`derived_lanes`] fits.
 pub fn derived_rows<D: Dim, G: PairGeom<D>>(
     geo: &G,
     inp: &DerivedIn<'_, D>,
     mut out: DerivedChunk<'_, D>,
 ) {
     let len = (inp.vel.len() - out.first).min(CHUNK);
-    for i in out.first..out.first + len {
+    let (mut i, end) = (out.first, out.first + len);
+    #[cfg(target_arch = "x86_64")]
+    if let Some(st) = geo.stored().filter(|_| lanes_fit(inp.need) && simd_lanes()) {
+        while i + 4 <= end {
+            let ks = [0, 1, 2, 3].map(|q| st.astart[i + q] as usize..st.aend[i + q] as usize);
+            derived_lanes(geo, (st.aj, st.geom), ks, inp, &mut out, i);
+            i += 4;
+        }
+    }
+    for i in i..end {
         derived_row(geo, inp, &mut out, i);
     }
 }
@@ -337,10 +347,13 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
     }
 }
 
+/// Whether [`derived_lanes`] computes `need`: δ-SPH's set, with or without a closure's ∇u.
+fn lanes_fit(need: DerivedNeeds) -> bool {
+    need.corrected && need.grad_rho && !need.smoothed_v && !need.grad_smoothed_v
+}
+
 /// [`derived_row`] of the particles `is` of the fused pass's group of rows: four at once in
-/// AVX2 lanes in 3D for δ-SPH's set, with or without a closure's ∇u ([`lanes::derived4`]: M,
-/// ∇u and ∇ρ over the entries below the shortest row, the rest of each row by
-/// [`derived_row_with`] from the lanes' sums, the same bits), else one at a time.
+/// AVX2 lanes where [`derived_lanes`] fits, else one at a time.
 #[inline(always)]
 fn derived_group<D: Dim>(
     rows: &crate::neighbours::Rows<'_>,
@@ -349,39 +362,65 @@ fn derived_group<D: Dim>(
     is: std::ops::Range<usize>,
     lanes_on: bool,
 ) {
-    let n = inp.need;
-    let fits = n.corrected && n.grad_rho && !n.smoothed_v && !n.grad_smoothed_v;
     #[cfg(target_arch = "x86_64")]
-    if lanes_on && fits && is.len() == 4 {
+    if lanes_on && lanes_fit(inp.need) && is.len() == 4 {
         let ks = [0, 1, 2, 3].map(|q| PairGeom::<D>::range(rows, is.start + q));
-        let (aj, g) = rows.arrays();
-        let vel: &[f64] = bytemuck::cast_slice(inp.vel);
-        let (vol, rho, i0) = (&inp.vol[..], inp.rho, is.start);
-        // Safety: AVX2 detected and D is D3 (lanes_on), the rows' entries lie in aj and g,
-        // their j index vol, rho and vel (3 values per particle), i0 + 4 ≤ n.
-        let sums = unsafe {
-            if n.grad_v {
+        derived_lanes(rows, rows.arrays(), ks, inp, out, is.start);
+        return;
+    }
+    let _ = lanes_on;
+    for i in is {
+        derived_row::<D, _>(rows, inp, out, i)
+    }
+}
+
+/// [`derived_row`] of the particles `i0..i0 + 4` whose rows are the entries `ks` of the list
+/// `(aj, g)` (`dim + 3` values per entry): M, ∇u and ∇ρ over the entries below the shortest
+/// row in AVX2 lanes ([`lanes::derived4`], [`lanes::derived4_2d`]), the rest of each row by
+/// [`derived_row_with`] from the lanes' sums, the same bits as one row at a time.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn derived_lanes<D: Dim, G: PairGeom<D>>(
+    geo: &G,
+    (aj, g): (&[u32], &[f64]),
+    ks: [std::ops::Range<usize>; 4],
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    i0: usize,
+) {
+    let n = inp.need;
+    let vel: &[f64] = bytemuck::cast_slice(inp.vel);
+    let (vol, rho) = (&inp.vol[..], inp.rho);
+    // Safety: AVX2 detected (the callers ask `simd_lanes`); the rows' entries lie in aj and g
+    // (dim + 3 values each), their j index vol, rho and vel (dim values per particle), and
+    // i0 + 4 ≤ n.
+    let sums: [(D::M, D::M, D::V); 4] = unsafe {
+        if D::D == 3 {
+            let s = if n.grad_v {
                 lanes::derived4::<true>(aj, g, ks.clone(), vol, rho, vel, i0)
             } else {
                 lanes::derived4::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
-            }
-        };
-        let from = ks.iter().map(|k| k.len()).min().unwrap();
-        for (q, (m, gv, gr)) in sums.into_iter().enumerate() {
+            };
             let mat = |m: glam::DMat3| D::M::from_fn(|a, b| m.col(b)[a]);
-            let s = (mat(m), mat(gv), D::V::from_slice_(&gr.to_array()));
-            let (i, ks) = (is.start + q, ks[q].start + from..ks[q].end);
-            if n == DerivedNeeds::DELTA_SPH {
-                derived_row_with::<D, _, true>(rows, inp, out, i, ks, s);
+            s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr.to_array())))
+        } else {
+            let s = if n.grad_v {
+                lanes::derived4_2d::<true>(aj, g, ks.clone(), vol, rho, vel, i0)
             } else {
-                derived_row_with::<D, _, false>(rows, inp, out, i, ks, s);
-            }
+                lanes::derived4_2d::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
+            };
+            let mat = |m: [[f64; 2]; 2]| D::M::from_fn(|a, b| m[b][a]);
+            s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr)))
         }
-        return;
-    }
-    let _ = (lanes_on, fits);
-    for i in is {
-        derived_row::<D, _>(rows, inp, out, i)
+    };
+    let from = ks.iter().map(|k| k.len()).min().unwrap();
+    for (q, s) in sums.into_iter().enumerate() {
+        let (i, ks) = (i0 + q, ks[q].start + from..ks[q].end);
+        if n == DerivedNeeds::DELTA_SPH {
+            derived_row_with::<D, _, true>(geo, inp, out, i, ks, s);
+        } else {
+            derived_row_with::<D, _, false>(geo, inp, out, i, ks, s);
+        }
     }
 }
 
@@ -495,7 +534,7 @@ pub fn derived_fused<D: Dim>(
     out: &mut Derived<D>,
 ) {
     let (inp, chunks) = derived_prepare(pr, vel, rho, mass, need, out);
-    let lanes_on = lanes_3d::<D>();
+    let lanes_on = simd_lanes();
     crate::neighbours::update_geometry_with::<D, _>(
         grid,
         kernel,

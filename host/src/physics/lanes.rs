@@ -426,6 +426,85 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
     })
 }
 
+/// [`derived4`] in 2D over four rows of a stored 2D active list (`x_ij, y_ij, r, W, F` per
+/// entry, from `g`; `ks`: the rows' entries): the same sums without z, each lane the scalar
+/// row's operations in its order. Returns per row the columns of M and of ∇u and ∇ρ's sum.
+///
+/// # Safety
+/// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (5 values each) and their
+/// `j` index `vol`, `rho` and `vel` (2 values per particle); `i + 4 ≤ rho.len()`.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
+    aj: &[u32],
+    g: &[f64],
+    ks: [std::ops::Range<usize>; 4],
+    vol: &[f64],
+    rho: &[f64],
+    vel: &[f64],
+    i: usize,
+) -> [([[f64; 2]; 2], [[f64; 2]; 2], [f64; 2]); 4] {
+    let m = ks.iter().map(|k| k.len()).min().unwrap();
+    debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 5 * k.end <= g.len()));
+    let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
+    let (vp, rp, up) = (vol.as_ptr(), rho.as_ptr(), vel.as_ptr());
+    let lanes = gather4;
+    let own = [i, i + 1, i + 2, i + 3];
+    let vi = [lanes(up, own, 0, 2), lanes(up, own, 1, 2)];
+    let g0 = ks.clone().map(|k| g.as_ptr().add(5 * k.start));
+    let j0 = ks.map(|k| aj.as_ptr().add(k.start));
+    let zero = _mm256_set1_pd(0.0);
+    let neg0 = _mm256_set1_pd(-0.0);
+    // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
+    let (mut mm, mut gv, mut gr) = ([[zero; 2]; 2], [[zero; 2]; 2], [zero; 2]);
+    for k in 0..m {
+        let e = g0.map(|p| p.add(5 * k));
+        let [dx, dy, _, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
+        let f = _mm256_setr_pd(*e[0].add(4), *e[1].add(4), *e[2].add(4), *e[3].add(4));
+        let j = j0.map(|p| *p.add(k) as usize);
+        let s = _mm256_mul_pd(f, lanes(vp, j, 0, 1));
+        let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s)];
+        let nd = [_mm256_xor_pd(dx, neg0), _mm256_xor_pd(dy, neg0)];
+        for c in 0..2 {
+            for a in 0..2 {
+                mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
+            }
+        }
+        if GRAD_V {
+            let du = [
+                _mm256_sub_pd(lanes(up, j, 0, 2), vi[0]),
+                _mm256_sub_pd(lanes(up, j, 1, 2), vi[1]),
+            ];
+            for c in 0..2 {
+                for a in 0..2 {
+                    gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
+                }
+            }
+        }
+        let t = _mm256_sub_pd(lanes(rp, j, 0, 1), rhoi);
+        for a in 0..2 {
+            gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
+        }
+    }
+    let (mm, gv, gr) = (
+        mm.map(|c| c.map(|v| out(v))),
+        gv.map(|c| c.map(|v| out(v))),
+        gr.map(|v| out(v)),
+    );
+    let at = |x: &[[[f64; 4]; 2]; 2], q: usize| [0, 1].map(|c| [x[c][0][q], x[c][1][q]]);
+    [0, 1, 2, 3].map(|q| (at(&mm, q), at(&gv, q), [gr[0][q], gr[1][q]]))
+}
+
+/// Value `c` of the `n` per particle of the particles `j`, in lanes.
+#[inline(always)]
+unsafe fn gather4(p: *const f64, j: [usize; 4], c: usize, n: usize) -> __m256d {
+    _mm256_setr_pd(
+        *p.add(n * j[0] + c),
+        *p.add(n * j[1] + c),
+        *p.add(n * j[2] + c),
+        *p.add(n * j[3] + c),
+    )
+}
+
 /// Entry `k` of four stored 2D rows (`g0`, `j0`: the rows' first entries): the neighbours `j`,
 /// `[x_ij, y_ij, r, W, F]` and the neighbours' `[v_x, v_y, ρ, m, V, p/ρ²]` in lanes (`pd`: the
 /// particles' [`PairData`], `per` values each).
