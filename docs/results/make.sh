@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, kernels, bench, bench-closures, bench-geometry, bench-ab, bench-ab-fc66efc, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-ab, bench-ab-fc66efc, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -258,6 +258,11 @@ step geometry $T sweep cases/tgv3d.toml --set resolution=16,24,32 --set sph.pair
 # per setting, so that the table's medians are not one run's noise.
 step geometry $T sweep cases/tgv2d.toml --set resolution=50,100 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.5 $NOSNAP --out $R/geometry/fusion-2d --force
 step geometry $T sweep cases/tgv3d.toml --set resolution=16,32 --set sph.fuse_derived=off,on --set seed=1,2,3 --set t_end=0.3 --set spectrum.times=[] $NOSNAP --out $R/geometry/fusion-3d --force
+# Stored against computed plain WCSPH in 2D from 200² to 1000² with the AVX2 force lanes, which
+# read a stored list only: why `auto` stores there (Sim::stores_geometry). Two runs per setting.
+fresh geometry-2d-lanes
+step geometry-2d-lanes $T sweep cases/tgv2d-plain.toml --set resolution=200,316 --set sph.pair_geometry=auto,stored,computed --set seed=1,2 --set t_end=0.005 $NOSNAP --out $R/geometry-2d-lanes/small --force
+step geometry-2d-lanes $T sweep cases/tgv2d-plain.toml --set resolution=1000 --set sph.pair_geometry=auto,stored,computed --set seed=1,2 --set t_end=3e-4 $NOSNAP --out $R/geometry-2d-lanes/1000 --force
 # The kernel and h/Δx against speed and accuracy (issue 13: fewer neighbours is the largest
 # speed lever; what does it cost?): the default 2D case, and 3D Re 400 at 24³ (about 20 min).
 fresh kernels

@@ -773,6 +773,31 @@ def geometry():
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
 
+def geometry_2d_lanes():
+    """Stored against computed in 2D with the AVX2 force lanes: why `auto` stores there."""
+    body = []
+    for sub in ("small", "1000"):
+        rs = rows(f"geometry-2d-lanes/{sub}/sweep.csv")
+        if not rs:
+            return ""
+        by = {}
+        for r in rs:
+            kv = label_keys(r)
+            by.setdefault(kv["resolution"], {}).setdefault(kv["sph.pair_geometry"], []).append(
+                num(r, "particle_steps_per_s"))
+        for res, v in by.items():
+            span = lambda xs: f"{sci(min(xs))} – {sci(max(xs))}"
+            st, co = statistics.median(v["stored"]), statistics.median(v["computed"])
+            body.append([f"{res}²", span(v["auto"]), span(v["stored"]), span(v["computed"]),
+                         f"{st / co:.2f}"])
+    return ("The table above is of a binary without the 2D force lanes, which read a stored list only. "
+            "With them (`geometry-2d-lanes/*/sweep.csv`, make.sh step `geometry-2d-lanes`: plain WCSPH, "
+            "two runs per setting, 2 threads), storing is the faster at every size from 200² to 1000², so "
+            "`auto` now stores in 2D with the lanes whatever the passes, up to 4 GiB (the memory it "
+            "costs is the scaling table's B/particle): particle-steps/s, lowest – highest run\n\n" + table(
+                ["2D plain", "auto", "stored", "computed", "stored ÷ computed (medians)"], body))
+
+
 def layouts():
     """The pair-geometry layouts timed in turns on one binary (benchmarks/modes.py): what sets
     `auto` to indexed in 3D."""
@@ -1238,6 +1263,7 @@ def block():
         aim_64(),
         scaling(),
         geometry(),
+        geometry_2d_lanes(),
         layouts(),
         fusion(),
         kernels(),

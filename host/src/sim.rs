@@ -723,7 +723,10 @@ impl<D: Dim> Sim<D> {
     /// Whether this step's active list is built, with its geometry stored (see
     /// `store_geometry`) or indexed ([`Sim::indexes_geometry`]). Under `auto` it is
     /// computed only where that measured faster (docs/results/geometry): when the force loop is
-    /// the one host pass that reads it and the array exceeds [`neighbours::STORE_LIMIT_BYTES`].
+    /// the one host pass that reads it, the array exceeds [`neighbours::STORE_LIMIT_BYTES`] and
+    /// the loop has no lanes over it (in 2D the AVX2 force lanes read a stored list only: with
+    /// them, storing measured 1.3–1.5× as fast as computing from 200² to 1000²,
+    /// docs/results/geometry-2d-lanes).
     /// With a second pass (δ-SPH's ∇ρ, a closure's derived fields, summation density) the
     /// stored array wins or ties at every size measured, up to [`neighbours::STORE_MAX_BYTES`]
     /// where memory decides.
@@ -732,11 +735,12 @@ impl<D: Dim> Sim<D> {
             return true;
         }
         let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
+        let lanes_2d = D::D == 2 && physics::simd_lanes();
         let bytes = self.geometry_bytes();
         self.store_geometry
             || (self.auto_geometry
                 && bytes <= neighbours::STORE_MAX_BYTES
-                && (!one_pass || bytes <= neighbours::STORE_LIMIT_BYTES))
+                && (!one_pass || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
     }
 
     /// Whether the active list keeps the pairs' indices and kernel values only and each pass

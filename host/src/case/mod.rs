@@ -341,8 +341,9 @@ pub enum SummationMass {
 #[serde(rename_all = "snake_case")]
 pub enum PairGeometry {
     /// `stored` unless plain WCSPH's one pass reads it and it exceeds
-    /// `neighbours::STORE_LIMIT_BYTES`, or it exceeds `neighbours::STORE_MAX_BYTES`; stored
-    /// whenever a closure or the walls read it.
+    /// `neighbours::STORE_LIMIT_BYTES` (not in 2D with the AVX2 lanes), or it exceeds
+    /// `neighbours::STORE_MAX_BYTES`; `indexed` in 3D with the lanes; stored whenever a
+    /// closure or the walls read it.
     Auto,
     /// Computed once per step for the pairs within the support and stored (`dim + 3` f64 and
     /// an index per listed pair).

@@ -28,7 +28,8 @@ pub use verlet::build;
 /// Under `sph.pair_geometry = "auto"`, the largest stored pair-geometry array when the force
 /// loop is its only reader (bytes); beyond it that pass computes the geometry. Measured in
 /// docs/results/geometry: plain WCSPH gains there from 51 MiB (2D 200²) and in 3D at 32³; with
-/// two readers (the default scheme's ∇ρ pass) storing wins or ties at every size.
+/// two readers (the default scheme's ∇ρ pass) storing wins or ties at every size. Not applied
+/// in 2D with the AVX2 lanes (`Sim::stores_geometry`), whose force loop reads a stored list.
 pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 
 /// Under `auto`, the largest stored pair-geometry array whatever the passes (bytes): 48 B per
