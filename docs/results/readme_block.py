@@ -767,8 +767,9 @@ def geometry():
             au, st, co = v.get("auto"), v.get("stored"), v.get("computed")
             body.append([what, res, sci(au), sci(st), sci(co), f"{co / st:.2f}" if st and co else "–"])
     return ("Pair geometry stored or computed per pass (`geometry/*/sweep.csv`, short runs, 2 threads; the "
-            "results are the same bits; `auto` stores the geometry, or computes it for plain WCSPH above "
-            "32 MiB; stored, in 3D, with the derived fields fused into its pass, see below): "
+            "results are the same bits; `auto` stores the geometry, or without the AVX2 lanes computes it "
+            "for plain WCSPH above 32 MiB; indexed, in 3D, with the derived fields fused into its pass, "
+            "see below; a binary of 2026-12-16): "
             "particle-steps/s\n\n" + table(
                 ["case", "resolution", "auto", "stored", "computed", "computed ÷ stored"], body))
 
