@@ -401,8 +401,8 @@ fn derived_lanes<D: Dim, G: PairGeom<D>>(
             } else {
                 lanes::derived4::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
             };
-            let mat = |m: [[f64; 3]; 3]| D::M::from_fn(|a, b| m[b][a]);
-            s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr)))
+            let mat = |m: glam::DMat3| D::M::from_fn(|a, b| m.col(b)[a]);
+            s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr.to_array())))
         } else {
             let s = if n.grad_v {
                 lanes::derived4_2d::<true>(aj, g, ks.clone(), vol, rho, vel, i0)

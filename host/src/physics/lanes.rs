@@ -337,12 +337,11 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums<D3>; 
     [0, 1, 2, 3].map(|q| (v(a, q), v(sh, q), dr[q]))
 }
 
-/// The derived sums of rows `i..i + 4` of a geometry pass's chunk or of a stored list (`ks`:
-/// their entries in `aj` and `g`) over their first `m` entries, `m` the shortest row's length:
-/// the Bonet–Lok matrix `M = Σ (−x_ij) ⊗ x_ij F V_j`, with `GRAD_V` the velocity gradient's
+/// The derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their entries
+/// in `aj` and `g`) over their first `m` entries, `m` the shortest row's length: the Bonet–Lok
+/// matrix `M = Σ (−x_ij) ⊗ x_ij F V_j`, with `GRAD_V` the velocity gradient's
 /// `Σ (u_j − u_i) ⊗ x_ij F V_j`, and `Σ x_ij F V_j (ρ_j − ρ_i)`, each lane the scalar row's
-/// operations in its order (`physics::derived_row_with`). Returns per row the columns of M
-/// and of ∇u, and ∇ρ's sum.
+/// operations in its order (`physics::derived_row_with`).
 ///
 /// # Safety
 /// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (6 values each) and their
@@ -359,14 +358,81 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
     rho: &[f64],
     vel: &[f64],
     i: usize,
-) -> [DerivedSums<3>; 4] {
-    derived_sums::<3, GRAD_V>(aj, g, ks, vol, rho, vel, i)
+) -> [(glam::DMat3, glam::DMat3, DVec3); 4] {
+    let m = ks.iter().map(|k| k.len()).min().unwrap();
+    debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 6 * k.end <= g.len()));
+    let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
+    let (vp, rp, up) = (vol.as_ptr(), rho.as_ptr(), vel.as_ptr());
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let vi = if GRAD_V {
+        let [x, y, z, _] =
+            transpose([0, 1, 2, 3].map(|q| _mm256_maskload_pd(up.add(3 * (i + q)), mask3)));
+        [x, y, z]
+    } else {
+        [_mm256_setzero_pd(); 3]
+    };
+    let g0 = ks.clone().map(|k| g.as_ptr().add(6 * k.start));
+    let j0 = ks.map(|k| aj.as_ptr().add(k.start));
+    let zero = _mm256_set1_pd(0.0);
+    let neg0 = _mm256_set1_pd(-0.0);
+    // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
+    let mut mm = [[zero; 3]; 3];
+    let mut gv = [[zero; 3]; 3];
+    let mut gr = [zero; 3];
+    for k in 0..m {
+        let e = g0.map(|p| p.add(6 * k));
+        let [dx, dy, dz, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
+        let f = _mm256_setr_pd(*e[0].add(5), *e[1].add(5), *e[2].add(5), *e[3].add(5));
+        let j = j0.map(|p| *p.add(k) as usize);
+        let volj = _mm256_setr_pd(*vp.add(j[0]), *vp.add(j[1]), *vp.add(j[2]), *vp.add(j[3]));
+        let rhoj = _mm256_setr_pd(*rp.add(j[0]), *rp.add(j[1]), *rp.add(j[2]), *rp.add(j[3]));
+        let s = _mm256_mul_pd(f, volj);
+        let vgw = [
+            _mm256_mul_pd(dx, s),
+            _mm256_mul_pd(dy, s),
+            _mm256_mul_pd(dz, s),
+        ];
+        let nd = [dx, dy, dz].map(|d| _mm256_xor_pd(d, neg0));
+        for c in 0..3 {
+            for a in 0..3 {
+                mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
+            }
+        }
+        if GRAD_V {
+            let [ux, uy, uz, _] = transpose(j.map(|j| _mm256_maskload_pd(up.add(3 * j), mask3)));
+            let du = [(ux, vi[0]), (uy, vi[1]), (uz, vi[2])].map(|(a, b)| _mm256_sub_pd(a, b));
+            for c in 0..3 {
+                for a in 0..3 {
+                    gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
+                }
+            }
+        }
+        let t = _mm256_sub_pd(rhoj, rhoi);
+        for a in 0..3 {
+            gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
+        }
+    }
+    let (mm, gv, gr) = (
+        mm.map(|c| c.map(|v| out(v))),
+        gv.map(|c| c.map(|v| out(v))),
+        gr.map(|v| out(v)),
+    );
+    [0, 1, 2, 3].map(|q| {
+        let mat = |x: &[[[f64; 4]; 3]; 3]| {
+            let col = |c: usize| DVec3::new(x[c][0][q], x[c][1][q], x[c][2][q]);
+            glam::DMat3::from_cols(col(0), col(1), col(2))
+        };
+        (mat(&mm), mat(&gv), DVec3::new(gr[0][q], gr[1][q], gr[2][q]))
+    })
 }
 
-/// [`derived4`] in 2D over four rows of a stored 2D list (`x_ij, y_ij, r, W, F` per entry).
+/// [`derived4`] in 2D over four rows of a stored 2D active list (`x_ij, y_ij, r, W, F` per
+/// entry, from `g`; `ks`: the rows' entries): the same sums without z, each lane the scalar
+/// row's operations in its order. Returns per row the columns of M and of ∇u and ∇ρ's sum.
 ///
 /// # Safety
-/// As [`derived4`], with 5 values per entry in `g` and 2 per particle in `vel`.
+/// AVX2 must be present; the entries `ks` lie in `aj` and in `g` (5 values each) and their
+/// `j` index `vol`, `rho` and `vel` (2 values per particle); `i + 4 ≤ rho.len()`.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
     aj: &[u32],
@@ -376,77 +442,46 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
     rho: &[f64],
     vel: &[f64],
     i: usize,
-) -> [DerivedSums<2>; 4] {
-    derived_sums::<2, GRAD_V>(aj, g, ks, vol, rho, vel, i)
-}
-
-/// One row's derived sums in `N` dimensions: the columns of M and of ∇u, and ∇ρ's sum.
-pub(super) type DerivedSums<const N: usize> = ([[f64; N]; N], [[f64; N]; N], [f64; N]);
-
-/// [`derived4`]'s body in `N` = 2 or 3 dimensions (`N + 3` values per entry of `g`, `N` per
-/// particle of `vel`).
-#[inline(always)]
-unsafe fn derived_sums<const N: usize, const GRAD_V: bool>(
-    aj: &[u32],
-    g: &[f64],
-    ks: [std::ops::Range<usize>; 4],
-    vol: &[f64],
-    rho: &[f64],
-    vel: &[f64],
-    i: usize,
-) -> [DerivedSums<N>; 4] {
+) -> [([[f64; 2]; 2], [[f64; 2]; 2], [f64; 2]); 4] {
     let m = ks.iter().map(|k| k.len()).min().unwrap();
-    debug_assert!(ks
-        .iter()
-        .all(|k| k.end <= aj.len() && (N + 3) * k.end <= g.len()));
+    debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 5 * k.end <= g.len()));
     let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
     let (vp, rp, up) = (vol.as_ptr(), rho.as_ptr(), vel.as_ptr());
-    let zero = _mm256_set1_pd(0.0);
-    let mut vi = [zero; N];
-    if GRAD_V {
-        vi = vel_lanes::<N>(up, [i, i + 1, i + 2, i + 3]);
-    }
-    let g0 = ks.clone().map(|k| g.as_ptr().add((N + 3) * k.start));
+    let lanes = gather4;
+    let own = [i, i + 1, i + 2, i + 3];
+    let vi = [lanes(up, own, 0, 2), lanes(up, own, 1, 2)];
+    let g0 = ks.clone().map(|k| g.as_ptr().add(5 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
+    let zero = _mm256_set1_pd(0.0);
     let neg0 = _mm256_set1_pd(-0.0);
     // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
-    let (mut mm, mut gv, mut gr) = ([[zero; N]; N], [[zero; N]; N], [zero; N]);
+    let (mut mm, mut gv, mut gr) = ([[zero; 2]; 2], [[zero; 2]; 2], [zero; 2]);
     for k in 0..m {
-        let e = g0.map(|p| p.add((N + 3) * k));
-        // [x y z r] in 3D, [x y r W] in 2D: the first N are x_ij.
-        let d = transpose(e.map(|p| _mm256_loadu_pd(p)));
-        let f = _mm256_setr_pd(
-            *e[0].add(N + 2),
-            *e[1].add(N + 2),
-            *e[2].add(N + 2),
-            *e[3].add(N + 2),
-        );
+        let e = g0.map(|p| p.add(5 * k));
+        let [dx, dy, _, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
+        let f = _mm256_setr_pd(*e[0].add(4), *e[1].add(4), *e[2].add(4), *e[3].add(4));
         let j = j0.map(|p| *p.add(k) as usize);
-        let (volj, rhoj) = (gather4(vp, j, 0, 1), gather4(rp, j, 0, 1));
-        let s = _mm256_mul_pd(f, volj);
-        let (mut vgw, mut nd) = ([zero; N], [zero; N]);
-        for a in 0..N {
-            vgw[a] = _mm256_mul_pd(d[a], s);
-            nd[a] = _mm256_xor_pd(d[a], neg0);
-        }
-        for c in 0..N {
-            for a in 0..N {
+        let s = _mm256_mul_pd(f, lanes(vp, j, 0, 1));
+        let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s)];
+        let nd = [_mm256_xor_pd(dx, neg0), _mm256_xor_pd(dy, neg0)];
+        for c in 0..2 {
+            for a in 0..2 {
                 mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
             }
         }
         if GRAD_V {
-            let mut du = vel_lanes::<N>(up, j);
-            for a in 0..N {
-                du[a] = _mm256_sub_pd(du[a], vi[a]);
-            }
-            for c in 0..N {
-                for a in 0..N {
+            let du = [
+                _mm256_sub_pd(lanes(up, j, 0, 2), vi[0]),
+                _mm256_sub_pd(lanes(up, j, 1, 2), vi[1]),
+            ];
+            for c in 0..2 {
+                for a in 0..2 {
                     gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
                 }
             }
         }
-        let t = _mm256_sub_pd(rhoj, rhoi);
-        for a in 0..N {
+        let t = _mm256_sub_pd(lanes(rp, j, 0, 1), rhoi);
+        for a in 0..2 {
             gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
         }
     }
@@ -455,25 +490,8 @@ unsafe fn derived_sums<const N: usize, const GRAD_V: bool>(
         gv.map(|c| c.map(|v| out(v))),
         gr.map(|v| out(v)),
     );
-    let at = |x: &[[[f64; 4]; N]; N], q: usize| x.map(|c| c.map(|a| a[q]));
-    [0, 1, 2, 3].map(|q| (at(&mm, q), at(&gv, q), gr.map(|a| a[q])))
-}
-
-/// The velocities of the particles `j` (`N` values each) as `N` lanes registers: in 3D four
-/// masked row loads and a transpose, in 2D one load per value.
-#[inline(always)]
-unsafe fn vel_lanes<const N: usize>(up: *const f64, j: [usize; 4]) -> [__m256d; N] {
-    let mut v = [_mm256_setzero_pd(); N];
-    if N == 3 {
-        let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-        let rows = transpose(j.map(|j| _mm256_maskload_pd(up.add(3 * j), mask3)));
-        v.copy_from_slice(&rows[..N]);
-    } else {
-        for (a, va) in v.iter_mut().enumerate() {
-            *va = gather4(up, j, a, N);
-        }
-    }
-    v
+    let at = |x: &[[[f64; 4]; 2]; 2], q: usize| [0, 1].map(|c| [x[c][0][q], x[c][1][q]]);
+    [0, 1, 2, 3].map(|q| (at(&mm, q), at(&gv, q), [gr[0][q], gr[1][q]]))
 }
 
 /// Value `c` of the `n` per particle of the particles `j`, in lanes.
