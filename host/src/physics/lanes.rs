@@ -306,9 +306,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
         }
         let coef = pressure4(mj, pi_r2, pj_r2);
         let nuj = if NU_T {
-            let t = nu_t.as_ptr();
-            let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
-            _mm256_add_pd(nu0, nt)
+            _mm256_add_pd(nu0, gather4(nu_t.as_ptr(), j, 0, 1))
         } else {
             nu
         };
@@ -384,8 +382,7 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
         let [dx, dy, dz, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
         let f = _mm256_setr_pd(*e[0].add(5), *e[1].add(5), *e[2].add(5), *e[3].add(5));
         let j = j0.map(|p| *p.add(k) as usize);
-        let volj = _mm256_setr_pd(*vp.add(j[0]), *vp.add(j[1]), *vp.add(j[2]), *vp.add(j[3]));
-        let rhoj = _mm256_setr_pd(*rp.add(j[0]), *rp.add(j[1]), *rp.add(j[2]), *rp.add(j[3]));
+        let (volj, rhoj) = (gather4(vp, j, 0, 1), gather4(rp, j, 0, 1));
         let s = _mm256_mul_pd(f, volj);
         let vgw = [
             _mm256_mul_pd(dx, s),
@@ -447,9 +444,8 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
     debug_assert!(ks.iter().all(|k| k.end <= aj.len() && 5 * k.end <= g.len()));
     let rhoi = _mm256_loadu_pd(rho.as_ptr().add(i));
     let (vp, rp, up) = (vol.as_ptr(), rho.as_ptr(), vel.as_ptr());
-    let lanes = gather4;
     let own = [i, i + 1, i + 2, i + 3];
-    let vi = [lanes(up, own, 0, 2), lanes(up, own, 1, 2)];
+    let vi = [gather4(up, own, 0, 2), gather4(up, own, 1, 2)];
     let g0 = ks.clone().map(|k| g.as_ptr().add(5 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
@@ -461,7 +457,7 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
         let [dx, dy, _, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
         let f = _mm256_setr_pd(*e[0].add(4), *e[1].add(4), *e[2].add(4), *e[3].add(4));
         let j = j0.map(|p| *p.add(k) as usize);
-        let s = _mm256_mul_pd(f, lanes(vp, j, 0, 1));
+        let s = _mm256_mul_pd(f, gather4(vp, j, 0, 1));
         let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s)];
         let nd = [_mm256_xor_pd(dx, neg0), _mm256_xor_pd(dy, neg0)];
         for c in 0..2 {
@@ -471,8 +467,8 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
         }
         if GRAD_V {
             let du = [
-                _mm256_sub_pd(lanes(up, j, 0, 2), vi[0]),
-                _mm256_sub_pd(lanes(up, j, 1, 2), vi[1]),
+                _mm256_sub_pd(gather4(up, j, 0, 2), vi[0]),
+                _mm256_sub_pd(gather4(up, j, 1, 2), vi[1]),
             ];
             for c in 0..2 {
                 for a in 0..2 {
@@ -480,7 +476,7 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
                 }
             }
         }
-        let t = _mm256_sub_pd(lanes(rp, j, 0, 1), rhoi);
+        let t = _mm256_sub_pd(gather4(rp, j, 0, 1), rhoi);
         for a in 0..2 {
             gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
         }
@@ -624,9 +620,7 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
         }
         let coef = pressure4(mj, pi_r2, pj_r2);
         let nuj = if NU_T {
-            let t = nu_t.as_ptr();
-            let nt = _mm256_setr_pd(*t.add(j[0]), *t.add(j[1]), *t.add(j[2]), *t.add(j[3]));
-            _mm256_add_pd(nu0, nt)
+            _mm256_add_pd(nu0, gather4(nu_t.as_ptr(), j, 0, 1))
         } else {
             nu
         };
