@@ -168,8 +168,18 @@ fn row_into<D: Dim>(
         o = row_block::<D, 1>(src, xi, k, out, o);
         k += 1;
     }
-    // The kept pairs' r, W and F, while the row is in L1.
+    // The kept pairs' r, W and F, while the row is in L1: sixteen, then eight, then four at
+    // a time, so that several independent √ → kernel → division chains are in flight (each
+    // wider block measured faster than four alone: issue 13's note of 2026-12-24).
     let mut m = o0;
+    while m + 4 * LANES <= o {
+        row_kernel::<D, { 4 * LANES }>(src.kernel, out.g, m);
+        m += 4 * LANES;
+    }
+    while m + 2 * LANES <= o {
+        row_kernel::<D, { 2 * LANES }>(src.kernel, out.g, m);
+        m += 2 * LANES;
+    }
     while m + LANES <= o {
         row_kernel::<D, LANES>(src.kernel, out.g, m);
         m += LANES;
@@ -215,6 +225,33 @@ fn split_chunks<'a, T>(
         work.push((a, s0, e0, out, None));
     }
     work
+}
+
+/// Copies W and F (the last two of each `stride` values of `src`) into `dst`, two per entry.
+/// Where it can (x86_64, `dst` 16-byte aligned) with non-temporal stores: the indexed list
+/// is next read by the force pass, after this whole pass, and at 32³ in 3D it is larger than
+/// the L3, so writing it around the cache saves a read for ownership of every line it fills.
+#[inline(always)]
+fn copy_wf(dst: &mut [f64], src: &[f64], stride: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if (dst.as_ptr() as usize) % 16 == 0 {
+        use core::arch::x86_64::{_mm_loadu_pd, _mm_sfence, _mm_stream_pd};
+        let n = dst.len() / 2;
+        debug_assert!(src.len() >= n * stride);
+        // Safety: SSE2 is baseline on x86_64; `dst` holds 2n values, 16-byte aligned, and
+        // `src` n · stride; the fence orders the stores before the chunk's work is joined.
+        unsafe {
+            for e in 0..n {
+                let v = _mm_loadu_pd(src.as_ptr().add(e * stride + stride - 2));
+                _mm_stream_pd(dst.as_mut_ptr().add(2 * e), v);
+            }
+            _mm_sfence();
+        }
+        return;
+    }
+    for (wf, g) in dst.chunks_exact_mut(2).zip(src.chunks_exact(stride)) {
+        wf.copy_from_slice(&g[stride - 2..]);
+    }
 }
 
 thread_local! {
@@ -329,10 +366,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 if let Some((sj, sh, sg)) = &scratch {
                     out.aj[o..o + c].copy_from_slice(&sj[..c]);
                     out.ash[o..o + c].copy_from_slice(&sh[..c]);
-                    let wf = out.g[2 * o..2 * (o + c)].chunks_exact_mut(2);
-                    for (wf, g) in wf.zip(sg.chunks_exact(stride)) {
-                        wf.copy_from_slice(&g[D::D + 1..]);
-                    }
+                    copy_wf(&mut out.g[2 * o..2 * (o + c)], &sg[..c * stride], stride);
                 }
                 for (q, l) in group.enumerate() {
                     s0[l] = (base + shift + bounds[q]) as u32;
