@@ -154,9 +154,9 @@ fn row_into<D: Dim>(
         // (the caller sizes it by the Verlet rows), their j index pos, shift codes < 3^dim.
         (k, o) = unsafe {
             if D::D == 3 {
-                super::lanes::row3(s3, x, k, k1, out.aj, out.ash, out.g, o)
+                super::lanes::row::<3>(s3, x, k, k1, out.aj, out.ash, out.g, o)
             } else {
-                super::lanes::row2(s3, [x[0], x[1]], k, k1, out.aj, out.ash, out.g, o)
+                super::lanes::row::<2>(s3, x, k, k1, out.aj, out.ash, out.g, o)
             }
         };
     }

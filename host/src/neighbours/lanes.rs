@@ -9,7 +9,7 @@
 
 use core::arch::x86_64::*;
 
-/// What [`row3`] and [`row2`] read: positions and image offsets as plain f64, the Verlet list.
+/// What [`row`] reads: positions and image offsets as plain f64, the Verlet list.
 pub(super) struct LaneSrc<'a> {
     /// `dim` values per particle.
     pub pos: &'a [f64],
@@ -20,21 +20,24 @@ pub(super) struct LaneSrc<'a> {
     pub r2max: f64,
 }
 
-/// Whether this process runs [`row3`] and [`row2`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
+/// Whether this process runs [`row`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
 pub(super) fn available() -> bool {
     crate::physics::simd_lanes()
 }
 
-/// Writes `j`, the shift code and `[x_ij, r²]` of the listed pairs `k0..` of the particle at `xi`, four at a
-/// time while four are left before `k1`, at the cursor `o` (moved past those within the
-/// support); returns the first entry not done and the cursor.
+/// Writes `j`, the shift code and `[x_ij, r²]` of the listed pairs `k0..` of the particle at
+/// `xi` (in 2D `xi[2]` unused) at the cursor `o` (moved past those within the support), four
+/// at a time while four are left before `k1`; returns the first entry not done and the
+/// cursor. Each entry is `[x y z r²]` of six values in 3D, `[x y r² r²]` of five in 2D (the
+/// second r² lands in the W slot, which `geometry::row_kernel` overwrites).
 ///
 /// # Safety
-/// AVX2 must be present; `k1 ≤ js.len()`, every `j` a particle of `pos`, every shift code
-/// below 27; `aj[o..]`, `ash[o..]` and `g[6 o..]` must hold a slot for each pair of `k0..k1` (the cursor
-/// never passes the pairs seen).
+/// AVX2 must be present; `k1 ≤ js.len()`, every `j` a particle of `pos` (`DIM` values per
+/// particle), every shift code below 27; `aj[o..]`, `ash[o..]` and `g[(DIM + 3) o..]` must
+/// hold a slot for each pair of `k0..k1` (the cursor never passes the pairs seen).
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn row3(
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn row<const DIM: usize>(
     src: &LaneSrc<'_>,
     xi: [f64; 3],
     k0: usize,
@@ -45,105 +48,128 @@ pub(super) unsafe fn row3(
     mut o: usize,
 ) -> (usize, usize) {
     debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
-    let xi4 = _mm256_setr_pd(xi[0], xi[1], xi[2], 0.0);
+    let xi4 = _mm256_setr_pd(xi[0], xi[1], if DIM == 3 { xi[2] } else { 0.0 }, 0.0);
     let lim = _mm256_set1_pd(src.r2max);
-    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let (pos, ajp, gp) = (src.pos.as_ptr(), aj.as_mut_ptr(), g.as_mut_ptr());
-    let shp = ash.as_mut_ptr();
+    let (ajp, shp, gp) = (aj.as_mut_ptr(), ash.as_mut_ptr(), g.as_mut_ptr());
     let mut k = k0;
+    // Two blocks per turn: their load-to-compare chains are independent, so the second's
+    // loads issue while the first waits (only the cursor links them).
+    while k + 8 <= k1 {
+        let a = block::<DIM>(src, xi4, lim, k);
+        let b = block::<DIM>(src, xi4, lim, k + 4);
+        o = store::<DIM>(a, ajp, shp, gp, o);
+        o = store::<DIM>(b, ajp, shp, gp, o);
+        k += 8;
+    }
     while k + 4 <= k1 {
-        // Loops, not `map` closures: a closure has no target features of its own, so the
-        // intrinsics in it would not inline wherever this function is not inlined itself.
-        let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
-        let (mut d, mut sq) = ([_mm256_setzero_pd(); 4], [_mm256_setzero_pd(); 4]);
-        for q in 0..4 {
-            js[q] = *src.js.get_unchecked(k + q);
-            sc[q] = *src.shifts.get_unchecked(k + q);
-            let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
-            let t = _mm256_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
-            d[q] = _mm256_sub_pd(_mm256_sub_pd(xi4, p), t);
-            sq[q] = _mm256_mul_pd(d[q], d[q]);
-        }
-        // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3.
-        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
-        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
-        let r2 = _mm256_add_pd(
-            _mm256_permute2f128_pd(h01, h23, 0x20),
-            _mm256_permute2f128_pd(h01, h23, 0x31),
-        );
-        let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
-        let rows = [
-            _mm256_blend_pd(d[0], _mm256_permute4x64_pd(r2, 0x00), 0b1000),
-            _mm256_blend_pd(d[1], _mm256_permute4x64_pd(r2, 0x55), 0b1000),
-            _mm256_blend_pd(d[2], _mm256_permute4x64_pd(r2, 0xaa), 0b1000),
-            _mm256_blend_pd(d[3], _mm256_permute4x64_pd(r2, 0xff), 0b1000),
-        ];
-        for q in 0..4 {
-            // As the scalar block: every pair written at the cursor, kept by moving it on.
-            _mm256_storeu_pd(gp.add(6 * o), rows[q]);
-            *ajp.add(o) = js[q];
-            *shp.add(o) = sc[q];
-            o += (keep >> q) & 1;
-        }
+        o = store::<DIM>(block::<DIM>(src, xi4, lim, k), ajp, shp, gp, o);
         k += 4;
     }
     (k, o)
 }
 
-/// [`row3`] in 2D: `[x_ij, y_ij, r², r²]` per pair at `g[5 o..]` (the second r² lands in the
-/// W slot, which `geometry::row_kernel` overwrites).
-///
-/// # Safety
-/// As [`row3`], with two position values per particle and `g[5 o..]` the slots.
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn row2(
+/// [`block3`] or [`block2`].
+#[inline(always)]
+unsafe fn block<const DIM: usize>(
     src: &LaneSrc<'_>,
-    xi: [f64; 2],
-    k0: usize,
-    k1: usize,
-    aj: &mut [u32],
-    ash: &mut [u8],
-    g: &mut [f64],
-    mut o: usize,
-) -> (usize, usize) {
-    debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
-    let xi2 = _mm_setr_pd(xi[0], xi[1]);
-    let lim = _mm256_set1_pd(src.r2max);
-    let (pos, ajp, gp) = (src.pos.as_ptr(), aj.as_mut_ptr(), g.as_mut_ptr());
-    let shp = ash.as_mut_ptr();
-    let mut k = k0;
-    while k + 4 <= k1 {
-        let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
-        let mut d = [_mm_setzero_pd(); 4];
-        for q in 0..4 {
-            js[q] = *src.js.get_unchecked(k + q);
-            sc[q] = *src.shifts.get_unchecked(k + q);
-            let p = _mm_loadu_pd(pos.add(2 * js[q] as usize));
-            let t = _mm_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
-            d[q] = _mm_sub_pd(_mm_sub_pd(xi2, p), t);
-        }
-        // [x0² + y0², x1² + y1²] and the same for pairs 2, 3.
-        let r01 = _mm_hadd_pd(_mm_mul_pd(d[0], d[0]), _mm_mul_pd(d[1], d[1]));
-        let r23 = _mm_hadd_pd(_mm_mul_pd(d[2], d[2]), _mm_mul_pd(d[3], d[3]));
-        let r2 = _mm256_set_m128d(r23, r01);
-        let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
-        let r2s = [
-            _mm_unpacklo_pd(r01, r01),
-            _mm_unpackhi_pd(r01, r01),
-            _mm_unpacklo_pd(r23, r23),
-            _mm_unpackhi_pd(r23, r23),
-        ];
-        for q in 0..4 {
-            // As the scalar block: every pair written at the cursor, kept by moving it on.
-            _mm256_storeu_pd(gp.add(5 * o), _mm256_set_m128d(r2s[q], d[q]));
-            *ajp.add(o) = js[q];
-            *shp.add(o) = sc[q];
-            o += (keep >> q) & 1;
-        }
-        k += 4;
+    xi4: __m256d,
+    lim: __m256d,
+    k: usize,
+) -> Block {
+    if DIM == 3 {
+        block3(src, xi4, lim, k)
+    } else {
+        block2(src, _mm256_castpd256_pd128(xi4), lim, k)
     }
-    (k, o)
+}
+
+/// Four listed pairs' `j`, shift codes, 32-byte rows and the mask of those within the support.
+type Block = ([u32; 4], [u8; 4], [__m256d; 4], usize);
+
+/// One 3D block of [`row`]: the listed pairs `k..k + 4`' `j`, shift codes, `[x y z r²]` rows and
+/// the mask of those within the support.
+#[inline(always)]
+unsafe fn block3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Block {
+    // Loops, not `map` closures: a closure has no target features of its own, so the
+    // intrinsics in it would not inline wherever this function is not inlined itself.
+    let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
+    let (mut d, mut sq) = ([_mm256_setzero_pd(); 4], [_mm256_setzero_pd(); 4]);
+    let pos = src.pos.as_ptr();
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    for q in 0..4 {
+        js[q] = *src.js.get_unchecked(k + q);
+        sc[q] = *src.shifts.get_unchecked(k + q);
+        let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
+        let t = _mm256_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
+        d[q] = _mm256_sub_pd(_mm256_sub_pd(xi4, p), t);
+        sq[q] = _mm256_mul_pd(d[q], d[q]);
+    }
+    // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3.
+    let h01 = _mm256_hadd_pd(sq[0], sq[1]);
+    let h23 = _mm256_hadd_pd(sq[2], sq[3]);
+    let r2 = _mm256_add_pd(
+        _mm256_permute2f128_pd(h01, h23, 0x20),
+        _mm256_permute2f128_pd(h01, h23, 0x31),
+    );
+    let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
+    let rows = [
+        _mm256_blend_pd(d[0], _mm256_permute4x64_pd(r2, 0x00), 0b1000),
+        _mm256_blend_pd(d[1], _mm256_permute4x64_pd(r2, 0x55), 0b1000),
+        _mm256_blend_pd(d[2], _mm256_permute4x64_pd(r2, 0xaa), 0b1000),
+        _mm256_blend_pd(d[3], _mm256_permute4x64_pd(r2, 0xff), 0b1000),
+    ];
+    (js, sc, rows, keep)
+}
+
+/// Writes a [`block`] at the cursor `o` (`DIM + 3` values per entry) and
+/// returns the cursor moved past its pairs within the support: as the scalar block, every
+/// pair is written at the cursor and kept by moving it on.
+#[inline(always)]
+unsafe fn store<const DIM: usize>(
+    (js, sc, rows, keep): Block,
+    ajp: *mut u32,
+    shp: *mut u8,
+    gp: *mut f64,
+    mut o: usize,
+) -> usize {
+    for q in 0..4 {
+        _mm256_storeu_pd(gp.add((DIM + 3) * o), rows[q]);
+        *ajp.add(o) = js[q];
+        *shp.add(o) = sc[q];
+        o += (keep >> q) & 1;
+    }
+    o
+}
+
+/// One 2D block of [`row`]: as [`block3`], the rows `[x y r² r²]`.
+#[inline(always)]
+unsafe fn block2(src: &LaneSrc<'_>, xi2: __m128d, lim: __m256d, k: usize) -> Block {
+    let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
+    let mut d = [_mm_setzero_pd(); 4];
+    let pos = src.pos.as_ptr();
+    for q in 0..4 {
+        js[q] = *src.js.get_unchecked(k + q);
+        sc[q] = *src.shifts.get_unchecked(k + q);
+        let p = _mm_loadu_pd(pos.add(2 * js[q] as usize));
+        let t = _mm_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
+        d[q] = _mm_sub_pd(_mm_sub_pd(xi2, p), t);
+    }
+    // [x0² + y0², x1² + y1²] and the same for pairs 2, 3.
+    let r01 = _mm_hadd_pd(_mm_mul_pd(d[0], d[0]), _mm_mul_pd(d[1], d[1]));
+    let r23 = _mm_hadd_pd(_mm_mul_pd(d[2], d[2]), _mm_mul_pd(d[3], d[3]));
+    let r2 = _mm256_set_m128d(r23, r01);
+    let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
+    let r2s = [
+        _mm_unpacklo_pd(r01, r01),
+        _mm_unpackhi_pd(r01, r01),
+        _mm_unpacklo_pd(r23, r23),
+        _mm_unpackhi_pd(r23, r23),
+    ];
+    let mut rows = [_mm256_setzero_pd(); 4];
+    for q in 0..4 {
+        rows[q] = _mm256_set_m128d(r2s[q], d[q]);
+    }
+    (js, sc, rows, keep)
 }
 
 /// The Verlet list build's candidate test, four candidates at a time: appends to `js` and
