@@ -234,7 +234,7 @@ fn split_chunks<'a, T>(
 #[inline(always)]
 fn copy_wf(dst: &mut [f64], src: &[f64], stride: usize) {
     #[cfg(target_arch = "x86_64")]
-    if (dst.as_ptr() as usize) % 16 == 0 {
+    if (dst.as_ptr() as usize).is_multiple_of(16) {
         use core::arch::x86_64::{_mm_loadu_pd, _mm_sfence, _mm_stream_pd};
         let n = dst.len() / 2;
         debug_assert!(src.len() >= n * stride);
