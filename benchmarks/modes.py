@@ -12,6 +12,14 @@ fields when they are fused into it; forces = the force loop) and the peak reside
         --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
         --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
 
+`--binary LABEL=PATH` adds a setting that is another tsph binary with the case as it is (a
+speed-only code change against its base, timed in the same turns; the same-bits check then
+compares the two builds):
+
+    benchmarks/modes.py --out docs/results/bench/turns-b5a641e --rounds 5 \\
+        --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
+        --binary base=target/ab-worktree-b5a641e/target/release/tsph --binary new=target/release/tsph
+
 Writes OUT/modes.json (every round) and OUT/modes.md (the table); `--retable` writes the
 table again from OUT/modes.json.
 """
@@ -52,7 +60,9 @@ def write_table(doc, out):
             sps = statistics.median(x["sps"] for x in rs)
             ratios = [x["wall"] / f["wall"] for x, f in zip(rs, first)]
             simd, commit = rs[0].get("simd"), rs[0].get("git_commit")
-            lines.append(f"| {c['case']} | {m} | {bm('wall')} | {bm('neighbours')} | "
+            binary = doc["modes"][m][0].startswith("binary ") if doc["modes"][m] else False
+            label = f"{m} ({rs[0].get('git_commit')})" if binary else m
+            lines.append(f"| {c['case']} | {label} | {bm('wall')} | {bm('neighbours')} | "
                          f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
                          f"{'yes' if c['same_bits'] else 'NO'} |")
@@ -72,6 +82,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--case", action="append", default=[], help="LABEL=FILE[:k=v,...]")
     ap.add_argument("--mode", action="append", default=[], help="LABEL=k=v[,k=v...]")
+    ap.add_argument("--binary", action="append", default=[], help="LABEL=PATH (another tsph)")
     ap.add_argument("--retable", action="store_true", help="only write OUT/modes.md again")
     a = ap.parse_args()
     if a.retable:
@@ -83,14 +94,15 @@ def main():
         label, spec = c.split("=", 1)
         path, _, sets = spec.partition(":")
         cases.append((label, path, [s for s in sets.split(",") if s]))
-    modes = [(m.split("=", 1)[0], m.split("=", 1)[1].split(",")) for m in a.mode]
+    modes = [(m.split("=", 1)[0], m.split("=", 1)[1].split(","), a.tsph) for m in a.mode]
+    modes += [(b.split("=", 1)[0], [], b.split("=", 1)[1]) for b in a.binary]
     os.makedirs(a.out, exist_ok=True)
     tmp = os.path.join(a.out, ".runs")
     rounds, same = {}, {}
     for r in range(a.rounds):
         for label, path, sets in cases:
-            for mode, msets in modes:
-                res, energy = run(a.tsph, path, sets + msets, os.path.join(tmp, "run"))
+            for mode, msets, tsph in modes:
+                res, energy = run(tsph, path, sets + msets, os.path.join(tmp, "run"))
                 rounds.setdefault(label, {}).setdefault(mode, []).append(res)
                 first = same.setdefault(label, {"energy": energy, "same": True})
                 first["same"] &= first["energy"] == energy
@@ -98,8 +110,8 @@ def main():
     shutil.rmtree(tmp, ignore_errors=True)
     doc = {"tsph": a.tsph, "rounds": a.rounds,
            "cases": [{"case": l, "file": p, "sets": s, "same_bits": same[l]["same"],
-                      "modes": {m: rounds[l][m] for m, _ in modes}} for l, p, s in cases],
-           "modes": {m: s for m, s in modes}}
+                      "modes": {m: rounds[l][m] for m, _, _ in modes}} for l, p, s in cases],
+           "modes": {m: s if s else [f"binary {t}"] for m, s, t in modes}}
     with open(os.path.join(a.out, "modes.json"), "w") as f:
         json.dump(doc, f, indent=1)
     print(write_table(doc, a.out))
