@@ -67,8 +67,11 @@ def write_table(doc, out):
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
                          f"{'yes' if c['same_bits'] else 'NO'} |")
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())
-    md = (f"# Pair-geometry settings timed in turns\n\n`benchmarks/modes.py`, {doc['rounds']} "
-          f"rounds, 2 threads, simd {simd}, tsph {commit}. Settings: {settings}. Same bits: every "
+    builds = any(s and s[0].startswith("binary ") for s in doc["modes"].values())
+    title = "tsph builds timed in turns" if builds else "Pair-geometry settings timed in turns"
+    which = "each build's commit in its row" if builds else f"tsph {commit}"
+    md = (f"# {title}\n\n`benchmarks/modes.py`, {doc['rounds']} "
+          f"rounds, 2 threads, simd {simd}, {which}. Settings: {settings}. Same bits: every "
           "setting's energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
     with open(os.path.join(out, "modes.md"), "w") as f:
         f.write(md)

@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -324,6 +324,17 @@ step bench-ab env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.
 step bench-ab-fc66efc env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T OUT=$R/bench/ab-fc66efc WT=target/ab-worktree-fc66efc benchmarks/ab.sh fc66efc
 # This session's 2D geometry and derived lanes and the 2D `auto` rule against f5a2028, in turns.
 step bench-ab-f5a2028 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T OUT=$R/bench/ab-f5a2028 WT=target/ab-worktree-f5a2028 benchmarks/ab.sh f5a2028
+# This session's geometry-pass changes (kernel blocks of 16/8/4, non-temporal W/F stores, two
+# blocks per turn in the lanes) against b5a641e: `tsph run` of the default cases, the two
+# builds in turns (benchmarks/modes.py --binary; b5a641e built in its own worktree).
+WT_B5=target/ab-worktree-b5a641e
+if want bench-turns-b5a641e && [ ! -x $WT_B5/target/release/tsph ]; then
+  git worktree remove --force $WT_B5 2>/dev/null || rm -rf $WT_B5
+  git worktree prune
+  git worktree add --detach $WT_B5 b5a641e
+  (cd $WT_B5 && cargo build --release -p tsph)
+fi
+step bench-turns-b5a641e python3 benchmarks/modes.py --out $R/bench/turns-b5a641e --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_B5/target/release/tsph --binary new=$T
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD
