@@ -83,6 +83,18 @@ unsafe fn block<const DIM: usize>(
     }
 }
 
+/// The four r² of four squared `[x² y² z² 0]`: `[x0²+y0², x1²+y1², z0², z1²]` and the same
+/// for 2, 3 by horizontal adds, then `r² = (x² + y²) + z²`, the scalar order (`z² + 0` is z²).
+#[inline(always)]
+pub(crate) unsafe fn r2_of(sq: [__m256d; 4]) -> __m256d {
+    let h01 = _mm256_hadd_pd(sq[0], sq[1]);
+    let h23 = _mm256_hadd_pd(sq[2], sq[3]);
+    _mm256_add_pd(
+        _mm256_permute2f128_pd(h01, h23, 0x20),
+        _mm256_permute2f128_pd(h01, h23, 0x31),
+    )
+}
+
 /// Four listed pairs' `j`, shift codes, 32-byte rows and the mask of those within the support.
 type Block = ([u32; 4], [u8; 4], [__m256d; 4], usize);
 
@@ -104,13 +116,7 @@ unsafe fn block3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Blo
         d[q] = _mm256_sub_pd(_mm256_sub_pd(xi4, p), t);
         sq[q] = _mm256_mul_pd(d[q], d[q]);
     }
-    // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3.
-    let h01 = _mm256_hadd_pd(sq[0], sq[1]);
-    let h23 = _mm256_hadd_pd(sq[2], sq[3]);
-    let r2 = _mm256_add_pd(
-        _mm256_permute2f128_pd(h01, h23, 0x20),
-        _mm256_permute2f128_pd(h01, h23, 0x31),
-    );
+    let r2 = r2_of(sq);
     let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
     let rows = [
         _mm256_blend_pd(d[0], _mm256_permute4x64_pd(r2, 0x00), 0b1000),
@@ -211,13 +217,7 @@ pub(super) unsafe fn search3<const LOWER: bool>(
             };
             sq[q] = _mm256_mul_pd(d, d);
         }
-        // [x0²+y0², x1²+y1², z0², z1²] and the same for 2, 3: r² = (x² + y²) + z².
-        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
-        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
-        let r2 = _mm256_add_pd(
-            _mm256_permute2f128_pd(h01, h23, 0x20),
-            _mm256_permute2f128_pd(h01, h23, 0x31),
-        );
+        let r2 = r2_of(sq);
         let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
         // Every candidate written past the end, the length moved on only for those kept.
         let (n, jp, cp) = (js.len(), js.as_mut_ptr(), codes.as_mut_ptr());

@@ -15,7 +15,7 @@
 mod geometry;
 mod grid;
 #[cfg(target_arch = "x86_64")]
-mod lanes;
+pub(crate) mod lanes;
 mod verlet;
 
 pub use geometry::{update_geometry, update_geometry_with, Rows};

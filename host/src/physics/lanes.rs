@@ -213,13 +213,8 @@ impl Geo4 for IndexedRows<'_> {
             d[q] = _mm256_sub_pd(_mm256_sub_pd(self.xi[q], p), t);
             sq[q] = _mm256_mul_pd(d[q], d[q]);
         }
-        // [x0²+y0², x1²+y1², z0², z1²] and the same for pairs 2, 3 (as `neighbours::lanes`).
-        let h01 = _mm256_hadd_pd(sq[0], sq[1]);
-        let h23 = _mm256_hadd_pd(sq[2], sq[3]);
-        let r2 = _mm256_add_pd(
-            _mm256_permute2f128_pd(h01, h23, 0x20),
-            _mm256_permute2f128_pd(h01, h23, 0x31),
-        );
+        // As `neighbours::lanes`: r² = (x² + y²) + z².
+        let r2 = crate::neighbours::lanes::r2_of(sq);
         let r = _mm256_sqrt_pd(r2);
         let [dx, dy, dz, _] = transpose(d);
         let mut wf = [_mm_setzero_pd(); 4];
