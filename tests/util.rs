@@ -18,7 +18,10 @@ pub fn bin_dir() -> PathBuf {
     exe.parent().unwrap().parent().unwrap().to_path_buf()
 }
 
-/// Path of the `tsph` binary; panics with the remedy if it is not built.
+/// Path of the `tsph` binary; panics with the remedy if it is not built, or if it is older
+/// than a source file of the host or the SDK: `cargo test` rebuilds the `tsph` library these
+/// tests link, not the binary they run, so without the check a host change would be tested
+/// on the old binary.
 pub fn tsph() -> PathBuf {
     let p = bin_dir().join("tsph");
     assert!(
@@ -26,7 +29,51 @@ pub fn tsph() -> PathBuf {
         "{} not built: run `cargo build --release --workspace` before the tests",
         p.display()
     );
+    static FRESH: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    let fresh = FRESH.get_or_init(|| {
+        let built = mtime(&p);
+        let newest = ["host", "sdk"]
+            .iter()
+            .flat_map(|d| sources(&root().join(d)))
+            .max_by_key(|f| mtime(f));
+        match newest {
+            Some(f) if mtime(&f) > built => Err(format!(
+                "{} is older than {}: run `cargo build --release --workspace` before the tests",
+                p.display(),
+                f.display()
+            )),
+            _ => Ok(()),
+        }
+    });
+    if let Err(e) = fresh {
+        panic!("{e}");
+    }
     p
+}
+
+fn mtime(p: &Path) -> std::time::SystemTime {
+    std::fs::metadata(p)
+        .and_then(|m| m.modified())
+        .unwrap_or(std::time::UNIX_EPOCH)
+}
+
+/// The `.rs` files and `Cargo.toml` under `dir` (not its build outputs).
+fn sources(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        if path.is_dir() && path.file_name().is_some_and(|n| n != "target") {
+            out.extend(sources(&path));
+        } else if path.extension().is_some_and(|x| x == "rs")
+            || path.file_name().is_some_and(|n| n == "Cargo.toml")
+        {
+            out.push(path);
+        }
+    }
+    out
 }
 
 /// Path of a plugin library in the build folder.
