@@ -255,8 +255,8 @@ fn copy_wf(dst: &mut [f64], src: &[f64], stride: usize) {
 }
 
 thread_local! {
-    /// The indexed mode's scratch for one group of rows: indices, shift codes, geometry.
-    static SCRATCH: std::cell::RefCell<(Vec<u32>, Vec<u8>, Vec<f64>)> = Default::default();
+    /// The indexed mode's scratch for one group of rows' geometry.
+    static SCRATCH: std::cell::RefCell<Vec<f64>> = Default::default();
 }
 
 /// [`update_geometry`], and after each group of four particles' rows (fewer at a chunk's end),
@@ -323,16 +323,17 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 let group = l0..(l0 + 4).min(s0.len());
                 let mut scratch = index_only.then(|| SCRATCH.with(|s| s.take()));
                 let mut w = match scratch.as_mut() {
-                    Some((sj, sh, sg)) => {
+                    // The indices go straight to the list at the chunk's cursor (the group's
+                    // cursor counts from 0 there too), the geometry to the scratch.
+                    Some(sg) => {
                         let i0 = a + l0;
                         let need = (start[a + group.end] - start[i0]) as usize;
-                        if sj.len() < need {
-                            (sj.resize(need, 0), sh.resize(need, 0));
+                        if sg.len() < need * stride {
                             sg.resize(need * stride, 0.0);
                         }
                         Out {
-                            aj: sj,
-                            ash: sh,
+                            aj: &mut out.aj[o..],
+                            ash: &mut out.ash[o..],
                             g: sg,
                         }
                     }
@@ -363,9 +364,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 }
                 // The rows' extents in the list, and in the indexed mode their indices.
                 let shift = if index_only { o } else { 0 };
-                if let Some((sj, sh, sg)) = &scratch {
-                    out.aj[o..o + c].copy_from_slice(&sj[..c]);
-                    out.ash[o..o + c].copy_from_slice(&sh[..c]);
+                if let Some(sg) = &scratch {
                     copy_wf(&mut out.g[2 * o..2 * (o + c)], &sg[..c * stride], stride);
                 }
                 for (q, l) in group.enumerate() {
