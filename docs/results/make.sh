@@ -315,6 +315,10 @@ step bench-geometry python3 benchmarks/modes.py --tsph $T --rounds 10 --out $R/b
 step bench-geometry python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/bench/indexed-48 \
   --case "3D default 48³=cases/tgv3d.toml:t_end=0.15,resolution=48,spectrum.times=[]" \
   --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
+# … and at 64³, the review's resolution (23 steps; the stored list holds 2.6 GB at peak).
+step bench-geometry python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/bench/indexed-64 \
+  --case "3D default 64³=cases/tgv3d.toml:t_end=0.05,resolution=64,spectrum.times=[]" \
+  --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
 # This tsph against the revision before issue 13's 2026-12-20 changes, timed in turns on one host
 # (its speed moves by tens of per cent between days and between runs): bench/ab/ab.md.
 step bench-ab env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T benchmarks/ab.sh 494706b

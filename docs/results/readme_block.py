@@ -803,7 +803,7 @@ def layouts():
     """The pair-geometry layouts timed in turns on one binary (benchmarks/modes.py): what sets
     `auto` to indexed in 3D."""
     body, runs = [], []
-    for d in ("indexed", "indexed-32", "indexed-48"):
+    for d in ("indexed", "indexed-32", "indexed-48", "indexed-64"):
         p = os.path.join(HERE, "bench", d, "modes.json")
         if not os.path.exists(p):
             continue
