@@ -746,10 +746,12 @@ impl<D: Dim> Sim<D> {
     /// Whether the active list keeps the pairs' indices and kernel values only and each pass
     /// recomputes `x_ij` and `r` ([`neighbours::Indexed`]): under `sph.pair_geometry =
     /// "indexed"`, and under `auto` in 3D with the AVX2 lanes up to
-    /// [`neighbours::STORE_MAX_BYTES`] (measured faster there than stored, and than computed
-    /// for the plain scheme: docs/results/bench/indexed.md; in 2D, whose lists fit in cache,
-    /// slower, and without the lanes no faster); never where a closure or the walls read the
-    /// stored geometry (`store_geometry`).
+    /// [`neighbours::STORE_MAX_BYTES`]: there it costs a few per cent at most over the stored
+    /// list at half its memory (wall ÷ stored, medians: 1.13 and 1.01 at 32³, 1.01 at 48³, 1.00
+    /// at 64³, the review's resolution: docs/results/bench/indexed*/modes.md), and is faster
+    /// than computed; in 2D, whose lists fit
+    /// in cache, slower, and without the lanes no faster. Never where a closure or the walls
+    /// read the stored geometry (`store_geometry`).
     pub fn indexes_geometry(&self) -> bool {
         let auto = self.auto_geometry
             && D::D == 3
