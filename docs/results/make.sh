@@ -6,7 +6,7 @@
 #                                          # machine: the 64³ and 256² steps take hours each)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -39,6 +39,12 @@ step tgv3d-re100 $T sweep cases/tgv3d-re100.toml --set resolution=16,24 --out $R
 if [ -z "${SKIP_3D:-}" ]; then
   fresh tgv3d
   step tgv3d $T compare cases/tgv3d.toml $ALL $NOSNAP --out $R/tgv3d --force
+fi
+# The 3D default case at 64³, the review's resolution, to t = 10 (issue 13: the measured wall
+# time of the run its 15-minute aim is about; 30–40 min here), against the 512³ DNS.
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh tgv3d-64
+  step tgv3d-64 $T compare cases/tgv3d.toml --set resolution=64 --closure none $NOSNAP --set checkpoint.every_minutes=10 --out $R/tgv3d-64 --force
 fi
 # LES closures (issue 11): the high-Re single-mode vortex, the 8×8 field, 3D Re 400 at 32³.
 LES="--closure none --closure sps --closure sps:model=wale --closure sps:model=sigma --closure delta_les --closure msph"
