@@ -111,7 +111,7 @@ def eight():
                 ["closure", "status", "E(10)/E(0)", "spectrum slope (k⁻³ expected)", "momentum drift"], body))
 
 
-def tgv3d(folder="tgv3d"):
+def tgv3d(folder="tgv3d", res="32³"):
     rs = rows(f"{folder}/compare.csv")
     if not rs:
         return ""
@@ -121,7 +121,7 @@ def tgv3d(folder="tgv3d"):
              f'{num(r, "error_dissipation_peak_time"):+.2f}' if num(r, "error_dissipation_peak_time") is not None else "–",
              f'{num(r, "spectrum_slope"):+.2f}' if num(r, "spectrum_slope") is not None else "–"]
             for r in rs]
-    return (f"3D Taylor–Green, Re = 1600, 32³, t = 10, against the 512³ DNS (`{folder}/compare.csv`):\n\n"
+    return (f"3D Taylor–Green, Re = 1600, {res}, t = 10, against the 512³ DNS (`{folder}/compare.csv`):\n\n"
             + table(["closure", "verdict (10 %)", "particle-steps/s", "ε(t) L2 error", "ε peak error",
                      "peak time error", "E(k) slope"], body))
 
@@ -660,10 +660,17 @@ def aim_64():
     if not rate:
         return ""
     work = sm["steps"] * sm["particles"]
-    return (f"The 64³ default run (`{run}/summary.json`) took {sm['steps']} steps of "
+    text = (f"The 64³ default run (`{run}/summary.json`) took {sm['steps']} steps of "
             f"{sm['particles']} particles, {sci(work)} particle-steps: {work / rate[0] / 60:.0f} min "
             f"at the bench's 32³ default-case rate ({sci(rate[0])}, 2 threads, `bench/bench.json`); "
             f"15 min would take {sci(work / 900)} particle-steps/s.")
+    m = run_summary("tgv3d-64/none")
+    if m.get("steps") and m.get("status") == "complete":
+        w = m["steps"] * m["particles"]
+        text += (f" Measured: the Re 1600 default case at 64³ to t = {m['t_end']:g} "
+                 f"(`tgv3d-64/none/summary.json`, {m['threads']} threads) took {m['steps']} steps in "
+                 f"{m['wall_seconds'] / 60:.0f} min of wall, {sci(w / m['wall_seconds'])} particle-steps/s.")
+    return text
 
 
 def ab_summary(rows):
@@ -1233,6 +1240,7 @@ def block():
         sweep("tgv3d-re100/sweep.csv", "3D Taylor–Green, Re = 100, t = 6, against Brachet et al. 1983 "
               "(`tgv3d-re100/sweep.csv`):", ["error_dissipation_l2", "error_dissipation_peak"]),
         tgv3d(),
+        tgv3d("tgv3d-64", "64³"),
         les_2d(),
         les_200(),
         les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others", "les-200/re1e4-rest")),
