@@ -169,19 +169,25 @@ fn measure<D: Dim>(
     })
 }
 
-/// The machine the figures were measured on: CPU model, logical CPUs, OS, tsph build.
+/// The machine the figures were measured on: CPU model, family and model numbers, the vector
+/// extensions the pair passes can use, cache sizes, logical CPUs, OS, tsph build. The hosts
+/// these sessions run on change from day to day under the same "AMD EPYC" name (one measured
+/// twice as fast as another on the same binary), so a figure without them cannot be compared.
 pub fn machine() -> serde_json::Value {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.split_once(':').is_some_and(|(k, _)| k.trim() == key))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    };
+    let number = |key: &str| field(key).and_then(|v| v.parse::<u32>().ok());
     serde_json::json!({
-        "cpu": cpu,
+        "cpu": field("model name").unwrap_or_else(|| "unknown".into()),
+        "cpu_family": number("cpu family"),
+        "cpu_model": number("model"),
+        "vector_extensions": vector_extensions(),
+        "cache_kib": cache_kib(),
         "logical_cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "simd": crate::simd(),
         "os": std::env::consts::OS,
@@ -189,6 +195,50 @@ pub fn machine() -> serde_json::Value {
         "git_commit": env!("TSPH_GIT_COMMIT"),
         "rustc": env!("TSPH_RUSTC_VERSION"),
     })
+}
+
+/// The vector extensions detected at run time that the pair passes' compiled versions use
+/// (`multiversion`: AVX2, and AVX-512F/VL for the 3D force and derived lanes' register file).
+fn vector_extensions() -> String {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut v = Vec::new();
+        macro_rules! has {
+            ($($f:tt),*) => {$(if std::arch::is_x86_feature_detected!($f) { v.push($f); })*};
+        }
+        has!("avx", "avx2", "fma", "avx512f", "avx512vl");
+        v.join(" ")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    String::new()
+}
+
+/// The first CPU's data and unified caches by level, in KiB (Linux sysfs), e.g. `L1d 48, L2
+/// 1024, L3 32768`; empty where sysfs does not say.
+fn cache_kib() -> String {
+    let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
+    let read = |p: std::path::PathBuf| {
+        std::fs::read_to_string(p)
+            .ok()
+            .map(|s| s.trim().to_string())
+    };
+    let mut levels = Vec::new();
+    for k in 0..8 {
+        let idx = dir.join(format!("index{k}"));
+        let (Some(level), Some(kind), Some(size)) = (
+            read(idx.join("level")),
+            read(idx.join("type")),
+            read(idx.join("size")),
+        ) else {
+            continue;
+        };
+        if kind == "Instruction" {
+            continue;
+        }
+        let tag = if kind == "Data" { "d" } else { "" };
+        levels.push(format!("L{level}{tag} {}", size.trim_end_matches('K')));
+    }
+    levels.join(", ")
 }
 
 /// Runs the benchmark set; `scale` multiplies the step counts, and each configuration is timed

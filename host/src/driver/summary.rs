@@ -272,6 +272,7 @@ impl<D: Dim> Driver<'_, D> {
             wall_seconds: wall,
             threads: rayon::current_num_threads(),
             simd: crate::simd().to_string(),
+            machine: crate::bench::machine(),
             particle_steps_per_second: per_second(n * steps),
             pair_interactions_per_second: per_second(pairs),
             pairs_per_step: sim.nb.pairs(),

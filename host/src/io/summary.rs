@@ -73,6 +73,10 @@ pub struct Summary {
     /// empty in summaries written before it was recorded).
     #[serde(default)]
     pub simd: String,
+    /// The host ([`crate::bench::machine`]: CPU, family and model, vector extensions, caches):
+    /// wall times of different hosts are not comparable. Null in summaries written before it.
+    #[serde(default)]
+    pub machine: Value,
     pub particle_steps_per_second: f64,
     pub pair_interactions_per_second: f64,
     pub pairs_per_step: usize,
