@@ -78,15 +78,21 @@ def energy_errors(d):
 
 
 def machine():
-    cpu = "unknown"
+    """The CPU's name, family and model numbers and vector extensions (/proc/cpuinfo): the hosts
+    differ from day to day under one name, as in `tsph bench`'s description."""
+    info = {}
     try:
         for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+            k, _, v = line.partition(":")
+            info.setdefault(k.strip(), v.strip())
     except OSError:
         pass
-    return {"cpu": cpu, "logical_cpus": os.cpu_count(), "os": platform.platform()}
+    num = lambda k: int(info[k]) if info.get(k, "").isdigit() else None
+    flags = info.get("flags", "").split()
+    ext = [f for f in ("avx", "avx2", "fma", "avx512f", "avx512vl") if f in flags]
+    return {"cpu": info.get("model name", "unknown"), "cpu_family": num("cpu family"),
+            "cpu_model": num("model"), "vector_extensions": " ".join(ext),
+            "logical_cpus": os.cpu_count(), "os": platform.platform()}
 
 
 def main():
@@ -154,7 +160,9 @@ def main():
                   f"{r['particle_steps_per_second']:.3g} | {ratio} | {r['kinetic_energy_error']:+.3f} | "
                   f"{r['decay_rate_error']:+.3f} |")
     md.append("")
-    md.append(f"Machine: {doc['machine']['cpu']}, {doc['machine']['logical_cpus']} logical CPUs; "
+    m = doc["machine"]
+    md.append(f"Machine: {m['cpu']} (family {m.get('cpu_family')}, model {m.get('cpu_model')}; "
+              f"{m.get('vector_extensions') or 'no AVX'}), {m['logical_cpus']} logical CPUs; "
               f"{len(tsph['seconds_rounds'])} rounds, each code's median. "
               "Written by benchmarks/pysph/compare.py from the runs of benchmarks/pysph/run.sh.")
     text = "\n".join(md) + "\n"

@@ -550,6 +550,21 @@ def re400_64_early():
                  f"E({reached:.0f})/E(0)"], body))
 
 
+def host(m):
+    """A machine description (`tsph bench`'s, a summary's `machine`, the peer script's): the CPU
+    name, and where recorded its family/model numbers and vector extensions, since the hosts
+    differ from day to day under one name."""
+    if not m:
+        return "host not recorded"
+    extra = []
+    if m.get("cpu_family") is not None:
+        extra.append(f"family {m['cpu_family']}, model {m.get('cpu_model')}")
+    ext = m.get("vector_extensions") or ""
+    if ext:
+        extra.append("AVX-512" if "avx512f" in ext.split() else "AVX2, no AVX-512")
+    return m.get("cpu", "unknown") + (f" ({'; '.join(extra)})" if extra else "")
+
+
 def bench():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
@@ -566,7 +581,7 @@ def bench():
                      sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}', geometry]
                     + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
     return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']} --scale {b['scale']:g}`, median of "
-            f"{b['repeat']} timings; {m['cpu']}, {m['logical_cpus']} logical CPUs, tsph "
+            f"{b['repeat']} timings; {host(m)}, {m['logical_cpus']} logical CPUs, tsph "
             f"{m['git_commit']}; \"plain\": WCSPH with one pair pass per step, \"default case\": the shipped "
             "cases' δ-SPH + shifting, two passes; ns per listed pair and step, wall time of all threads; "
             "B/particle: what the state's arrays hold, `Sim::array_bytes`):\n\n" + table(
@@ -668,7 +683,7 @@ def aim_64():
     if m.get("steps") and m.get("status") == "complete":
         w = m["steps"] * m["particles"]
         text += (f" Measured: the Re 1600 default case at 64³ to t = {m['t_end']:g} "
-                 f"(`tgv3d-64/none/summary.json`, {m['threads']} threads) took {m['steps']} steps in "
+                 f"(`tgv3d-64/none/summary.json`, {m['threads']} threads, {host(m.get('machine'))}) took {m['steps']} steps in "
                  f"{m['wall_seconds'] / 60:.0f} min of wall, {sci(w / m['wall_seconds'])} particle-steps/s.")
     return text
 
@@ -933,7 +948,7 @@ def peer():
     after = ("\n\ntsph's speed over each scheme's, round by round: " + "; ".join(by_round) + "."
              if by_round else "")
     return (f"tsph beside PySPH 1.0b2 on the same 2D Taylor–Green case, run in one go by "
-            f"`benchmarks/pysph/run.sh` (`peer/peer.json`; {d['case']}; {d['machine']['cpu']}, "
+            f"`benchmarks/pysph/run.sh` (`peer/peer.json`; {d['case']}; {host(d['machine'])}, "
             f"{d['machine']['logical_cpus']} logical CPUs; {how}):\n\n" + table(
                 ["code", "scheme", "threads", "steps", "wall s", "fastest–slowest s", "particle-steps/s",
                  "tsph ÷ this", "E(t_f) error", "decay-rate error"], body) + after)
