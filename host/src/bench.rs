@@ -171,8 +171,9 @@ fn measure<D: Dim>(
 
 /// The machine the figures were measured on: CPU model, family and model numbers, the vector
 /// extensions the pair passes can use, cache sizes, logical CPUs, OS, tsph build. The hosts
-/// these sessions run on change from day to day under the same "AMD EPYC" name (one measured
-/// twice as fast as another on the same binary), so a figure without them cannot be compared.
+/// these sessions run on change from day to day under the same "AMD EPYC" name (the same
+/// code's 64³ run took 1.8× as long on one as on another), so a figure without them cannot be
+/// compared.
 pub fn machine() -> serde_json::Value {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let field = |key: &str| {
@@ -216,28 +217,14 @@ fn vector_extensions() -> String {
 /// The first CPU's data and unified caches by level, in KiB (Linux sysfs), e.g. `L1d 48, L2
 /// 1024, L3 32768`; empty where sysfs does not say.
 fn cache_kib() -> String {
-    let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
-    let read = |p: std::path::PathBuf| {
-        std::fs::read_to_string(p)
-            .ok()
-            .map(|s| s.trim().to_string())
-    };
-    let mut levels = Vec::new();
-    for k in 0..8 {
-        let idx = dir.join(format!("index{k}"));
-        let (Some(level), Some(kind), Some(size)) = (
-            read(idx.join("level")),
-            read(idx.join("type")),
-            read(idx.join("size")),
-        ) else {
-            continue;
-        };
-        if kind == "Instruction" {
-            continue;
-        }
-        let tag = if kind == "Data" { "d" } else { "" };
-        levels.push(format!("L{level}{tag} {}", size.trim_end_matches('K')));
-    }
+    let levels: Vec<String> = crate::roofline::caches()
+        .into_iter()
+        .filter(|(_, kind, _)| kind != "Instruction")
+        .map(|(level, kind, bytes)| {
+            let tag = if kind == "Data" { "d" } else { "" };
+            format!("L{level}{tag} {}", bytes >> 10)
+        })
+        .collect();
     levels.join(", ")
 }
 

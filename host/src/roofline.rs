@@ -36,18 +36,40 @@ pub struct Machine {
     pub divsqrt: f64,
 }
 
-fn llc_bytes() -> usize {
-    let t = std::fs::read_to_string("/sys/devices/system/cpu/cpu0/cache/index3/size")
-        .unwrap_or_default();
-    let t = t.trim();
-    let (num, mul) = match t.strip_suffix('K') {
-        Some(k) => (k, 1 << 10),
-        None => match t.strip_suffix('M') {
-            Some(m) => (m, 1 << 20),
-            None => (t, 1),
-        },
+/// The first CPU's caches from Linux sysfs, index by index: (level, type as sysfs names it,
+/// `Data`, `Instruction` or `Unified`, bytes); empty where sysfs does not say.
+pub(crate) fn caches() -> Vec<(u32, String, usize)> {
+    let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
+    let read = |k: usize, f: &str| {
+        std::fs::read_to_string(dir.join(format!("index{k}")).join(f))
+            .ok()
+            .map(|s| s.trim().to_string())
     };
-    num.parse::<usize>().map_or(0, |v| v * mul)
+    let bytes = |t: &str| {
+        let (num, mul) = match t.strip_suffix('K') {
+            Some(k) => (k, 1 << 10),
+            None => match t.strip_suffix('M') {
+                Some(m) => (m, 1 << 20),
+                None => (t, 1),
+            },
+        };
+        num.parse::<usize>().ok().map(|v| v * mul)
+    };
+    (0..8)
+        .filter_map(|k| {
+            let level = read(k, "level")?.parse().ok()?;
+            Some((level, read(k, "type")?, bytes(&read(k, "size")?)?))
+        })
+        .collect()
+}
+
+fn llc_bytes() -> usize {
+    caches()
+        .into_iter()
+        .filter(|(level, kind, _)| *level == 3 && kind != "Instruction")
+        .map(|(_, _, b)| b)
+        .next()
+        .unwrap_or(0)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
