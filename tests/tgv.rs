@@ -318,7 +318,17 @@ fn simd_lanes_give_the_scalar_bits() {
             let o = tsph_run(&args, &[("TSPH_SIMD", simd)]);
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
             let s = summary(&out);
-            let want = if simd == "on" { "avx2+lanes" } else { "avx2" };
+            // On: the lanes, in their AVX-512 copy where this CPU has AVX-512F/VL.
+            let want = match simd {
+                "on" => tsph::simd(),
+                _ => "avx2",
+            };
+            if simd == "on" && tsph::simd() != "baseline" {
+                assert!(
+                    want.ends_with("+lanes"),
+                    "{name}: lanes off by default: {want}"
+                );
+            }
             if tsph::simd() != "baseline" {
                 assert_eq!(s["simd"], want, "{name}: summary's simd");
             }

@@ -32,14 +32,18 @@ use tsph_sdk::{Dim, D2, D3};
 /// (`multiversion`), for the x86-64 baseline and for AVX2, and the CPU picks at run time.
 /// Both give the same bits: Rust never contracts a·b + c into an FMA, and every operation is
 /// IEEE-exact lane by lane. `avx2+lanes`: the 3D force loop also runs four particles at once
-/// in AVX2 lanes ([`physics::simd_lanes`]), the same bits again.
+/// in AVX2 lanes ([`physics::simd_lanes`]), the same bits again. `avx512vl+lanes`: the same,
+/// with the force and derived lanes in their copy compiled with AVX-512F/VL enabled (256-bit
+/// operations, 32 vector registers; `multiversion` picks it where the CPU has both).
 pub fn simd() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("avx2") {
-        return if physics::simd_lanes() {
-            "avx2+lanes"
-        } else {
-            "avx2"
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl");
+        return match (physics::simd_lanes(), avx512) {
+            (true, true) => "avx512vl+lanes",
+            (true, false) => "avx2+lanes",
+            (false, _) => "avx2",
         };
     }
     "baseline"

@@ -69,8 +69,8 @@ pub struct Summary {
     pub restarted_from: Option<StepTime>,
     pub wall_seconds: f64,
     pub threads: usize,
-    /// The pair passes' instruction set ([`crate::simd`]: `baseline`, `avx2`, `avx2+lanes`;
-    /// empty in summaries written before it was recorded).
+    /// The pair passes' instruction set ([`crate::simd`]: `baseline`, `avx2`, `avx2+lanes`,
+    /// `avx512vl+lanes`; empty in summaries written before it was recorded).
     #[serde(default)]
     pub simd: String,
     /// The host ([`crate::bench::machine`]: CPU, family and model, vector extensions, caches):
