@@ -483,6 +483,12 @@ fn print_roofline(v: &serde_json::Value) {
         f("lanes"),
         f("divsqrt") / 1e9
     );
+    if f("flops_avx512") > 0.0 {
+        println!(
+            "  (AVX-512, which the pair passes do not use: {:.2} Gflop/s in 8 lanes)",
+            f("flops_avx512") / 1e9
+        );
+    }
     println!(
         "{:<26} {:<9} {:>7} {:>7} {:>7} {:>10} {:>11} {:>9} {:>8} {:>9} {:>7} {:>10} {:>7}",
         "case",

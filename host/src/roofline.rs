@@ -32,8 +32,12 @@ pub struct Machine {
     pub flops: f64,
     /// f64 lanes per SIMD operation at that rate (4 with AVX2, 2 with SSE2).
     pub lanes: f64,
-    /// Square roots or divisions per second, independent.
+    /// Square roots or divisions per second, independent, in the same instruction set.
     pub divsqrt: f64,
+    /// [`Machine::flops`] in AVX-512's eight lanes, where the CPU has AVX-512F (else 0): what
+    /// eight-lane code could reach; the pair passes run four lanes (an eight-lane 3D force
+    /// loop measured no faster on 2026-12-24: issue 13's note).
+    pub flops_avx512: f64,
 }
 
 /// The first CPU's caches from Linux sysfs, index by index: (level, type as sysfs names it,
@@ -103,58 +107,228 @@ fn triad(total_bytes: usize) -> f64 {
     24.0 * n as f64 / median(times)
 }
 
-/// Flops/s of 16 independent `x = x·a + b` chains per thread (2 flops each), compiled like the
-/// pair passes (baseline and AVX2).
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn flop_rate() -> f64 {
-    const ITERS: usize = 20_000_000;
-    let threads = rayon::current_num_threads();
-    let t0 = Instant::now();
-    let s: f64 = (0..threads)
-        .into_par_iter()
-        .map(|t| {
-            let mut x = [0.0f64; 16];
-            for (k, v) in x.iter_mut().enumerate() {
-                *v = (t * 16 + k) as f64 * 1e-3;
-            }
-            let (a, b) = (black_box(0.999_999), black_box(1e-7));
-            for _ in 0..ITERS {
-                for v in x.iter_mut() {
-                    *v = *v * a + b;
-                }
-            }
-            x.iter().sum::<f64>()
-        })
-        .sum();
-    black_box(s);
-    (threads * ITERS * 16 * 2) as f64 / t0.elapsed().as_secs_f64()
+/// Independent chains per thread in [`flop_rate`] and [`divsqrt_rate`]: fourteen registers
+/// in flight, all but two of the sixteen that AVX2 and SSE2 have (the other two hold the
+/// constants). Fewer leave the pipes idle waiting on each chain's latency: the sixteen f64
+/// chains (four AVX2 registers) that this measured until 2026-12-24 ran at 15 Gflop/s a thread
+/// on that day's host, fourteen registers at about 50.
+const CHAINS: usize = 14;
+
+/// A packed f64 register and the operations the rates time.
+trait Packed: Copy {
+    fn splat(x: f64) -> Self;
+    fn add(self, b: Self) -> Self;
+    fn mul(self, b: Self) -> Self;
+    fn div(self, b: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn sum(self) -> f64;
 }
 
-/// Square roots and divisions per second, 8 independent chains per thread.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn divsqrt_rate() -> f64 {
-    const ITERS: usize = 5_000_000;
+/// The x86_64 registers, each operation one instruction. Only called from functions with the
+/// register's target feature enabled ([`avx`], [`avx512`]; SSE2 is x86_64's baseline), into
+/// which they inline.
+#[cfg(target_arch = "x86_64")]
+mod regs {
+    use super::Packed;
+    use core::arch::x86_64::*;
+
+    macro_rules! packed {
+        ($t:ty, $l:expr, $set:ident, $add:ident, $mul:ident, $div:ident, $sqrt:ident, $st:ident) => {
+            // Safety: the callers run only where the instruction set was detected.
+            impl Packed for $t {
+                #[inline(always)]
+                fn splat(x: f64) -> Self {
+                    unsafe { $set(x) }
+                }
+                #[inline(always)]
+                fn add(self, b: Self) -> Self {
+                    unsafe { $add(self, b) }
+                }
+                #[inline(always)]
+                fn mul(self, b: Self) -> Self {
+                    unsafe { $mul(self, b) }
+                }
+                #[inline(always)]
+                fn div(self, b: Self) -> Self {
+                    unsafe { $div(self, b) }
+                }
+                #[inline(always)]
+                fn sqrt(self) -> Self {
+                    unsafe { $sqrt(self) }
+                }
+                #[inline(always)]
+                fn sum(self) -> f64 {
+                    let mut o = [0.0; $l];
+                    unsafe { $st(o.as_mut_ptr(), self) };
+                    o.iter().sum()
+                }
+            }
+        };
+    }
+    packed!(
+        __m128d,
+        2,
+        _mm_set1_pd,
+        _mm_add_pd,
+        _mm_mul_pd,
+        _mm_div_pd,
+        _mm_sqrt_pd,
+        _mm_storeu_pd
+    );
+    packed!(
+        __m256d,
+        4,
+        _mm256_set1_pd,
+        _mm256_add_pd,
+        _mm256_mul_pd,
+        _mm256_div_pd,
+        _mm256_sqrt_pd,
+        _mm256_storeu_pd
+    );
+    packed!(
+        __m512d,
+        8,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_mul_pd,
+        _mm512_div_pd,
+        _mm512_sqrt_pd,
+        _mm512_storeu_pd
+    );
+}
+
+impl Packed for f64 {
+    fn splat(x: f64) -> Self {
+        x
+    }
+    fn add(self, b: Self) -> Self {
+        self + b
+    }
+    fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    fn div(self, b: Self) -> Self {
+        self / b
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn sum(self) -> f64 {
+        self
+    }
+}
+
+/// `iters` turns of `x = x·a + b` on [`CHAINS`] registers (`DIV`: `x = √(x + b)` in the even
+/// chains, `x = b/x` in the odd ones); returns their sum.
+#[inline(always)]
+fn chains<V: Packed, const DIV: bool>(iters: usize, seed: f64) -> f64 {
+    let mut x = [V::splat(seed); CHAINS];
+    for (k, v) in x.iter_mut().enumerate() {
+        *v = V::splat(seed + k as f64 * 1e-3);
+    }
+    let a = V::splat(black_box(0.999_999));
+    let b = V::splat(black_box(if DIV { 2.0 } else { 1e-7 }));
+    for _ in 0..iters {
+        for (k, v) in x.iter_mut().enumerate() {
+            *v = match (DIV, k % 2) {
+                (false, _) => v.mul(a).add(b),
+                (true, 0) => v.add(b).sqrt(),
+                (true, _) => b.div(*v),
+            };
+        }
+    }
+    x.iter().map(|v| v.sum()).sum()
+}
+
+/// [`chains`] in AVX's four lanes.
+///
+/// # Safety
+/// AVX must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn avx<const DIV: bool>(iters: usize, seed: f64) -> f64 {
+    chains::<core::arch::x86_64::__m256d, DIV>(iters, seed)
+}
+
+/// [`chains`] in AVX-512's eight lanes.
+///
+/// # Safety
+/// AVX-512F must be present.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn avx512<const DIV: bool>(iters: usize, seed: f64) -> f64 {
+    chains::<core::arch::x86_64::__m512d, DIV>(iters, seed)
+}
+
+/// The lanes of the packed instruction set the pair passes run with (AVX2's four, SSE2's two,
+/// elsewhere one).
+fn pass_lanes() -> usize {
+    if cfg!(target_arch = "x86_64") {
+        if crate::simd() == "baseline" {
+            2
+        } else {
+            4
+        }
+    } else {
+        1
+    }
+}
+
+/// [`chains`] in the pair passes' packed instruction set ([`pass_lanes`]), or (`AVX512`) in
+/// AVX-512's eight lanes, which the passes do not use (0 where the CPU lacks AVX-512F).
+fn packed<const DIV: bool, const AVX512: bool>(iters: usize, seed: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    // Safety: each runs only where its instruction set was detected (`pass_lanes` 4: AVX2).
+    unsafe {
+        if AVX512 {
+            return match std::arch::is_x86_feature_detected!("avx512f") {
+                true => avx512::<DIV>(iters, seed),
+                false => 0.0,
+            };
+        }
+        match pass_lanes() {
+            4 => avx::<DIV>(iters, seed),
+            _ => chains::<core::arch::x86_64::__m128d, DIV>(iters, seed),
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    match AVX512 {
+        true => 0.0,
+        false => chains::<f64, DIV>(iters, seed),
+    }
+}
+
+/// `f(iters, seed)` on each of the pool's threads: operations per second, `per` for each
+/// chain, lane and turn.
+fn rate(iters: usize, lanes: usize, per: f64, f: impl Fn(usize, f64) -> f64 + Sync) -> f64 {
     let threads = rayon::current_num_threads();
     let t0 = Instant::now();
     let s: f64 = (0..threads)
         .into_par_iter()
-        .map(|t| {
-            let mut x = [0.0f64; 8];
-            for (k, v) in x.iter_mut().enumerate() {
-                *v = 1.0 + (t * 8 + k) as f64;
-            }
-            let c = black_box(2.0);
-            for _ in 0..ITERS {
-                for v in x.iter_mut() {
-                    // One square root and one division per element and iteration.
-                    *v = (*v + c).sqrt() + c / *v;
-                }
-            }
-            x.iter().sum::<f64>()
-        })
+        .map(|t| f(iters, 1.0 + t as f64))
         .sum();
     black_box(s);
-    (threads * ITERS * 8 * 2) as f64 / t0.elapsed().as_secs_f64()
+    (threads * iters * CHAINS * lanes) as f64 * per / t0.elapsed().as_secs_f64()
+}
+
+/// Flops/s of independent multiply–add chains (2 flops a turn), all threads, in the pair
+/// passes' packed instruction set.
+fn flop_rate() -> f64 {
+    rate(20_000_000, pass_lanes(), 2.0, packed::<false, false>)
+}
+
+/// Square roots or divisions per second (independent, half of each), all threads, in the
+/// pair passes' packed instruction set.
+fn divsqrt_rate() -> f64 {
+    rate(2_000_000, pass_lanes(), 1.0, packed::<true, false>)
+}
+
+/// [`flop_rate`] in AVX-512's eight lanes where the CPU has AVX-512F, else 0.
+fn flop_rate_avx512() -> f64 {
+    match packed::<false, true>(0, 1.0) == 0.0 {
+        true => 0.0,
+        false => rate(20_000_000, 8, 2.0, packed::<false, true>),
+    }
 }
 
 /// Measures the machine on the current rayon pool's threads (a few seconds).
@@ -165,12 +339,9 @@ pub fn machine() -> Machine {
         bandwidth_large: triad(1536 << 20),
         llc_bytes: llc_bytes(),
         flops: flop_rate(),
-        lanes: if crate::simd().starts_with("avx2") {
-            4.0
-        } else {
-            2.0
-        },
+        lanes: pass_lanes() as f64,
         divsqrt: divsqrt_rate(),
+        flops_avx512: flop_rate_avx512(),
     }
 }
 
