@@ -607,21 +607,25 @@ def roofline():
                          f'{q["memory_ns"]:.2f}', f'{q["compute_ns"]:.2f}', q["bound"],
                          f'{q["measured_ns"]:.2f}', f'{q["ratio"]:.1f}×', f'{q["scalar_limit_ns"]:.2f}',
                          f'{q["scalar_ratio"]:.2f}×'])
-    far = max((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["scalar_ratio"])
-    far_case = next(c["case"] for c in rl["cases"] if far in c["passes"])
-    near = min((q for c in rl["cases"] for q in c["passes"]), key=lambda q: q["scalar_ratio"])
-    near_case = next(c["case"] for c in rl["cases"] if near in c["passes"])
+    passes = [(c["case"], q) for c in rl["cases"] for q in c["passes"]]
+    far_case, far = max(passes, key=lambda cq: cq[1]["ratio"])
+    near_case, near = min(passes, key=lambda cq: cq[1]["ratio"])
+    lanes = m.get("lanes", 2)
+    # Files before 2026-12-24's roofline fix timed four AVX2 registers, latency-bound.
+    wide = m.get("flops_avx512", 0)
+    avx512 = (f"; in AVX-512's eight lanes, which the passes do not use, {wide / 1e9:.1f} Gflop/s" if wide else "")
+    chains = "fourteen registers per thread" if "flops_avx512" in m else "sixteen f64 chains per thread"
     return ("Roofline (`bench/bench.json`, `roofline`; measured by `tsph bench` on 2 threads: triad "
             f"{m['bandwidth_small'] / 1e9:.0f} / {m['bandwidth_medium'] / 1e9:.0f} / "
-            f"{m['bandwidth_large'] / 1e9:.0f} GB/s with 1 MiB / 64 MiB / 1.5 GiB of arrays, "
-            f"{m['flops'] / 1e9:.1f} Gflop/s of independent multiply–adds, {m['divsqrt'] / 1e9:.2f}·10⁹ "
-            "square roots or divisions/s; per listed pair, the operations counted in `host/src/roofline.rs`; "
-            "memory at the bandwidth matching the pass's working set; the geometry pass without the amortised "
-            f"list build; the flop rate is that of {m.get('lanes', 2):.0f}-lane packed code, the instruction set "
-            f"the pair passes ran with ({'AVX2' if m.get('lanes', 2) == 4 else 'SSE2'}, picked at run time), while "
-            "the pair loops are mostly scalar, so the scalar limit takes the flops at 1/lanes of that rate). Against "
-            f"the scalar limit, furthest: {far['pass']} on {far_case}, {far['scalar_ratio']:.2f}×; closest: "
-            f"{near['pass']} on {near_case}, {near['scalar_ratio']:.2f}×.\n\n" + table(
+            f"{m['bandwidth_large'] / 1e9:.0f} GB/s with 1 MiB / 64 MiB / 1.5 GiB of arrays; "
+            f"{m['flops'] / 1e9:.1f} Gflop/s of independent multiply–adds ({chains}) in {lanes:.0f}-lane "
+            f"packed code, the instruction set the pair passes ran with ({'AVX2' if lanes == 4 else 'SSE2'}, "
+            f"picked at run time){avx512}; {m['divsqrt'] / 1e9:.2f}·10⁹ square roots or divisions/s in the same; "
+            "per listed pair, the operations counted in `host/src/roofline.rs`; memory at the bandwidth matching "
+            "the pass's working set; the geometry pass without the amortised list build; the scalar limit takes "
+            "the flops at 1/lanes of the packed rate). Against the packed limit, furthest: "
+            f"{far['pass']} on {far_case}, {far['ratio']:.1f}×; closest: {near['pass']} on {near_case}, "
+            f"{near['ratio']:.1f}×.\n\n" + table(
                 ["case", "pass", "B/pair", "flop/pair", "√ or ÷/pair", "memory limit ns", "compute limit ns",
                  "bound", "measured ns", "measured ÷ limit", "scalar limit ns", "measured ÷ scalar limit"], body))
 
