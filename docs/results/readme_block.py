@@ -581,7 +581,7 @@ def bench():
                      sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}', geometry]
                     + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
     return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']} --scale {b['scale']:g}`, median of "
-            f"{b['repeat']} timings; {host(m)}, {m['logical_cpus']} logical CPUs, tsph "
+            f"{b['repeat']} timings{rounds(b)}; {host(m)}, {m['logical_cpus']} logical CPUs, tsph "
             f"{m['git_commit']}; \"plain\": WCSPH with one pair pass per step, \"default case\": the shipped "
             "cases' δ-SPH + shifting, two passes; ns per listed pair and step, wall time of all threads; "
             "B/particle: what the state's arrays hold, `Sim::array_bytes`):\n\n" + table(
@@ -711,13 +711,20 @@ def ab_summary(rows):
             f"({hi / lo:.2f}×).")
 
 
+def rounds(b):
+    """How a bench file's repeats ran: in rounds over all its configurations (since
+    2026-12-24), or each configuration's back to back (older files)."""
+    return (", in rounds that time each configuration once" if b.get("rounds")
+            else ", each configuration's timings back to back")
+
+
 def scaling():
     p = os.path.join(HERE, "bench/scaling.json")
     if not os.path.exists(p):
         return ""
     b = json.load(open(p))
     text = ("Cost per particle-step against N (`bench/scaling.json`: `tsph bench --scaling --repeat "
-            f"{b['repeat']}`, plain WCSPH, 2 threads):\n\n" + scaling_rows(b))
+            f"{b['repeat']}`, plain WCSPH, 2 threads, median of {b['repeat']}{rounds(b)}):\n\n" + scaling_rows(b))
     q = os.path.join(HERE, "bench/scaling-delta_les.json")
     closure = ""
     if os.path.exists(q):
@@ -725,7 +732,8 @@ def scaling():
         host = "" if c["machine"] == b["machine"] else \
             f", on {c['machine']['cpu']} with tsph {c['machine']['git_commit']}, not the run of the other bench files"
         closure = ("\n\nThe same with a closure (`bench/scaling-delta_les.json`: `tsph bench --scaling "
-                 f"--repeat {c['repeat']} --closure {c['closure']}`, plain WCSPH + δ-LES-SPH, 2 threads"
+                 f"--repeat {c['repeat']} --closure {c['closure']}`, plain WCSPH + δ-LES-SPH, 2 threads, "
+                 f"median of {c['repeat']}{rounds(c)}"
                  f"{host}):\n\n" + scaling_rows(c))
     big = [r for r in b["rows"] if r["case"].startswith("tgv3d") and r["particles"] >= 10**6]
     p3 = os.path.join(HERE, "bench/bench.json")

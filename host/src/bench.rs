@@ -229,7 +229,8 @@ fn cache_kib() -> String {
 }
 
 /// Runs the benchmark set; `scale` multiplies the step counts, and each configuration is timed
-/// `repeat` times and reported by its median (one timing on a shared machine is noise).
+/// `repeat` times, in rounds that time each once, and reported by its median (one timing on a
+/// shared machine is noise).
 ///
 /// With `scaling`, the set is plain WCSPH at about 10⁴, 10⁵ and 10⁶ particles in 2D and 3D on
 /// two threads instead (at least 12 timed steps each, so that list rebuilds are in the
@@ -263,24 +264,33 @@ pub fn run(
     } else {
         (standard, &[1, 2])
     };
-    let mut rows = Vec::new();
-    for &(label, dim, res, steps, default_scheme) in cfgs {
-        let steps = ((steps as f64 * scale).round() as u64).max(1);
-        let text = case_text(dim, res, name, default_scheme);
-        for &threads in thread_counts {
-            let mut runs = Vec::new();
-            for _ in 0..repeat.max(1) {
-                runs.push(if dim == 2 {
-                    measure::<D2>(label, &text, steps, threads, plugin)?
-                } else {
-                    measure::<D3>(label, &text, steps, threads, plugin)?
-                });
-            }
-            runs.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
-            let r = runs.swap_remove(runs.len() / 2);
-            report(&r);
-            rows.push(r);
+    let jobs: Vec<_> = cfgs
+        .iter()
+        .flat_map(|&c| thread_counts.iter().map(move |&t| (c, t)))
+        .collect();
+    // In rounds, each timing every configuration once: a slow spell of a shared host then
+    // falls on all of them alike, not on one configuration's repeats (whose figure the
+    // scaling rows compare with the others').
+    let mut runs: Vec<Vec<BenchRow>> = jobs.iter().map(|_| Vec::new()).collect();
+    for _ in 0..repeat.max(1) {
+        for (&((label, dim, res, steps, default_scheme), threads), out) in
+            jobs.iter().zip(&mut runs)
+        {
+            let steps = ((steps as f64 * scale).round() as u64).max(1);
+            let text = case_text(dim, res, name, default_scheme);
+            out.push(if dim == 2 {
+                measure::<D2>(label, &text, steps, threads, plugin)?
+            } else {
+                measure::<D3>(label, &text, steps, threads, plugin)?
+            });
         }
+    }
+    let mut rows = Vec::new();
+    for mut r in runs {
+        r.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+        let median = r.swap_remove(r.len() / 2);
+        report(&median);
+        rows.push(median);
     }
     Ok(rows)
 }

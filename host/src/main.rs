@@ -387,7 +387,7 @@ fn cmd_bench(
     scaling: bool,
 ) -> ExitCode {
     let machine = tsph::bench::machine();
-    println!("machine: {machine}; median of {repeat} timings each");
+    println!("machine: {machine}; median of {repeat} timings each, in rounds");
     let plugin = match &closure {
         Some(name) => {
             let search = SearchPath::new(None, &plugin_dirs);
@@ -458,7 +458,7 @@ fn cmd_bench(
                 }
             };
             if let Some(path) = json {
-                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "closure": closure, "scaling": scaling, "rows": rows, "roofline": roofline});
+                let v = serde_json::json!({"machine": machine, "scale": scale, "repeat": repeat, "rounds": true, "closure": closure, "scaling": scaling, "rows": rows, "roofline": roofline});
                 let text = serde_json::to_string_pretty(&v).unwrap_or_default();
                 if let Err(e) = tsph::io::write_atomic(&path, text.as_bytes()) {
                     return fail(&e, 1);
