@@ -110,8 +110,9 @@ fn triad(total_bytes: usize) -> f64 {
 /// Independent chains per thread in [`flop_rate`] and [`divsqrt_rate`]: fourteen registers
 /// in flight, all but two of the sixteen that AVX2 and SSE2 have (the other two hold the
 /// constants). Fewer leave the pipes idle waiting on each chain's latency: the sixteen f64
-/// chains (four AVX2 registers) that this measured until 2026-12-24 ran at 15 Gflop/s a thread
-/// on that day's host, fourteen registers at about 50.
+/// chains (four AVX2 registers) that this measured until 2026-12-24 gave 32.4 Gflop/s on two
+/// threads (`docs/results/bench/bench.json` as committed in b082217), fourteen registers 105.4
+/// on the same host (as committed in 3e3ccd8).
 const CHAINS: usize = 14;
 
 /// A packed f64 register and the operations the rates time.
@@ -274,6 +275,14 @@ fn pass_lanes() -> usize {
     }
 }
 
+/// Whether the CPU has AVX-512F.
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// [`chains`] in the pair passes' packed instruction set ([`pass_lanes`]), or (`AVX512`) in
 /// AVX-512's eight lanes, which the passes do not use (0 where the CPU lacks AVX-512F).
 fn packed<const DIV: bool, const AVX512: bool>(iters: usize, seed: f64) -> f64 {
@@ -281,9 +290,10 @@ fn packed<const DIV: bool, const AVX512: bool>(iters: usize, seed: f64) -> f64 {
     // Safety: each runs only where its instruction set was detected (`pass_lanes` 4: AVX2).
     unsafe {
         if AVX512 {
-            return match std::arch::is_x86_feature_detected!("avx512f") {
-                true => avx512::<DIV>(iters, seed),
-                false => 0.0,
+            return if has_avx512() {
+                avx512::<DIV>(iters, seed)
+            } else {
+                0.0
             };
         }
         match pass_lanes() {
@@ -325,9 +335,10 @@ fn divsqrt_rate() -> f64 {
 
 /// [`flop_rate`] in AVX-512's eight lanes where the CPU has AVX-512F, else 0.
 fn flop_rate_avx512() -> f64 {
-    match packed::<false, true>(0, 1.0) == 0.0 {
-        true => 0.0,
-        false => rate(20_000_000, 8, 2.0, packed::<false, true>),
+    if has_avx512() {
+        rate(20_000_000, 8, 2.0, packed::<false, true>)
+    } else {
+        0.0
     }
 }
 
