@@ -227,7 +227,7 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
     );
 }
 
-/// `sph.pair_geometry = "stored"`, `"indexed"` and `"computed"` are the same arithmetic in another order of
+/// `sph.pair_geometry = "stored"`, `"indexed"`, `"indices"` and `"computed"` are the same arithmetic in another order of
 /// memory traffic: the energy tables must agree byte for byte in 2D and 3D, with the default
 /// scheme's δ-SPH, shifting and derived-field pass all reading the geometry. Catches: a pass
 /// reading a stale or mirrored geometry, or a computed path that rounds differently (r² from
@@ -237,13 +237,14 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     // auto: stored at these sizes in 2D, ∇ρ in its own pass; indexed in 3D where the lanes run
     // (else stored), ∇ρ fused; fused: ∇ρ inside the geometry pass; computed: each pass
     // evaluates the kernel over the whole Verlet list; stored and indexed: as named (indexed:
-    // x_ij and r recomputed by each pass from the positions, W and F stored).
+    // x_ij and r recomputed by each pass from the positions, W and F stored; indices: W and F
+    // recomputed too, in 3D by the force lanes' AVX2 quintic; auto in 3D is indices).
     for (case, sets) in [
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
         ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
     ] {
         let mut tables = Vec::new();
-        for mode in ["auto", "fused", "computed", "stored", "indexed"] {
+        for mode in ["auto", "fused", "computed", "stored", "indexed", "indices"] {
             let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
             let geometry = match mode {
                 "fused" => "sph.fuse_derived=\"on\"".to_string(),
@@ -272,6 +273,7 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
         );
         assert_eq!(tables[2], tables[3], "{case}: computed and stored differ");
         assert_eq!(tables[3], tables[4], "{case}: stored and indexed differ");
+        assert_eq!(tables[4], tables[5], "{case}: indexed and indices differ");
     }
 }
 

@@ -701,6 +701,7 @@ def ab_summary(rows):
               ("the 3D rows", [r for r in rows if r["dimension"] == 3]),
               ("the rows with stored geometry", [r for r in rows if layout(r) == "stored"]),
               ("the rows with indexed geometry", [r for r in rows if layout(r) == "indexed"]),
+              ("the rows with indices-only geometry", [r for r in rows if layout(r) == "indices"]),
               ("the rows with computed geometry", [r for r in rows if layout(r) == "computed"])]
     parts = [f"{name} {span(rs, 'ratio')} by the medians and {span(rs, 'best_ratio')} by the best rounds"
              for name, rs in groups if rs]
@@ -739,19 +740,22 @@ def scaling():
     p3 = os.path.join(HERE, "bench/bench.json")
     d3 = [r for r in json.load(open(p3))["rows"] if r["case"] == "tgv3d 32^3 default case"] \
         if os.path.exists(p3) else []
-    if big and d3 and layout(big[-1]) == "indexed":
-        # Sim::array_bytes counts the active list's arrays by length: an indexed list holds
-        # 21 B per listed pair (F, W, j, image code) and 8 B of row bounds per particle, a
-        # stored one 52 B per listed pair (x_ij, r, W, F, j) and the same bounds, a computed
-        # run neither.
+    # Sim::array_bytes counts the active list's arrays by length: an indexed list holds 21 B
+    # per listed pair (F, W, j, image code) and 8 B of row bounds per particle, an indices-only
+    # one 5 B (j, image code) and the bounds, a stored one 52 B per listed pair (x_ij, r, W, F,
+    # j) and the same bounds, a computed run neither.
+    per_pair = {"indexed": 21, "indices": 5}
+    if big and d3 and layout(big[-1]) in per_pair:
         r = big[-1]
-        nb = r["neighbours_per_particle"]
-        computed = r["bytes_per_particle"] - 21 * nb - 8
+        nb, kind = r["neighbours_per_particle"], layout(big[-1])
+        pp = per_pair[kind]
+        computed = r["bytes_per_particle"] - pp * nb - 8
+        name = "indexed" if kind == "indexed" else "indices-only"
         text += (f"\n\nA 10⁷-particle 3D case: under `auto` the geometry is computed there (an "
-                 f"indexed list would pass 4 GiB). The 10⁶ plain row's {r['bytes_per_particle']:.0f} "
-                 f"B/particle less its indexed list ({nb:.1f} listed pairs × 21 B + 8 B of row bounds) "
+                 f"{name} list would pass 4 GiB). The 10⁶ plain row's {r['bytes_per_particle']:.0f} "
+                 f"B/particle less its {name} list ({nb:.1f} listed pairs × {pp} B + 8 B of row bounds) "
                  f"leave {computed:.0f} B/particle: {1e7 * computed / 1e9:.0f} GB at 10⁷ computed, "
-                 f"{1e7 * r['bytes_per_particle'] / 1e9:.0f} GB indexed and "
+                 f"{1e7 * r['bytes_per_particle'] / 1e9:.0f} GB {name} and "
                  f"{1e7 * (computed + 52 * nb + 8) / 1e9:.0f} GB stored (the 32³ default case, "
                  f"{layout(d3[0])}: {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     elif big and d3:
@@ -835,9 +839,9 @@ def geometry_2d_lanes():
 
 def layouts():
     """The pair-geometry layouts timed in turns on one binary (benchmarks/modes.py): what sets
-    `auto` to indexed in 3D."""
+    `auto` to indexed in 3D, and to indices with the quintic."""
     body, runs = [], []
-    for d in ("indexed", "indexed-32", "indexed-48", "indexed-64"):
+    for d in ("indexed", "indexed-32", "indexed-48", "indexed-64", "indices"):
         p = os.path.join(HERE, "bench", d, "modes.json")
         if not os.path.exists(p):
             continue

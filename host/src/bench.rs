@@ -44,7 +44,8 @@ pub struct BenchRow {
     /// Whether the active list was built (its geometry stored or indexed: `sph.pair_geometry`).
     pub stored_geometry: bool,
     /// `stored` (x_ij, r, W, F per active pair), `indexed` (j, image code, W, F; x_ij and r
-    /// recomputed) or `computed` (no per-pair array). Older files lack it (stored or computed
+    /// recomputed), `indices` (j and image code; x_ij, r, W and F recomputed) or `computed`
+    /// (no per-pair array). Older files lack it (stored or computed
     /// as `stored_geometry` says).
     pub geometry: String,
     /// Whether the derived fields were computed inside the geometry pass (`ns_per_pair`'s
@@ -159,6 +160,7 @@ fn measure<D: Dim>(
             bytes_per_particle: sim.array_bytes() as f64 / n as f64,
             stored_geometry: sim.stores_geometry(),
             geometry: match (sim.indexes_geometry(), sim.stores_geometry()) {
+                (true, _) if sim.recomputes_kernel() => "indices",
                 (true, _) => "indexed",
                 (false, true) => "stored",
                 (false, false) => "computed",
@@ -312,7 +314,7 @@ pub fn roofline(rows: &[BenchRow]) -> Result<serde_json::Value, String> {
             let active = r.active_pairs_per_particle / r.neighbours_per_particle;
             let pairs = r.neighbours_per_particle * r.particles as f64;
             let measured = [c.neighbours - c.rebuild, c.derived, c.forces];
-            let layout = (r.fused_derived, r.geometry == "indexed");
+            let layout = (r.fused_derived, r.geometry.as_str());
             let passes = crate::roofline::limits(&m, r.dimension, active, pairs, measured, layout);
             serde_json::json!({"case": r.case, "active_fraction": active, "passes": passes})
         })

@@ -70,6 +70,12 @@ impl Kernel {
         }
     }
 
+    /// `[1/h, W's factor, F's factor]` of the quintic spline (`None` for another family): what
+    /// a pass needs to evaluate [`Kernel::eval`]'s quintic operations in its own SIMD code.
+    pub fn quintic_consts(&self) -> Option<[f64; 3]> {
+        (self.kind == KernelKind::Quintic).then_some([self.inv_h, self.w_fac, self.f_fac])
+    }
+
     /// `(W, F)` at distance `r` (`F = (1/r) dW/dr`; defined for r > 0).
     #[inline(always)]
     pub fn eval(&self, r: f64) -> (f64, f64) {

@@ -439,6 +439,8 @@ fn cmd_bench(
                 ("computed", _) => " (geometry computed)",
                 ("indexed", true) => " (geometry indexed, derived fused into it)",
                 ("indexed", false) => " (geometry indexed)",
+                ("indices", true) => " (geometry indices only, derived fused into it)",
+                ("indices", false) => " (geometry indices only)",
                 (_, true) => " (derived fused into geometry)",
                 _ => "",
             }

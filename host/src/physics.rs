@@ -913,7 +913,12 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 pos: bytemuck::cast_slice(x.pos),
                 table: crate::neighbours::padded_table::<D>(&x.table),
                 wf: &x.nb.geom,
+                kq: x.kernel.and_then(|k| k.quintic_consts()),
             });
+            // A bare list of another kernel than the quintic: the scalar loop (the lanes
+            // evaluate the quintic only).
+            let ix =
+                ix.filter(|i| i.kq.is_some() || geo.indexed().is_some_and(|x| x.kernel.is_none()));
             let listed = st.is_some() || ix.is_some();
             let d2 = lanes_2d::<D>() && st.is_some();
             ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {

@@ -382,21 +382,23 @@ pub struct PassModel {
 
 /// The default scheme's passes in dimension `d` per listed pair, `active` the fraction of
 /// listed pairs within the support (the rest, the Verlet skin, only the geometry pass visits).
-/// With `indexed` (`sph.pair_geometry = "indexed"`) the active list holds j, the image code, W
-/// and F, and the force loop recomputes x_ij and r (the positions it reads, 8d B per
-/// particle, stay in cache and are not counted).
-pub fn pass_model(d: usize, active: f64, indexed: bool) -> [(&'static str, PassModel); 3] {
+/// `geometry` is `bench::Row::geometry`: `indexed` (`sph.pair_geometry = "indexed"`), the
+/// active list holds j, the image code, W and F, and the force loop recomputes x_ij and r (the
+/// positions it reads, 8d B per particle, stay in cache and are not counted); `indices`, j and
+/// the image code only, the force loop recomputing W and F too; else stored.
+pub fn pass_model(d: usize, active: f64, geometry: &str) -> [(&'static str, PassModel); 3] {
     let d = d as f64;
-    let stored = if indexed {
-        crate::neighbours::INDEXED_PAIR_BYTES as f64
-    } else {
-        (d + 3.0) * 8.0 + 4.0 // x_ij, r, W, F and the index j of an active pair
+    let stored = match geometry {
+        "indexed" => crate::neighbours::INDEXED_PAIR_BYTES as f64,
+        "indices" => crate::neighbours::BARE_PAIR_BYTES as f64,
+        _ => (d + 3.0) * 8.0 + 4.0, // x_ij, r, W, F and the index j of an active pair
     };
-    // The force loop's x_ij, r² and √ when indexed.
-    let (re_flops, re_sqrt) = if indexed {
-        (4.0 * d - 1.0, 1.0)
-    } else {
-        (0.0, 0.0)
+    // The force loop's x_ij, r² and √ when indexed; with the kernel's 29 flops and one
+    // division (as the geometry pass's) when only the indices are kept.
+    let (re_flops, re_sqrt) = match geometry {
+        "indexed" => (4.0 * d - 1.0, 1.0),
+        "indices" => (4.0 * d - 1.0 + 29.0, 2.0),
+        _ => (0.0, 0.0),
     };
     [
         (
@@ -467,22 +469,22 @@ pub struct PassLimit {
 /// per listed pair (`geometry`, `derived`, `forces`), the active fraction and the listed
 /// pairs' count (for the working set). With `fused` the derived fields were computed in the
 /// geometry pass: one row for both, with the geometry's bytes (the derived part reads the
-/// rows from cache) and both passes' operations. `indexed`: see [`pass_model`].
+/// rows from cache) and both passes' operations. `geometry`: see [`pass_model`].
 pub fn limits(
     m: &Machine,
     d: usize,
     active: f64,
     pairs: f64,
     measured: [f64; 3],
-    (fused, indexed): (bool, bool),
+    (fused, geometry): (bool, &str),
 ) -> Vec<PassLimit> {
-    let per = if indexed {
-        crate::neighbours::INDEXED_PAIR_BYTES as f64 + 5.0
-    } else {
-        (d as f64 + 3.0) * 8.0 + 9.0
+    let per = match geometry {
+        "indexed" => crate::neighbours::INDEXED_PAIR_BYTES as f64 + 5.0,
+        "indices" => crate::neighbours::BARE_PAIR_BYTES as f64 + 5.0,
+        _ => (d as f64 + 3.0) * 8.0 + 9.0,
     };
     let bw = m.bandwidth_for(pairs * per);
-    let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active, indexed)
+    let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active, geometry)
         .iter()
         .zip(measured)
         .map(|(&(name, model), ns)| (name, model, ns))

@@ -104,8 +104,10 @@ pub struct Sim<D: Dim> {
     /// `sph.pair_geometry = "auto"`: store it while the array is below
     /// [`neighbours::STORE_LIMIT_BYTES`].
     auto_geometry: bool,
-    /// `sph.pair_geometry = "indexed"` (see [`Sim::indexes_geometry`]).
+    /// `sph.pair_geometry = "indexed"` or `"indices"` (see [`Sim::indexes_geometry`]).
     index_geometry: bool,
+    /// `sph.pair_geometry = "indices"` (see [`Sim::recomputes_kernel`]).
+    indices_geometry: bool,
     /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
     fuse: crate::case::FuseDerived,
     /// Positions at the last list build (Verlet reference).
@@ -368,7 +370,8 @@ impl<D: Dim> Sim<D> {
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
-            index_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Indexed,
+            index_geometry: case.sph.pair_geometry.is_indexed(),
+            indices_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Indices,
             fuse: case.sph.fuse_derived,
             pos_ref: Vec::new(),
             skin,
@@ -632,6 +635,7 @@ impl<D: Dim> Sim<D> {
             self.times.list_build += t1.elapsed().as_secs_f64();
         }
         self.nb.index_only = self.indexes_geometry();
+        self.nb.recompute_kernel = self.recomputes_kernel();
         if fuse {
             physics::derived_fused::<D>(
                 &self.pr,
@@ -743,6 +747,25 @@ impl<D: Dim> Sim<D> {
                 && (!one_pass || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
     }
 
+    /// Bytes per listed pair of the indexed active list (with or without W and F).
+    fn indexed_pair_bytes(&self) -> usize {
+        if self.recomputes_kernel() {
+            neighbours::BARE_PAIR_BYTES
+        } else {
+            neighbours::INDEXED_PAIR_BYTES
+        }
+    }
+
+    /// Whether an indexed active list ([`Sim::indexes_geometry`]) keeps no W and F either,
+    /// each pass recomputing them from r: under `sph.pair_geometry = "indices"`, and under
+    /// `auto` with the quintic spline, whose W and F the 3D force lanes evaluate in AVX2: the
+    /// geometry pass no longer streams W and F to memory, the force loop recomputes them; as
+    /// fast within this host's scatter at 0.55× the peak memory (16 B less per listed pair:
+    /// docs/results/bench/indices/modes.md).
+    pub fn recomputes_kernel(&self) -> bool {
+        self.indices_geometry || (self.auto_geometry && self.kernel.quintic_consts().is_some())
+    }
+
     /// Whether the active list keeps the pairs' indices and kernel values only and each pass
     /// recomputes `x_ij` and `r` ([`neighbours::Indexed`]): under `sph.pair_geometry =
     /// "indexed"`, and under `auto` in 3D with the AVX2 lanes up to
@@ -756,7 +779,7 @@ impl<D: Dim> Sim<D> {
         let auto = self.auto_geometry
             && D::D == 3
             && physics::simd_lanes()
-            && self.nb.pairs() * neighbours::INDEXED_PAIR_BYTES <= neighbours::STORE_MAX_BYTES;
+            && self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
         (self.index_geometry || auto) && !self.store_geometry
     }
 

@@ -342,8 +342,8 @@ pub enum SummationMass {
 pub enum PairGeometry {
     /// `stored` unless plain WCSPH's one pass reads it and it exceeds
     /// `neighbours::STORE_LIMIT_BYTES` (not in 2D with the AVX2 lanes), or it exceeds
-    /// `neighbours::STORE_MAX_BYTES`; `indexed` in 3D with the lanes; stored whenever a
-    /// closure or the walls read it.
+    /// `neighbours::STORE_MAX_BYTES`; in 3D with the lanes `indices` with the quintic spline,
+    /// else `indexed`; stored whenever a closure or the walls read it.
     Auto,
     /// Computed once per step for the pairs within the support and stored (`dim + 3` f64 and
     /// an index per listed pair).
@@ -354,6 +354,16 @@ pub enum PairGeometry {
     /// pair), each pass recomputing their geometry: the stored list's pairs at a tenth of its
     /// memory traffic. Stored instead where a closure or the walls read the geometry.
     Indexed,
+    /// As `indexed`, without W and F either (an index and a shift code per pair): each pass
+    /// recomputes the kernel too (the 3D force lanes in AVX2 for the quintic spline).
+    Indices,
+}
+
+impl PairGeometry {
+    /// `indexed` or `indices`: the active list holds the pairs' indices (and maybe W and F).
+    pub fn is_indexed(self) -> bool {
+        matches!(self, PairGeometry::Indexed | PairGeometry::Indices)
+    }
 }
 
 /// Whether the derived fields (∇ρ, ∇u, ⟨u⟩) are computed inside the geometry pass, each

@@ -117,6 +117,7 @@ impl<D: Dim> Sim<D> {
         );
         if self.stores_geometry() {
             self.nb.index_only = self.indexes_geometry();
+            self.nb.recompute_kernel = self.recomputes_kernel();
             neighbours::update_geometry::<D>(&self.grid, &self.kernel, &self.pos, &mut self.nb);
         }
         Ok(())

@@ -254,6 +254,16 @@ fn copy_wf(dst: &mut [f64], src: &[f64], stride: usize) {
     }
 }
 
+/// The list's geometry values per entry: `stride` stored; indexed, W and F (the passes
+/// recompute x_ij and r, not the kernel); bare, none (the passes recompute the kernel too).
+fn values_per_entry(stride: usize, index_only: bool, bare: bool) -> usize {
+    match (index_only, bare) {
+        (false, _) => stride,
+        (true, false) => 2,
+        (true, true) => 0,
+    }
+}
+
 thread_local! {
     /// The indexed mode's scratch for one group of rows' geometry.
     static SCRATCH: std::cell::RefCell<Vec<f64>> = Default::default();
@@ -282,8 +292,8 @@ pub fn update_geometry_with<D: Dim, T: Send>(
     nb.aend.resize(n, 0);
     nb.aj.resize(nb.j.len(), 0);
     nb.ashift.resize(nb.j.len(), 0);
-    // Indexed: W and F of each entry (the passes recompute x_ij and r, not the kernel).
-    let per = if index_only { 2 } else { stride };
+    let bare = index_only && nb.recompute_kernel;
+    let per = values_per_entry(stride, index_only, bare);
     nb.geom.resize(nb.j.len() * per, 0.0);
     let (start, js, shifts) = (&nb.start, &nb.j, &nb.shift);
     let src = Src {
@@ -364,7 +374,7 @@ pub fn update_geometry_with<D: Dim, T: Send>(
                 }
                 // The rows' extents in the list, and in the indexed mode their indices.
                 let shift = if index_only { o } else { 0 };
-                if let Some(sg) = &scratch {
+                if let Some(sg) = scratch.as_ref().filter(|_| !bare) {
                     copy_wf(&mut out.g[2 * o..2 * (o + c)], &sg[..c * stride], stride);
                 }
                 for (q, l) in group.enumerate() {
@@ -379,4 +389,5 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         });
     nb.stored = !index_only;
     nb.indexed = index_only;
+    nb.bare = bare;
 }

@@ -42,6 +42,9 @@ pub const STORE_MAX_BYTES: usize = 4 << 30;
 /// by the Verlet list, as the stored one's `8 (dim + 3) + 4`).
 pub const INDEXED_PAIR_BYTES: usize = 2 * 8 + 4 + 1;
 
+/// Bytes per listed pair of an indexed active list without W and F (`recompute_kernel`).
+pub const BARE_PAIR_BYTES: usize = 4 + 1;
+
 /// Particles per parallel work item.
 pub const CHUNK: usize = 256;
 
@@ -73,6 +76,12 @@ pub struct Neighbours {
     /// Set by the caller: [`update_geometry`] keeps the indices only (`sph.pair_geometry =
     /// "indexed"`).
     pub index_only: bool,
+    /// Set by the caller with `index_only`: the indexed list keeps no W and F either, and the
+    /// passes recompute them from r ([`Indexed`]), the same operations, so the same bits.
+    pub recompute_kernel: bool,
+    /// Whether this step's indexed list holds no W and F ([`update_geometry`] under
+    /// `index_only` and `recompute_kernel`).
+    pub bare: bool,
     /// First particle of each cell, `ncells + 1` (after sorting).
     pub cell_start: Vec<u32>,
     /// Per-chunk build buffers, kept between steps.
@@ -208,16 +217,19 @@ pub struct Indexed<'a, D: Dim> {
     pub pos: &'a [D::V],
     /// The periodic image offsets by shift code.
     pub table: [D::V; 27],
+    /// The kernel, where the list holds no W and F (`nb.bare`): each pair's recomputed.
+    pub kernel: Option<Kernel>,
 }
 
 impl<'a, D: Dim> Indexed<'a, D> {
-    /// The view of `nb`'s indexed active list at positions `pos`.
-    pub fn new(nb: &'a Neighbours, grid: &Grid, pos: &'a [D::V]) -> Self {
+    /// The view of `nb`'s indexed active list at positions `pos` (`kernel` the list's).
+    pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &Kernel, pos: &'a [D::V]) -> Self {
         debug_assert!(nb.indexed);
         Indexed {
             nb,
             pos,
             table: geometry::shift_table::<D>(grid),
+            kernel: nb.bare.then_some(*kernel),
         }
     }
 }
@@ -233,6 +245,12 @@ impl<D: Dim> PairGeom<D> for Indexed<'_, D> {
         let j = self.nb.aj[k] as usize;
         let d = self.pos[i] - self.pos[j] - self.table[self.nb.ashift[k] as usize];
         let r = d.norm2().sqrt();
+        if let Some(kernel) = &self.kernel {
+            // `update_geometry`'s W and F of this r (every listed pair here is within the
+            // support).
+            let (w, f) = kernel.eval(r);
+            return (j, d, r, w, f);
+        }
         let wf = &self.nb.geom[2 * k..2 * k + 2];
         (j, d, r, wf[0], wf[1])
     }
@@ -295,7 +313,7 @@ macro_rules! with_geom {
             let $g = $nb;
             $body
         } else if $nb.indexed {
-            let ix = $crate::neighbours::Indexed::new($nb, $grid, $pos);
+            let ix = $crate::neighbours::Indexed::new($nb, $grid, $kernel, $pos);
             let $g = &ix;
             $body
         } else {
@@ -399,18 +417,36 @@ mod tests {
             "the skin must hold pairs the active list drops"
         );
         assert!(wraps > 0, "test must exercise the periodic wrap");
-        // The indexed list: the same rows, and the same bits for every pair's geometry.
-        let mut ix = nb.clone();
-        ix.index_only = true;
-        update_geometry::<D>(&grid, &kernel, &sorted, &mut ix);
-        assert!(ix.indexed && !ix.stored && ix.geom.len() == 2 * ix.j.len());
-        let view = Indexed::<D>::new(&ix, &grid, &sorted);
+        // The indexed list, with W and F and without (bare: recomputed): the same rows, and
+        // the same bits for every pair's geometry.
+        for bare in [false, true] {
+            let mut ix = nb.clone();
+            (ix.index_only, ix.recompute_kernel) = (true, bare);
+            update_geometry::<D>(&grid, &kernel, &sorted, &mut ix);
+            let per = if bare { 0 } else { 2 };
+            assert!(ix.indexed && !ix.stored && ix.bare == bare);
+            assert_eq!(ix.geom.len(), per * ix.j.len());
+            same_bits::<D>(&nb, &ix, &grid, &kernel, &sorted);
+        }
+    }
+
+    /// Every pair of the indexed list `ix` (read through [`Indexed`]) has the stored list
+    /// `nb`'s bits.
+    fn same_bits<D: Dim>(
+        nb: &Neighbours,
+        ix: &Neighbours,
+        grid: &Grid,
+        kernel: &Kernel,
+        sorted: &[D::V],
+    ) {
+        let (n, dim) = (sorted.len(), D::D);
+        let view = Indexed::<D>::new(ix, grid, kernel, sorted);
         for i in 0..n {
-            let (a, b) = (PairGeom::<D>::range(&nb, i), PairGeom::<D>::range(&view, i));
+            let (a, b) = (PairGeom::<D>::range(nb, i), PairGeom::<D>::range(&view, i));
             assert_eq!(nb.aj[a.clone()], ix.aj[b.clone()], "particle {i}");
             for (k, m) in a.zip(b) {
                 let (s, x) = (
-                    PairGeom::<D>::pair(&nb, i, k),
+                    PairGeom::<D>::pair(nb, i, k),
                     PairGeom::<D>::pair(&view, i, m),
                 );
                 let bits = |p: (usize, D::V, f64, f64, f64)| {

@@ -165,8 +165,45 @@ pub(super) struct Indexed3<'a> {
     pub pos: &'a [f64],
     /// The image offsets padded to four values (the fourth 0).
     pub table: [[f64; 4]; 27],
-    /// W and F of each entry.
+    /// W and F of each entry, or (`kq`, the quintic's constants) none: W and F recomputed.
     pub wf: &'a [f64],
+    pub kq: Option<[f64; 3]>,
+}
+
+/// The quintic spline's W and F at four distances, [`crate::kernel::Kernel::eval`]'s operations
+/// lane by lane (`kq`: 1/h and the two factors), so the same bits as the geometry pass's.
+#[inline(always)]
+unsafe fn quintic4(kq: &[f64; 3], r: __m256d) -> (__m256d, __m256d) {
+    let q = _mm256_mul_pd(r, _mm256_set1_pd(kq[0]));
+    let zero = _mm256_set1_pd(0.0);
+    // `(k − q).max(0.0)`: for a finite q the same as maxpd's.
+    let a = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(3.0), q), zero);
+    let b = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(2.0), q), zero);
+    let c = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(1.0), q), zero);
+    let (a2, b2, c2) = (
+        _mm256_mul_pd(a, a),
+        _mm256_mul_pd(b, b),
+        _mm256_mul_pd(c, c),
+    );
+    let (a4, b4, c4) = (
+        _mm256_mul_pd(a2, a2),
+        _mm256_mul_pd(b2, b2),
+        _mm256_mul_pd(c2, c2),
+    );
+    let (six, fifteen) = (_mm256_set1_pd(6.0), _mm256_set1_pd(15.0));
+    let b4s = _mm256_mul_pd(six, b4);
+    let c4s = _mm256_mul_pd(fifteen, c4);
+    // f = ((a⁴a − (6b⁴)b) + (15c⁴)c); dfq = (−5 ((a⁴ − 6b⁴) + 15c⁴)) / q.
+    let f = _mm256_add_pd(
+        _mm256_sub_pd(_mm256_mul_pd(a4, a), _mm256_mul_pd(b4s, b)),
+        _mm256_mul_pd(c4s, c),
+    );
+    let s = _mm256_add_pd(_mm256_sub_pd(a4, b4s), c4s);
+    let dfq = _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(-5.0), s), q);
+    (
+        _mm256_mul_pd(_mm256_set1_pd(kq[1]), f),
+        _mm256_mul_pd(_mm256_set1_pd(kq[2]), dfq),
+    )
 }
 
 /// Four rows of an indexed active list, their geometry recomputed entry by entry with
@@ -187,7 +224,8 @@ impl<'a> IndexedRows<'a> {
     pub(super) unsafe fn new(ix: &'a Indexed3<'a>, i: usize) -> (Self, usize) {
         let row = |q: usize| ix.astart[i + q] as usize..ix.aend[i + q] as usize;
         let m = (0..4).map(|q| row(q).len()).min().unwrap();
-        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && 2 * e <= ix.wf.len();
+        let wf = |e: usize| ix.kq.is_some() || 2 * e <= ix.wf.len();
+        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && wf(e);
         assert!((0..4).all(|q| fits(row(q).end)));
         assert!(3 * (i + 4) <= ix.pos.len());
         let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
@@ -217,6 +255,10 @@ impl Geo4 for IndexedRows<'_> {
         let r2 = crate::neighbours::lanes::r2_of(sq);
         let r = _mm256_sqrt_pd(r2);
         let [dx, dy, dz, _] = transpose(d);
+        if let Some(kq) = &ix.kq {
+            let (w, f) = quintic4(kq, r);
+            return (j, [dx, dy, dz, r, w, f]);
+        }
         let mut wf = [_mm_setzero_pd(); 4];
         for q in 0..4 {
             wf[q] = _mm_loadu_pd(ix.wf.as_ptr().add(2 * (self.k0[q] + k)));
@@ -634,4 +676,47 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
     let v = |x: [f64; 4], y: [f64; 4], q: usize| glam::DVec2::new(x[q], y[q]);
     let sums = [0, 1, 2, 3].map(|q| (v(ax, ay, q), v(shx, shy, q), dr[q]));
     (sums, m)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::kernel::{Kernel, KernelKind};
+    use core::arch::x86_64::*;
+
+    /// [`super::quintic4`] gives `Kernel::eval`'s bits at every r of the support (the indices
+    /// list's force loop relies on it), in 2D's and 3D's normalisation.
+    #[test]
+    fn quintic4_has_the_kernels_bits() {
+        if !super::available() {
+            return;
+        }
+        for (dim, h) in [(3, 0.196), (2, 0.0251)] {
+            let k = Kernel::new(KernelKind::Quintic, dim, h);
+            let kq = k.quintic_consts().unwrap();
+            let n = 4000;
+            for b in 0..n / 4 {
+                let r: [f64; 4] =
+                    std::array::from_fn(|q| k.support * (4 * b + q + 1) as f64 / n as f64);
+                // Safety: AVX2 detected (`available`).
+                let (w, f) = unsafe {
+                    #[target_feature(enable = "avx2")]
+                    unsafe fn at(kq: &[f64; 3], r: &[f64; 4]) -> ([f64; 4], [f64; 4]) {
+                        let (w, f) =
+                            crate::physics::lanes::quintic4(kq, _mm256_loadu_pd(r.as_ptr()));
+                        (crate::physics::lanes::out(w), crate::physics::lanes::out(f))
+                    }
+                    at(&kq, &r)
+                };
+                for q in 0..4 {
+                    let (we, fe) = k.eval(r[q]);
+                    assert_eq!(
+                        (w[q].to_bits(), f[q].to_bits()),
+                        (we.to_bits(), fe.to_bits()),
+                        "r = {}",
+                        r[q]
+                    );
+                }
+            }
+        }
+    }
 }
