@@ -327,9 +327,13 @@ step bench-geometry python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/be
   --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
 # The indexed list with W and F against without (`indices`: each pass recomputes the kernel;
 # `auto` in 3D with the quintic), timed in turns: what sets `auto` to indices.
-step bench-indices python3 benchmarks/modes.py --tsph $T --rounds 5 --out $R/bench/indices \
+step bench-indices python3 benchmarks/modes.py --tsph $T --rounds 10 --out $R/bench/indices \
   --case "3D default 32³=cases/tgv3d.toml:t_end=0.3,spectrum.times=[]" \
   --case "3D plain 32³=cases/tgv3d.toml:t_end=0.3,spectrum.times=[],sph.delta_sph=0,sph.shifting=0" \
+  --mode indexed=sph.pair_geometry=indexed --mode indices=sph.pair_geometry=indices
+# … and at 64³ (23 steps), the review's resolution, whose list is larger than the L3 either way.
+step bench-indices python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/bench/indices-64 \
+  --case "3D default 64³=cases/tgv3d.toml:t_end=0.05,resolution=64,spectrum.times=[]" \
   --mode indexed=sph.pair_geometry=indexed --mode indices=sph.pair_geometry=indices
 # This tsph against the revision before issue 13's 2026-12-20 changes, timed in turns on one host
 # (its speed moves by tens of per cent between days and between runs): bench/ab/ab.md.

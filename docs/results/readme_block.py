@@ -841,7 +841,7 @@ def layouts():
     """The pair-geometry layouts timed in turns on one binary (benchmarks/modes.py): what sets
     `auto` to indexed in 3D, and to indices with the quintic."""
     body, runs = [], []
-    for d in ("indexed", "indexed-32", "indexed-48", "indexed-64", "indices"):
+    for d in ("indexed", "indexed-32", "indexed-48", "indexed-64", "indices", "indices-64"):
         p = os.path.join(HERE, "bench", d, "modes.json")
         if not os.path.exists(p):
             continue
@@ -859,7 +859,7 @@ def layouts():
     if not body:
         return ""
     return ("Pair-geometry layouts timed in turns on one binary (`benchmarks/modes.py`, make.sh step "
-            "`bench-geometry`; " + ", ".join(runs) + "; `tsph run` to the case's t_end, 2 threads; the "
+            "`bench-geometry`, `bench/indices*/` step `bench-indices`; " + ", ".join(runs) + "; `tsph run` to the case's t_end, 2 threads; the "
             "ratio is each round's wall time over the first setting's in that round):\n\n" + table(
                 ["case", "run", "setting", "wall s best / median", "÷ first setting, median (range)",
                  "peak RSS MB", "same bits"], body))
