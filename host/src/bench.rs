@@ -266,24 +266,27 @@ pub fn run(
     } else {
         (standard, &[1, 2])
     };
+    // Each configuration's case text and step count, made once.
     let jobs: Vec<_> = cfgs
         .iter()
-        .flat_map(|&c| thread_counts.iter().map(move |&t| (c, t)))
+        .flat_map(|&(label, dim, res, steps, default_scheme)| {
+            let steps = ((steps as f64 * scale).round() as u64).max(1);
+            let text = case_text(dim, res, name, default_scheme);
+            thread_counts
+                .iter()
+                .map(move |&t| (label, dim, text.clone(), steps, t))
+        })
         .collect();
     // In rounds, each timing every configuration once: a slow spell of a shared host then
     // falls on all of them alike, not on one configuration's repeats (whose figure the
     // scaling rows compare with the others').
     let mut runs: Vec<Vec<BenchRow>> = jobs.iter().map(|_| Vec::new()).collect();
     for _ in 0..repeat.max(1) {
-        for (&((label, dim, res, steps, default_scheme), threads), out) in
-            jobs.iter().zip(&mut runs)
-        {
-            let steps = ((steps as f64 * scale).round() as u64).max(1);
-            let text = case_text(dim, res, name, default_scheme);
+        for (&(label, dim, ref text, steps, threads), out) in jobs.iter().zip(&mut runs) {
             out.push(if dim == 2 {
-                measure::<D2>(label, &text, steps, threads, plugin)?
+                measure::<D2>(label, text, steps, threads, plugin)?
             } else {
-                measure::<D3>(label, &text, steps, threads, plugin)?
+                measure::<D3>(label, text, steps, threads, plugin)?
             });
         }
     }

@@ -905,20 +905,21 @@ impl<'a, D: Dim> Lanes<'a, D> {
         #[cfg(target_arch = "x86_64")]
         let on = {
             let st = geo.stored();
-            let ix = geo.indexed().map(|x| lanes::Indexed3 {
-                astart: &x.nb.astart,
-                aend: &x.nb.aend,
-                aj: &x.nb.aj,
-                ashift: &x.nb.ashift,
-                pos: bytemuck::cast_slice(x.pos),
-                table: crate::neighbours::padded_table::<D>(&x.table),
-                wf: &x.nb.geom,
-                kq: x.kernel.and_then(|k| k.quintic_consts()),
+            let ix = geo.indexed().and_then(|x| {
+                let kq = x.kernel.and_then(|k| k.quintic_consts());
+                // A list without W and F of another kernel than the quintic: the scalar loop
+                // (the lanes evaluate the quintic only).
+                (x.kernel.is_none() || kq.is_some()).then(|| lanes::Indexed3 {
+                    astart: &x.nb.astart,
+                    aend: &x.nb.aend,
+                    aj: &x.nb.aj,
+                    ashift: &x.nb.ashift,
+                    pos: bytemuck::cast_slice(x.pos),
+                    table: crate::neighbours::padded_table::<D>(&x.table),
+                    wf: &x.nb.geom,
+                    kq,
+                })
             });
-            // A bare list of another kernel than the quintic: the scalar loop (the lanes
-            // evaluate the quintic only).
-            let ix =
-                ix.filter(|i| i.kq.is_some() || geo.indexed().is_some_and(|x| x.kernel.is_none()));
             let listed = st.is_some() || ix.is_some();
             let d2 = lanes_2d::<D>() && st.is_some();
             ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {

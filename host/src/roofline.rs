@@ -387,12 +387,8 @@ pub struct PassModel {
 /// positions it reads, 8d B per particle, stay in cache and are not counted); `indices`, j and
 /// the image code only, the force loop recomputing W and F too; else stored.
 pub fn pass_model(d: usize, active: f64, geometry: &str) -> [(&'static str, PassModel); 3] {
+    let stored = pair_bytes(d, geometry);
     let d = d as f64;
-    let stored = match geometry {
-        "indexed" => crate::neighbours::INDEXED_PAIR_BYTES as f64,
-        "indices" => crate::neighbours::BARE_PAIR_BYTES as f64,
-        _ => (d + 3.0) * 8.0 + 4.0, // x_ij, r, W, F and the index j of an active pair
-    };
     // The force loop's x_ij, r² and √ when indexed; with the kernel's 29 flops and one
     // division (as the geometry pass's) when only the indices are kept.
     let (re_flops, re_sqrt) = match geometry {
@@ -439,6 +435,15 @@ pub fn pass_model(d: usize, active: f64, geometry: &str) -> [(&'static str, Pass
     ]
 }
 
+/// Bytes of the active list per active pair in `geometry`'s layout (see [`pass_model`]).
+fn pair_bytes(d: usize, geometry: &str) -> f64 {
+    match geometry {
+        "indexed" => crate::neighbours::INDEXED_PAIR_BYTES as f64,
+        "indices" => crate::neighbours::BARE_PAIR_BYTES as f64,
+        _ => (d as f64 + 3.0) * 8.0 + 4.0, // x_ij, r, W, F and the index j of an active pair
+    }
+}
+
 /// One pass against its limit.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PassLimit {
@@ -478,11 +483,8 @@ pub fn limits(
     measured: [f64; 3],
     (fused, geometry): (bool, &str),
 ) -> Vec<PassLimit> {
-    let per = match geometry {
-        "indexed" => crate::neighbours::INDEXED_PAIR_BYTES as f64 + 5.0,
-        "indices" => crate::neighbours::BARE_PAIR_BYTES as f64 + 5.0,
-        _ => (d as f64 + 3.0) * 8.0 + 9.0,
-    };
+    // The list's entries and each listed pair's Verlet index and image code.
+    let per = pair_bytes(d, geometry) + 5.0;
     let bw = m.bandwidth_for(pairs * per);
     let mut model: Vec<(&str, PassModel, f64)> = pass_model(d, active, geometry)
         .iter()

@@ -101,13 +101,6 @@ pub struct Sim<D: Dim> {
     /// the wall condition reads it) rather than computing it in each host pass
     /// ([`neighbours::PairGeom`]).
     pub store_geometry: bool,
-    /// `sph.pair_geometry = "auto"`: store it while the array is below
-    /// [`neighbours::STORE_LIMIT_BYTES`].
-    auto_geometry: bool,
-    /// `sph.pair_geometry = "indexed"` or `"indices"` (see [`Sim::indexes_geometry`]).
-    index_geometry: bool,
-    /// `sph.pair_geometry = "indices"` (see [`Sim::recomputes_kernel`]).
-    indices_geometry: bool,
     /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
     fuse: crate::case::FuseDerived,
     /// Positions at the last list build (Verlet reference).
@@ -369,9 +362,6 @@ impl<D: Dim> Sim<D> {
             nb: Neighbours::default(),
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
-            auto_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Auto,
-            index_geometry: case.sph.pair_geometry.is_indexed(),
-            indices_geometry: case.sph.pair_geometry == crate::case::PairGeometry::Indices,
             fuse: case.sph.fuse_derived,
             pos_ref: Vec::new(),
             skin,
@@ -742,7 +732,7 @@ impl<D: Dim> Sim<D> {
         let lanes_2d = D::D == 2 && physics::simd_lanes();
         let bytes = self.geometry_bytes();
         self.store_geometry
-            || (self.auto_geometry
+            || (self.auto_geometry()
                 && bytes <= neighbours::STORE_MAX_BYTES
                 && (!one_pass || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
     }
@@ -763,7 +753,16 @@ impl<D: Dim> Sim<D> {
     /// fast within this host's scatter at 0.55× the peak memory (16 B less per listed pair:
     /// docs/results/bench/indices/modes.md).
     pub fn recomputes_kernel(&self) -> bool {
-        self.indices_geometry || (self.auto_geometry && self.kernel.quintic_consts().is_some())
+        use crate::case::PairGeometry;
+        let setting = self.case.sph.pair_geometry;
+        setting == PairGeometry::Indices
+            || (self.auto_geometry() && self.kernel.quintic_consts().is_some())
+    }
+
+    /// `sph.pair_geometry = "auto"`: the layout is chosen by [`Sim::stores_geometry`],
+    /// [`Sim::indexes_geometry`] and [`Sim::recomputes_kernel`].
+    fn auto_geometry(&self) -> bool {
+        self.case.sph.pair_geometry == crate::case::PairGeometry::Auto
     }
 
     /// Whether the active list keeps the pairs' indices and kernel values only and each pass
@@ -776,11 +775,11 @@ impl<D: Dim> Sim<D> {
     /// in cache, slower, and without the lanes no faster. Never where a closure or the walls
     /// read the stored geometry (`store_geometry`).
     pub fn indexes_geometry(&self) -> bool {
-        let auto = self.auto_geometry
+        let auto = self.auto_geometry()
             && D::D == 3
             && physics::simd_lanes()
             && self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
-        (self.index_geometry || auto) && !self.store_geometry
+        (self.case.sph.pair_geometry.is_indexed() || auto) && !self.store_geometry
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
