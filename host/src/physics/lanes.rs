@@ -9,6 +9,10 @@
 //! across particles, not across one particle's pairs, for that reason: a sum over pairs split
 //! into lanes would be a different sum. The rows are read as they are stored (`x_ij, r, W, F`
 //! per entry, one `PairData` cache line per neighbour) and transposed in registers.
+//!
+//! The terms of one entry live once, for both dimensions: [`pair4`] (forces) and
+//! [`derived_pair4`] (M, ∇u, ∇ρ), generic over `D` with `[__m256d; D]` components; the loops
+//! around them only load and transpose each layout's entries.
 
 use super::{Coeffs, PairData, Sums};
 use crate::neighbours::Stored;
@@ -28,19 +32,14 @@ pub(super) fn available() -> bool {
     })
 }
 
-/// `(a₀b₀ + a₁b₁) + a₂b₂`, the order of glam's `dot`.
+/// `(a₀b₀ + a₁b₁) + a₂b₂` (in 2D `a₀b₀ + a₁b₁`), the order of glam's `dot`.
 #[inline(always)]
-unsafe fn dot3(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
-    _mm256_add_pd(
-        _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
-        _mm256_mul_pd(a[2], b[2]),
-    )
-}
-
-/// `a₀b₀ + a₁b₁`, the order of glam's 2D `dot`.
-#[inline(always)]
-unsafe fn dot2(a: [__m256d; 2], b: [__m256d; 2]) -> __m256d {
-    _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1]))
+unsafe fn dot<const D: usize>(a: [__m256d; D], b: [__m256d; D]) -> __m256d {
+    let mut s = _mm256_mul_pd(a[0], b[0]);
+    for c in 1..D {
+        s = _mm256_add_pd(s, _mm256_mul_pd(a[c], b[c]));
+    }
+    s
 }
 
 /// Pressure: `0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²))`, the scalar `0.0 + terms::pressure`.
@@ -80,6 +79,137 @@ unsafe fn shift_weight4(vj: __m256d, w: __m256d, inv_wdx: __m256d) -> __m256d {
     let q2 = _mm256_mul_pd(q, q);
     let t = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(0.2), q2), q2);
     _mm256_mul_pd(vj, _mm256_add_pd(_mm256_set1_pd(1.0), t))
+}
+
+/// The four particles' own values and the run's constants in lanes, as [`pair4`] reads them.
+struct Own4<const D: usize> {
+    v: [__m256d; D],
+    rho: __m256d,
+    p_r2: __m256d,
+    inv_rho: __m256d,
+    /// ∇ρ (zero in the plain set).
+    g: [__m256d; D],
+    /// ν + ν_t,i (or ν + 0), and ν alone for ν_j = ν + ν_t,j.
+    nui: __m256d,
+    nu0: __m256d,
+    eta2: __m256d,
+    delta: __m256d,
+    inv_wdx: __m256d,
+}
+
+impl<const D: usize> Own4<D> {
+    /// The own values of particles `i..i + 4` (`nu_t`: one value per particle, read if `NU_T`).
+    #[inline(always)]
+    unsafe fn new<const NU_T: bool>(
+        (v, rho, p_r2, g): ([__m256d; D], __m256d, __m256d, [__m256d; D]),
+        c: &Coeffs,
+        nu_t: &[f64],
+        i: usize,
+    ) -> Self {
+        let nu0 = _mm256_set1_pd(c.nu);
+        // ν_i = ν + ν_t,i (or ν + 0).
+        let nui = if NU_T {
+            _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
+        } else {
+            _mm256_set1_pd(c.nu + 0.0)
+        };
+        Own4 {
+            v,
+            rho,
+            p_r2,
+            inv_rho: _mm256_div_pd(_mm256_set1_pd(1.0), rho),
+            g,
+            nui,
+            nu0,
+            eta2: _mm256_set1_pd(c.eta2),
+            delta: _mm256_set1_pd(c.delta),
+            inv_wdx: _mm256_set1_pd(c.inv_wdx),
+        }
+    }
+}
+
+/// One entry of four rows in lanes: `x_ij`, r, W, F and the neighbours' `[v, ρ, m, V, p/ρ²]`.
+struct Pair4<const D: usize> {
+    dx: [__m256d; D],
+    r: __m256d,
+    w: __m256d,
+    f: __m256d,
+    v: [__m256d; D],
+    rho: __m256d,
+    m: __m256d,
+    vol: __m256d,
+    p_r2: __m256d,
+}
+
+/// The running sums of four rows: acceleration, shifting sum, dρ/dt.
+struct Acc4<const D: usize> {
+    a: [__m256d; D],
+    sh: [__m256d; D],
+    dr: __m256d,
+}
+
+impl<const D: usize> Acc4<D> {
+    #[inline(always)]
+    unsafe fn zero() -> Self {
+        let z = _mm256_set1_pd(0.0);
+        Acc4 {
+            a: [z; D],
+            sh: [z; D],
+            dr: z,
+        }
+    }
+}
+
+/// Adds one entry's terms to the sums, the scalar loop's operations in its order (`row` in
+/// `physics.rs`): continuity, δ-SPH (unless `PLAIN`; `gj` the neighbours' ∇ρ), pressure,
+/// Morris viscosity (with ν_t,j from `nu_t` if `NU_T`), shifting (unless `PLAIN`).
+#[inline(always)]
+unsafe fn pair4<const D: usize, const PLAIN: bool, const NU_T: bool>(
+    o: &Own4<D>,
+    p: &Pair4<D>,
+    gj: [__m256d; D],
+    (j, nu_t): ([usize; 4], &[f64]),
+    s: &mut Acc4<D>,
+) {
+    let mut dv = o.v;
+    let mut gw = p.dx;
+    for c in 0..D {
+        dv[c] = _mm256_sub_pd(o.v[c], p.v[c]);
+        gw[c] = _mm256_mul_pd(p.dx[c], p.f);
+    }
+    let r2 = _mm256_mul_pd(p.r, p.r);
+    // Continuity: m_j dv·gw.
+    s.dr = _mm256_add_pd(s.dr, _mm256_mul_pd(p.m, dot(dv, gw)));
+    if !PLAIN {
+        // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
+        let mut sum = gj;
+        for c in 0..D {
+            sum[c] = _mm256_add_pd(o.g[c], gj[c]);
+        }
+        let sdot = dot(sum, p.dx);
+        let half = _mm256_set1_pd(0.5);
+        let diff = _mm256_add_pd(_mm256_sub_pd(p.rho, o.rho), _mm256_mul_pd(half, sdot));
+        let m2f = _mm256_mul_pd(_mm256_set1_pd(-2.0), p.f);
+        let k = _mm256_mul_pd(_mm256_mul_pd(o.delta, p.vol), m2f);
+        s.dr = _mm256_add_pd(s.dr, _mm256_mul_pd(k, diff));
+    }
+    let coef = pressure4(p.m, o.p_r2, p.p_r2);
+    let nuj = if NU_T {
+        _mm256_add_pd(o.nu0, gather4(nu_t.as_ptr(), j, 0, 1))
+    } else {
+        o.nui
+    };
+    let visc = morris4(o.nui, nuj, p.vol, p.m, o.inv_rho, r2, p.f, o.eta2);
+    for c in 0..D {
+        s.a[c] = _mm256_add_pd(s.a[c], _mm256_mul_pd(dv[c], visc));
+        s.a[c] = _mm256_add_pd(s.a[c], _mm256_mul_pd(gw[c], coef));
+    }
+    if !PLAIN {
+        let sw = shift_weight4(p.vol, p.w, o.inv_wdx);
+        for c in 0..D {
+            s.sh[c] = _mm256_add_pd(s.sh[c], _mm256_mul_pd(gw[c], sw));
+        }
+    }
 }
 
 /// The four lanes of `v`.
@@ -297,71 +427,39 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
     let lanes = |f: &dyn Fn(&PairData<DVec3>) -> f64| {
         _mm256_setr_pd(f(own(0)), f(own(1)), f(own(2)), f(own(3)))
     };
-    let (vix, viy, viz) = (lanes(&|p| p.v.x), lanes(&|p| p.v.y), lanes(&|p| p.v.z));
-    let rhoi = lanes(&|p| p.rho);
-    let pi_r2 = lanes(&|p| p.p_r2);
-    let inv_rhoi = _mm256_div_pd(_mm256_set1_pd(1.0), rhoi);
+    let v = [lanes(&|p| p.v.x), lanes(&|p| p.v.y), lanes(&|p| p.v.z)];
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[3 * (i + q) + d] };
     let gi = [0, 1, 2].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
-    let (nu, nu0, eta2) = (
-        _mm256_set1_pd(c.nu + 0.0),
-        _mm256_set1_pd(c.nu),
-        _mm256_set1_pd(c.eta2),
-    );
-    // ν_i = ν + ν_t,i (or ν + 0).
-    let nui = if NU_T {
-        _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
-    } else {
-        nu
-    };
-    let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
+    let o = Own4::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
     let zero = _mm256_set1_pd(0.0);
-    let (half, m2) = (_mm256_set1_pd(0.5), _mm256_set1_pd(-2.0));
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let (mut ax, mut ay, mut az, mut dr) = (zero, zero, zero, zero);
-    let (mut shx, mut shy, mut shz) = (zero, zero, zero);
+    let mut s = Acc4::zero();
     for k in 0..m {
         let (j, [dx, dy, dz, r, w, f]) = geo.at(k);
-        let [vjx, vjy, vjz, rhoj] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
-        let [mj, vj, pj_r2, _] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j + 4))));
-        let dv = [(vix, vjx), (viy, vjy), (viz, vjz)].map(|(a, b)| _mm256_sub_pd(a, b));
-        let [dvx, dvy, dvz] = dv;
-        let gw = [dx, dy, dz].map(|d| _mm256_mul_pd(d, f));
-        let [gwx, gwy, gwz] = gw;
-        let r2 = _mm256_mul_pd(r, r);
-        // Continuity: m_j dv·gw.
-        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot3(dv, gw)));
-        if !PLAIN {
-            // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
+        let [vjx, vjy, vjz, rho] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
+        let [m, vol, p_r2, _] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j + 4))));
+        let gj = if PLAIN {
+            [zero; 3]
+        } else {
             let gp = j.map(|j| grad.as_ptr().add(3 * j));
             let [gjx, gjy, gjz, _] = transpose(gp.map(|p| _mm256_maskload_pd(p, mask3)));
-            let sum = [(gi[0], gjx), (gi[1], gjy), (gi[2], gjz)].map(|(a, b)| _mm256_add_pd(a, b));
-            let sdot = dot3(sum, [dx, dy, dz]);
-            let diff = _mm256_add_pd(_mm256_sub_pd(rhoj, rhoi), _mm256_mul_pd(half, sdot));
-            let k = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
-            dr = _mm256_add_pd(dr, _mm256_mul_pd(k, diff));
-        }
-        let coef = pressure4(mj, pi_r2, pj_r2);
-        let nuj = if NU_T {
-            _mm256_add_pd(nu0, gather4(nu_t.as_ptr(), j, 0, 1))
-        } else {
-            nu
+            [gjx, gjy, gjz]
         };
-        let visc = morris4(nui, nuj, vj, mj, inv_rhoi, r2, f, eta2);
-        ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
-        ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
-        az = _mm256_add_pd(az, _mm256_mul_pd(dvz, visc));
-        ax = _mm256_add_pd(ax, _mm256_mul_pd(gwx, coef));
-        ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
-        az = _mm256_add_pd(az, _mm256_mul_pd(gwz, coef));
-        if !PLAIN {
-            let sw = shift_weight4(vj, w, inv_wdx);
-            shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
-            shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
-            shz = _mm256_add_pd(shz, _mm256_mul_pd(gwz, sw));
-        }
+        let (dx, v) = ([dx, dy, dz], [vjx, vjy, vjz]);
+        let p = Pair4 {
+            dx,
+            r,
+            w,
+            f,
+            v,
+            rho,
+            m,
+            vol,
+            p_r2,
+        };
+        pair4::<3, PLAIN, NU_T>(&o, &p, gj, (j, nu_t), &mut s);
     }
-    sums_of([ax, ay, az], [shx, shy, shz], dr)
+    sums_of(s.a, s.sh, s.dr)
 }
 
 /// The lanes' sums, lane by lane.
@@ -370,6 +468,60 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums<D3>; 
     let (a, sh, dr) = (a.map(|v| out(v)), sh.map(|v| out(v)), out(dr));
     let v = |x: [[f64; 4]; 3], q: usize| DVec3::new(x[0][q], x[1][q], x[2][q]);
     [0, 1, 2, 3].map(|q| (v(a, q), v(sh, q), dr[q]))
+}
+
+/// The derived sums of four rows: `mm[c][a]` = M_ac (column c), `gv[c][a]` likewise for ∇u,
+/// `gr[a]` = ∇ρ's sum.
+struct Der4<const D: usize> {
+    mm: [[__m256d; D]; D],
+    gv: [[__m256d; D]; D],
+    gr: [__m256d; D],
+}
+
+impl<const D: usize> Der4<D> {
+    #[inline(always)]
+    unsafe fn zero() -> Self {
+        let z = _mm256_set1_pd(0.0);
+        Der4 {
+            mm: [[z; D]; D],
+            gv: [[z; D]; D],
+            gr: [z; D],
+        }
+    }
+}
+
+/// Adds one entry to the derived sums, the scalar row's operations (`physics::derived_row_with`):
+/// `s = F V_j`, `M += (−x_ij) ⊗ x_ij s`, with `GRAD_V` `∇u += du ⊗ x_ij s` (`du = u_j − u_i`),
+/// `∇ρ += x_ij s (ρ_j − ρ_i)` (`t`).
+#[inline(always)]
+unsafe fn derived_pair4<const D: usize, const GRAD_V: bool>(
+    d: [__m256d; D],
+    (f, volj, t): (__m256d, __m256d, __m256d),
+    du: [__m256d; D],
+    acc: &mut Der4<D>,
+) {
+    let s = _mm256_mul_pd(f, volj);
+    let neg0 = _mm256_set1_pd(-0.0);
+    let (mut vgw, mut nd) = (d, d);
+    for a in 0..D {
+        vgw[a] = _mm256_mul_pd(d[a], s);
+        nd[a] = _mm256_xor_pd(d[a], neg0);
+    }
+    for c in 0..D {
+        for a in 0..D {
+            acc.mm[c][a] = _mm256_add_pd(acc.mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
+        }
+    }
+    if GRAD_V {
+        for c in 0..D {
+            for a in 0..D {
+                acc.gv[c][a] = _mm256_add_pd(acc.gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
+            }
+        }
+    }
+    for a in 0..D {
+        acc.gr[a] = _mm256_add_pd(acc.gr[a], _mm256_mul_pd(vgw[a], t));
+    }
 }
 
 /// The derived sums of rows `i..i + 4` of a fused geometry pass's chunk (`ks`: their entries
@@ -409,43 +561,23 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
     let g0 = ks.clone().map(|k| g.as_ptr().add(6 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
-    let neg0 = _mm256_set1_pd(-0.0);
-    // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
-    let mut mm = [[zero; 3]; 3];
-    let mut gv = [[zero; 3]; 3];
-    let mut gr = [zero; 3];
+    let mut acc = Der4::zero();
     for k in 0..m {
         let e = g0.map(|p| p.add(6 * k));
         let [dx, dy, dz, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
         let f = _mm256_setr_pd(*e[0].add(5), *e[1].add(5), *e[2].add(5), *e[3].add(5));
         let j = j0.map(|p| *p.add(k) as usize);
         let (volj, rhoj) = (gather4(vp, j, 0, 1), gather4(rp, j, 0, 1));
-        let s = _mm256_mul_pd(f, volj);
-        let vgw = [
-            _mm256_mul_pd(dx, s),
-            _mm256_mul_pd(dy, s),
-            _mm256_mul_pd(dz, s),
-        ];
-        let nd = [dx, dy, dz].map(|d| _mm256_xor_pd(d, neg0));
-        for c in 0..3 {
-            for a in 0..3 {
-                mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
-            }
-        }
-        if GRAD_V {
+        let du = if GRAD_V {
             let [ux, uy, uz, _] = transpose(j.map(|j| _mm256_maskload_pd(up.add(3 * j), mask3)));
-            let du = [(ux, vi[0]), (uy, vi[1]), (uz, vi[2])].map(|(a, b)| _mm256_sub_pd(a, b));
-            for c in 0..3 {
-                for a in 0..3 {
-                    gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
-                }
-            }
-        }
+            [(ux, vi[0]), (uy, vi[1]), (uz, vi[2])].map(|(a, b)| _mm256_sub_pd(a, b))
+        } else {
+            [zero; 3]
+        };
         let t = _mm256_sub_pd(rhoj, rhoi);
-        for a in 0..3 {
-            gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
-        }
+        derived_pair4::<3, GRAD_V>([dx, dy, dz], (f, volj, t), du, &mut acc);
     }
+    let Der4 { mm, gv, gr } = acc;
     let (mm, gv, gr) = (
         mm.map(|c| c.map(|v| out(v))),
         gv.map(|c| c.map(|v| out(v))),
@@ -486,38 +618,24 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
     let g0 = ks.clone().map(|k| g.as_ptr().add(5 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
-    let neg0 = _mm256_set1_pd(-0.0);
-    // mm[c][a] = M_ac (column c), gv[c][a] likewise, gr[a].
-    let (mut mm, mut gv, mut gr) = ([[zero; 2]; 2], [[zero; 2]; 2], [zero; 2]);
+    let mut acc = Der4::zero();
     for k in 0..m {
         let e = g0.map(|p| p.add(5 * k));
         let [dx, dy, _, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
         let f = _mm256_setr_pd(*e[0].add(4), *e[1].add(4), *e[2].add(4), *e[3].add(4));
         let j = j0.map(|p| *p.add(k) as usize);
-        let s = _mm256_mul_pd(f, gather4(vp, j, 0, 1));
-        let vgw = [_mm256_mul_pd(dx, s), _mm256_mul_pd(dy, s)];
-        let nd = [_mm256_xor_pd(dx, neg0), _mm256_xor_pd(dy, neg0)];
-        for c in 0..2 {
-            for a in 0..2 {
-                mm[c][a] = _mm256_add_pd(mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
-            }
-        }
-        if GRAD_V {
-            let du = [
+        let du = if GRAD_V {
+            [
                 _mm256_sub_pd(gather4(up, j, 0, 2), vi[0]),
                 _mm256_sub_pd(gather4(up, j, 1, 2), vi[1]),
-            ];
-            for c in 0..2 {
-                for a in 0..2 {
-                    gv[c][a] = _mm256_add_pd(gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
-                }
-            }
-        }
+            ]
+        } else {
+            [zero; 2]
+        };
         let t = _mm256_sub_pd(gather4(rp, j, 0, 1), rhoi);
-        for a in 0..2 {
-            gr[a] = _mm256_add_pd(gr[a], _mm256_mul_pd(vgw[a], t));
-        }
+        derived_pair4::<2, GRAD_V>([dx, dy], (f, gather4(vp, j, 0, 1), t), du, &mut acc);
     }
+    let Der4 { mm, gv, gr } = acc;
     let (mm, gv, gr) = (
         mm.map(|c| c.map(|v| out(v))),
         gv.map(|c| c.map(|v| out(v))),
@@ -583,7 +701,8 @@ unsafe fn entry2d(
 /// # Safety
 /// AVX2 must be present; `st` must be the particles' active list, `i + 4 ≤ n`, `grad` 2 values
 /// per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+// Compiled for AVX-512's register file too where the CPU has it, as rows4.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
 pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
     st: &Stored<'_>,
     parts: &[PairData<glam::DVec2>],
@@ -609,69 +728,39 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
     let lanes = |f: &dyn Fn(&PairData<glam::DVec2>) -> f64| {
         _mm256_setr_pd(f(own(0)), f(own(1)), f(own(2)), f(own(3)))
     };
-    let (vix, viy) = (lanes(&|p| p.v.x), lanes(&|p| p.v.y));
-    let rhoi = lanes(&|p| p.rho);
-    let pi_r2 = lanes(&|p| p.p_r2);
-    let inv_rhoi = _mm256_div_pd(_mm256_set1_pd(1.0), rhoi);
+    let v = [lanes(&|p| p.v.x), lanes(&|p| p.v.y)];
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[2 * (i + q) + d] };
-    let (gix, giy) = (
-        _mm256_setr_pd(gl(0, 0), gl(1, 0), gl(2, 0), gl(3, 0)),
-        _mm256_setr_pd(gl(0, 1), gl(1, 1), gl(2, 1), gl(3, 1)),
-    );
-    let (nu, nu0, eta2) = (
-        _mm256_set1_pd(c.nu + 0.0),
-        _mm256_set1_pd(c.nu),
-        _mm256_set1_pd(c.eta2),
-    );
-    let nui = if NU_T {
-        _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
-    } else {
-        nu
-    };
-    let (delta, inv_wdx) = (_mm256_set1_pd(c.delta), _mm256_set1_pd(c.inv_wdx));
+    let gi = [0, 1].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
+    let o = Own4::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
     let zero = _mm256_set1_pd(0.0);
-    let (half, m2) = (_mm256_set1_pd(0.5), _mm256_set1_pd(-2.0));
-    let (mut ax, mut ay, mut dr) = (zero, zero, zero);
-    let (mut shx, mut shy) = (zero, zero);
+    let mut s = Acc4::zero();
     for k in 0..m {
-        let (j, [dx, dy, r, w, f], [vjx, vjy, rhoj, mj, vj, pj_r2]) = entry2d(&g0, &j0, pd, per, k);
-        let (dvx, dvy) = (_mm256_sub_pd(vix, vjx), _mm256_sub_pd(viy, vjy));
-        let (gwx, gwy) = (_mm256_mul_pd(dx, f), _mm256_mul_pd(dy, f));
-        let r2 = _mm256_mul_pd(r, r);
-        // Continuity: m_j dv·gw.
-        dr = _mm256_add_pd(dr, _mm256_mul_pd(mj, dot2([dvx, dvy], [gwx, gwy])));
-        if !PLAIN {
-            // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
+        let (j, [dx, dy, r, w, f], [vjx, vjy, rho, m, vol, p_r2]) = entry2d(&g0, &j0, pd, per, k);
+        let gj = if PLAIN {
+            [zero; 2]
+        } else {
             let mut gj = [_mm_setzero_pd(); 4];
             for q in 0..4 {
                 gj[q] = _mm_loadu_pd(grad.as_ptr().add(2 * j[q]));
             }
             let t0 = _mm256_set_m128d(gj[2], gj[0]);
             let t1 = _mm256_set_m128d(gj[3], gj[1]);
-            let (gjx, gjy) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
-            let sum = [_mm256_add_pd(gix, gjx), _mm256_add_pd(giy, gjy)];
-            let sdot = dot2(sum, [dx, dy]);
-            let diff = _mm256_add_pd(_mm256_sub_pd(rhoj, rhoi), _mm256_mul_pd(half, sdot));
-            let kd = _mm256_mul_pd(_mm256_mul_pd(delta, vj), _mm256_mul_pd(m2, f));
-            dr = _mm256_add_pd(dr, _mm256_mul_pd(kd, diff));
-        }
-        let coef = pressure4(mj, pi_r2, pj_r2);
-        let nuj = if NU_T {
-            _mm256_add_pd(nu0, gather4(nu_t.as_ptr(), j, 0, 1))
-        } else {
-            nu
+            [_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1)]
         };
-        let visc = morris4(nui, nuj, vj, mj, inv_rhoi, r2, f, eta2);
-        ax = _mm256_add_pd(ax, _mm256_mul_pd(dvx, visc));
-        ay = _mm256_add_pd(ay, _mm256_mul_pd(dvy, visc));
-        ax = _mm256_add_pd(ax, _mm256_mul_pd(gwx, coef));
-        ay = _mm256_add_pd(ay, _mm256_mul_pd(gwy, coef));
-        if !PLAIN {
-            let sw = shift_weight4(vj, w, inv_wdx);
-            shx = _mm256_add_pd(shx, _mm256_mul_pd(gwx, sw));
-            shy = _mm256_add_pd(shy, _mm256_mul_pd(gwy, sw));
-        }
+        let p = Pair4 {
+            dx: [dx, dy],
+            r,
+            w,
+            f,
+            v: [vjx, vjy],
+            rho,
+            m,
+            vol,
+            p_r2,
+        };
+        pair4::<2, PLAIN, NU_T>(&o, &p, gj, (j, nu_t), &mut s);
     }
+    let ([ax, ay], [shx, shy], dr) = (s.a, s.sh, s.dr);
     let (ax, ay, shx, shy, dr) = (out(ax), out(ay), out(shx), out(shy), out(dr));
     let v = |x: [f64; 4], y: [f64; 4], q: usize| glam::DVec2::new(x[q], y[q]);
     let sums = [0, 1, 2, 3].map(|q| (v(ax, ay, q), v(shx, shy, q), dr[q]));
