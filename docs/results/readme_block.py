@@ -572,20 +572,24 @@ def bench():
     b = json.load(open(p))
     m = b["machine"]
     body = []
+    ranged = all(r.get("round_rates") for r in b["rows"])
     for r in b["rows"]:
         c = r.get("ns_per_pair")
         cost = ([f'{c["neighbours"]:.1f}', f'{c["derived"]:.1f}', f'{c["forces"]:.1f}'] if c
                 else ["–", "–", "–"])
         geometry = layout(r)
-        body.append([r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"]),
-                     sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}', geometry]
-                    + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
+        # Each round's figure (files since 2026-12-24 afternoon): the host's scatter beside the median.
+        spread = ([f'{sci(min(r["round_rates"]))}–{sci(max(r["round_rates"]))}'] if ranged else [])
+        body.append([r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"])]
+                    + spread + [sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}',
+                                geometry] + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
     return (f"Throughput (`bench/bench.json`: `tsph bench --repeat {b['repeat']} --scale {b['scale']:g}`, median of "
             f"{b['repeat']} timings{rounds(b)}; {host(m)}, {m['logical_cpus']} logical CPUs, tsph "
             f"{m['git_commit']}; \"plain\": WCSPH with one pair pass per step, \"default case\": the shipped "
             "cases' δ-SPH + shifting, two passes; ns per listed pair and step, wall time of all threads; "
             "B/particle: what the state's arrays hold, `Sim::array_bytes`):\n\n" + table(
-                ["case", "threads", "particles", "particle-steps/s", "pair interactions/s",
+                ["case", "threads", "particles", "particle-steps/s"]
+                + (["rounds' lowest–highest"] if ranged else []) + ["pair interactions/s",
                  "neighbours/particle (incl. skin)", "pair geometry", "ns/pair: list + geometry",
                  "ns/pair: derived", "ns/pair: forces", "B/particle"], body))
 
@@ -638,15 +642,16 @@ def layout(r):
 def scaling_rows(b):
     """A scaling bench file's rows: particle-steps/s and ns per particle-step against N."""
     body, first = [], {}
+    ranged = all(r.get("round_rates") for r in b["rows"])
     for r in b["rows"]:
         dim = r["case"][:5]
         ns = 1e9 / r["particle_steps_per_second"]
         first.setdefault(dim, ns)
-        body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"]), f"{ns:.0f}",
-                     f"{ns / first[dim]:.2f}", layout(r),
-                     f'{r["bytes_per_particle"]:.0f}'])
-    return table(["case", "particles", "particle-steps/s", "ns per particle-step", "÷ smallest",
-                  "pair geometry", "B/particle"], body)
+        spread = ([f'{sci(min(r["round_rates"]))}–{sci(max(r["round_rates"]))}'] if ranged else [])
+        body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"])] + spread
+                    + [f"{ns:.0f}", f"{ns / first[dim]:.2f}", layout(r), f'{r["bytes_per_particle"]:.0f}'])
+    return table(["case", "particles", "particle-steps/s"] + (["rounds' lowest–highest"] if ranged else [])
+                 + ["ns per particle-step", "÷ smallest", "pair geometry", "B/particle"], body)
 
 
 def ab():

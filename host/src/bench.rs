@@ -51,6 +51,9 @@ pub struct BenchRow {
     /// Whether the derived fields were computed inside the geometry pass (`ns_per_pair`'s
     /// `neighbours` then holds both, `derived` nothing).
     pub fused_derived: bool,
+    /// Each round's particle-steps per second, in round order (the row is the median round):
+    /// their spread is the host's scatter while the bench ran.
+    pub round_rates: Vec<f64>,
 }
 
 /// ns per listed pair and step, by pass.
@@ -167,6 +170,7 @@ fn measure<D: Dim>(
             }
             .into(),
             fused_derived: sim.fuses_derived(),
+            round_rates: Vec::new(),
         })
     })
 }
@@ -292,8 +296,10 @@ pub fn run(
     }
     let mut rows = Vec::new();
     for mut r in runs {
+        let rates = r.iter().map(|x| x.particle_steps_per_second).collect();
         r.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
-        let median = r.swap_remove(r.len() / 2);
+        let mut median = r.swap_remove(r.len() / 2);
+        median.round_rates = rates;
         report(&median);
         rows.push(median);
     }

@@ -176,6 +176,13 @@ enum Cmd {
     },
 }
 
+/// The lowest and highest of a bench row's rounds (particle-steps/s), "min–max".
+fn round_range(rounds: &[f64]) -> String {
+    let lo = rounds.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = rounds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!("{lo:.2e}–{hi:.2e}")
+}
+
 fn fail(msg: &str, code: u8) -> ExitCode {
     eprintln!("tsph: error: {msg}");
     ExitCode::from(code)
@@ -402,13 +409,14 @@ fn cmd_bench(
         None => None,
     };
     println!(
-        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>14} {:>7} {:>6} {:>6}  {:>31} {:>7}",
+        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>19} {:>14} {:>7} {:>6} {:>6}  {:>31} {:>7}",
         "case",
         "thr",
         "particles",
         "steps",
         "wall s",
         "particle-st/s",
+        "rounds: min–max",
         "pair-int/s",
         "nbrs",
         "passes",
@@ -419,13 +427,14 @@ fn cmd_bench(
     let r = tsph::bench::run(scale, repeat, plugin.as_ref(), scaling, |r| {
         let c = &r.ns_per_pair;
         println!(
-            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
+            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>19} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
             r.case,
             r.threads,
             r.particles,
             r.steps,
             r.seconds,
             r.particle_steps_per_second,
+            round_range(&r.round_rates),
             r.pair_interactions_per_second,
             r.neighbours_per_particle,
             r.passes,

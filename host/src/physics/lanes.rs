@@ -89,8 +89,9 @@ struct Own4<const D: usize> {
     inv_rho: __m256d,
     /// ∇ρ (zero in the plain set).
     g: [__m256d; D],
-    /// ν + ν_t,i (or ν + 0), and ν alone for ν_j = ν + ν_t,j.
+    /// ν_i: ν + ν_t,i, or ν + 0 (also ν_j then).
     nui: __m256d,
+    /// ν, for ν_j = ν + ν_t,j.
     nu0: __m256d,
     eta2: __m256d,
     delta: __m256d,
