@@ -578,8 +578,7 @@ def bench():
         cost = ([f'{c["neighbours"]:.1f}', f'{c["derived"]:.1f}', f'{c["forces"]:.1f}'] if c
                 else ["–", "–", "–"])
         geometry = layout(r)
-        # Each round's figure (files since 2026-12-24 afternoon): the host's scatter beside the median.
-        spread = ([f'{sci(min(r["round_rates"]))}–{sci(max(r["round_rates"]))}'] if ranged else [])
+        spread = round_range(r) if ranged else []
         body.append([r["case"], str(r["threads"]), str(r["particles"]), sci(r["particle_steps_per_second"])]
                     + spread + [sci(r["pair_interactions_per_second"]), f'{r["neighbours_per_particle"]:.1f}',
                                 geometry] + cost + [f'{r.get("bytes_per_particle", float("nan")):.0f}'])
@@ -634,6 +633,12 @@ def roofline():
                  "bound", "measured ns", "measured ÷ limit", "scalar limit ns", "measured ÷ scalar limit"], body))
 
 
+def round_range(r):
+    """A bench row's rounds, lowest–highest particle-steps/s (`round_rates`, in files since
+    2026-12-24 afternoon): the host's scatter beside the median, as a one-cell list."""
+    return [f'{sci(min(r["round_rates"]))}–{sci(max(r["round_rates"]))}']
+
+
 def layout(r):
     """A bench row's pair-geometry layout (`geometry`; older files: `stored_geometry` only)."""
     return r.get("geometry") or ("stored" if r.get("stored_geometry", True) else "computed")
@@ -647,7 +652,7 @@ def scaling_rows(b):
         dim = r["case"][:5]
         ns = 1e9 / r["particle_steps_per_second"]
         first.setdefault(dim, ns)
-        spread = ([f'{sci(min(r["round_rates"]))}–{sci(max(r["round_rates"]))}'] if ranged else [])
+        spread = round_range(r) if ranged else []
         body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"])] + spread
                     + [f"{ns:.0f}", f"{ns / first[dim]:.2f}", layout(r), f'{r["bytes_per_particle"]:.0f}'])
     return table(["case", "particles", "particle-steps/s"] + (["rounds' lowest–highest"] if ranged else [])
