@@ -648,14 +648,18 @@ def scaling_rows(b):
     """A scaling bench file's rows: particle-steps/s and ns per particle-step against N."""
     body, first = [], {}
     ranged = all(r.get("round_rates") for r in b["rows"])
+    # Files since 2026-12-24 evening time whole rebuild intervals and count their rebuilds.
+    cycles = all("rebuilds" in r for r in b["rows"])
     for r in b["rows"]:
         dim = r["case"][:5]
         ns = 1e9 / r["particle_steps_per_second"]
         first.setdefault(dim, ns)
         spread = round_range(r) if ranged else []
-        body.append([r["case"], str(r["particles"]), sci(r["particle_steps_per_second"])] + spread
+        steps = [f'{r["steps"]} ({r["rebuilds"]})'] if cycles else []
+        body.append([r["case"], str(r["particles"])] + steps + [sci(r["particle_steps_per_second"])] + spread
                     + [f"{ns:.0f}", f"{ns / first[dim]:.2f}", layout(r), f'{r["bytes_per_particle"]:.0f}'])
-    return table(["case", "particles", "particle-steps/s"] + (["rounds' lowest–highest"] if ranged else [])
+    return table(["case", "particles"] + (["steps timed (list rebuilds)"] if cycles else []) + ["particle-steps/s"]
+                 + (["rounds' lowest–highest"] if ranged else [])
                  + ["ns per particle-step", "÷ smallest", "pair geometry", "B/particle"], body)
 
 

@@ -1,5 +1,7 @@
-//! `tsph bench`: throughput of the 2D and 3D Taylor–Green cases for a fixed number of steps on 1
-//! and 2 threads. Figures: particle-steps/s, pair interactions/s and ns per pair per pass.
+//! `tsph bench`: throughput of the 2D and 3D Taylor–Green cases on 1 and 2 threads, each timed
+//! from just after a list rebuild over at least a given number of steps, on to the end of the
+//! rebuild interval it is in (so whole intervals). Figures: particle-steps/s, pair
+//! interactions/s and ns per pair per pass.
 
 use crate::case;
 use crate::closures::Plugin;
@@ -54,6 +56,8 @@ pub struct BenchRow {
     /// Each round's particle-steps per second, in round order (the row is the median round):
     /// their spread is the host's scatter while the bench ran.
     pub round_rates: Vec<f64>,
+    /// List rebuilds in the timed steps (the window ends at the end of a rebuild interval).
+    pub rebuilds: u64,
 }
 
 /// ns per listed pair and step, by pass.
@@ -126,16 +130,20 @@ fn measure<D: Dim>(
             sim.attach(inst)?;
         }
         sim.evaluate(0.0)?;
-        // One warm-up step, then reset the counters.
-        let dt = sim.compute_dt();
-        sim.advance(dt)?;
-        sim.times = Default::default();
-        sim.pair_interactions = 0;
-        let t0 = Instant::now();
-        for _ in 0..steps {
+        // Warm up until a step has rebuilt the list, then reset the counters.
+        let r0 = sim.rebuilds;
+        for _ in 0..CYCLE_CAP {
             let dt = sim.compute_dt();
             sim.advance(dt)?;
+            if sim.rebuilds > r0 {
+                break;
+            }
         }
+        sim.times = Default::default();
+        sim.pair_interactions = 0;
+        let rebuilds0 = sim.rebuilds;
+        let t0 = Instant::now();
+        let steps = timed_steps(&mut sim, steps)?;
         let s = t0.elapsed().as_secs_f64();
         let n = sim.n();
         let per_pair = 1e9 / (steps as f64 * sim.nb.pairs().max(1) as f64);
@@ -171,8 +179,36 @@ fn measure<D: Dim>(
             .into(),
             fused_derived: sim.fuses_derived(),
             round_rates: Vec::new(),
+            rebuilds: sim.rebuilds - rebuilds0,
         })
     })
+}
+
+/// At most this many steps are added to find the end of a rebuild interval (the bench's
+/// cases rebuild every 5 to 10 steps; a flow that never moves half the skin is timed as
+/// asked).
+const CYCLE_CAP: u64 = 64;
+
+/// Advances `sim` (which has just rebuilt its list) at least `min` steps and on to the end of
+/// the interval between rebuilds it is in, so the window holds whole intervals: the list
+/// builds' share of the figure is then the run's own, whatever the step count. With a fixed
+/// count instead, 12 steps held one build where a run has one per 7 steps, and the larger
+/// sizes of the scaling set, timed over fewer steps, looked cheaper. Returns the steps timed.
+fn timed_steps<D: Dim>(sim: &mut Sim<D>, min: u64) -> Result<u64, String> {
+    let mut n = 0;
+    let mut last = sim.rebuilds;
+    loop {
+        let dt = sim.compute_dt();
+        sim.advance(dt)?;
+        n += 1;
+        let rebuilt = sim.rebuilds > last;
+        last = sim.rebuilds;
+        // Each interval is the steps after one rebuild through the next (a step rebuilds
+        // before its evaluation), so the window ends with a step that rebuilt.
+        if n >= min && (rebuilt || n >= min + CYCLE_CAP) {
+            return Ok(n);
+        }
+    }
 }
 
 /// The machine the figures were measured on: CPU model, family and model numbers, the vector
@@ -239,8 +275,9 @@ fn cache_kib() -> String {
 /// shared machine is noise).
 ///
 /// With `scaling`, the set is plain WCSPH at about 10⁴, 10⁵ and 10⁶ particles in 2D and 3D on
-/// two threads instead (at least 12 timed steps each, so that list rebuilds are in the
-/// figure): the cost per particle-step should not depend on N.
+/// two threads instead (at least 12 timed steps each, on to the end of a rebuild interval, so
+/// that every size pays its list builds at the run's own rate): the cost per particle-step
+/// should not depend on N.
 pub fn run(
     scale: f64,
     repeat: usize,
@@ -329,4 +366,41 @@ pub fn roofline(rows: &[BenchRow]) -> Result<serde_json::Value, String> {
         })
         .collect();
     Ok(serde_json::json!({"machine": m, "cases": cases}))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The timed window holds whole rebuild intervals: it ends with a step that rebuilt, and
+    /// the steps per rebuild inside it are the run's own interval.
+    #[test]
+    fn window_ends_on_a_rebuild() {
+        let lc = load_with_requirements(&case_text(2, 20, None, false), None).unwrap();
+        let mut sim = Sim::<D2>::new(&lc.case).unwrap();
+        sim.evaluate(0.0).unwrap();
+        // To the first rebuild after the start, then one interval alone (min 1 step).
+        let r = sim.rebuilds;
+        while sim.rebuilds == r {
+            let dt = sim.compute_dt();
+            sim.advance(dt).unwrap();
+        }
+        let r = sim.rebuilds;
+        let interval = timed_steps(&mut sim, 1).unwrap();
+        assert_eq!(sim.rebuilds, r + 1, "one interval holds one rebuild");
+        assert!(interval >= 2, "an interval of {interval} step(s)");
+        // At least 2.5 intervals asked: three whole ones timed (within a step each, as the
+        // flow's speed changes a little).
+        let r = sim.rebuilds;
+        let n = timed_steps(&mut sim, (5 * interval).div_ceil(2)).unwrap();
+        assert_eq!(
+            sim.rebuilds,
+            r + 3,
+            "{n} steps after an interval of {interval}"
+        );
+        assert!(
+            n.abs_diff(3 * interval) <= 3,
+            "{n} steps, interval {interval}"
+        );
+    }
 }
