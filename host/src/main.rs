@@ -409,11 +409,11 @@ fn cmd_bench(
         None => None,
     };
     println!(
-        "{:<26} {:>3} {:>9} {:>6} {:>8} {:>14} {:>19} {:>14} {:>7} {:>6} {:>6}  {:>31} {:>7}",
+        "{:<26} {:>3} {:>9} {:>16} {:>8} {:>14} {:>19} {:>14} {:>7} {:>6} {:>6}  {:>31} {:>7}",
         "case",
         "thr",
         "particles",
-        "steps",
+        "steps (rebuilds)",
         "wall s",
         "particle-st/s",
         "rounds: min–max",
@@ -427,11 +427,12 @@ fn cmd_bench(
     let r = tsph::bench::run(scale, repeat, plugin.as_ref(), scaling, |r| {
         let c = &r.ns_per_pair;
         println!(
-            "{:<26} {:>3} {:>9} {:>6} {:>8.3} {:>14.3e} {:>19} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
+            "{:<26} {:>3} {:>9} {:>16} {:>8.3} {:>14.3e} {:>19} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
             r.case,
             r.threads,
             r.particles,
-            r.steps,
+            // The window's steps and the list rebuilds in it (whole rebuild intervals).
+            format!("{} ({})", r.steps, r.rebuilds),
             r.seconds,
             r.particle_steps_per_second,
             round_range(&r.round_rates),
