@@ -185,8 +185,8 @@ fn measure<D: Dim>(
 }
 
 /// At most this many steps are added to find the end of a rebuild interval (the bench's
-/// cases rebuild every 5 to 10 steps; a flow that never moves half the skin is timed as
-/// asked).
+/// plain and default cases rebuild every 7 to 13 steps, with δ-LES-SPH up to every 37 in the
+/// files of e13c6e6; a flow that never moves half the skin is timed as asked).
 const CYCLE_CAP: u64 = 64;
 
 /// Advances `sim` (which has just rebuilt its list) at least `min` steps and on to the end of
