@@ -238,31 +238,30 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     // (else stored), ∇ρ fused; fused: ∇ρ inside the geometry pass; computed: each pass
     // evaluates the kernel over the whole Verlet list; stored and indexed: as named (indexed:
     // x_ij and r recomputed by each pass from the positions, W and F stored; indices: W and F
-    // recomputed too, in 3D by the force lanes' AVX2 quintic; auto in 3D is indices).
-    for (case, sets) in [
-        ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"]),
-        ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"]),
+    // recomputed too, by the force lanes' AVX2 quintic; auto in 3D is indices). Plain 2D:
+    // the force lanes' plain set over the indexed rows, alone in its step.
+    let plain: &[&str] = &["sph.delta_sph=0", "sph.shifting=0"];
+    for (case, sets, more) in [
+        ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"], &[][..]),
+        ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"], plain),
+        ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"], &[][..]),
     ] {
         let mut tables = Vec::new();
         for mode in ["auto", "fused", "computed", "stored", "indexed", "indices"] {
-            let out = tmp(&format!("geometry-{mode}-{}", &case[6..11]));
+            let out = tmp(&format!("geometry-{mode}-{}-{}", &case[6..11], more.len()));
             let geometry = match mode {
                 "fused" => "sph.fuse_derived=\"on\"".to_string(),
                 _ => format!("sph.pair_geometry=\"{mode}\""),
             };
-            run_case(
-                &root().join(case),
-                &out,
-                &[
-                    sets[0],
-                    sets[1],
-                    "output.snapshots=false",
-                    "spectrum.times=[]",
-                    &geometry,
-                ],
-                None,
-            )
-            .unwrap();
+            let mut args = vec![
+                sets[0],
+                sets[1],
+                "output.snapshots=false",
+                "spectrum.times=[]",
+                &geometry,
+            ];
+            args.extend_from_slice(more);
+            run_case(&root().join(case), &out, &args, None).unwrap();
             tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
         }
         assert!(tables[0].lines().count() > 3, "{case}: too few rows");

@@ -921,7 +921,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 })
             });
             let listed = st.is_some() || ix.is_some();
-            let d2 = lanes_2d::<D>() && st.is_some();
+            let d2 = lanes_2d::<D>() && listed;
             ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {
                 // D is D3 (D::V is DVec3, the particles PairData<DVec3>) or D2 (DVec2).
                 let n = inp.particles.len();
@@ -956,14 +956,18 @@ impl<'a, D: Dim> Lanes<'a, D> {
             // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1
             // and 3) and nu_t one (set 3).
             if !o.parts2.is_empty() {
-                let st = o.st.as_ref().expect("the 2D lanes read a stored list");
-                let (p, g, nt, k) = (o.parts2, o.grad, o.nu_t, &o.consts);
                 // Safety: as below, with grad 2 values per particle.
                 let (sums, m) = unsafe {
-                    match o.set {
-                        1 => lanes::rows4_2d::<false, false>(st, p, g, nt, k, i),
-                        2 => lanes::rows4_2d::<true, false>(st, p, g, nt, k, i),
-                        _ => lanes::rows4_2d::<false, true>(st, p, g, nt, k, i),
+                    match (&o.st, &o.ix) {
+                        (Some(st), _) => {
+                            let (g, m) = lanes::StoredRows2::new(st, i);
+                            (o.rows4_2d(&g, m, i), m)
+                        }
+                        (None, Some(ix)) => {
+                            let (g, m) = lanes::IndexedRows2::new(ix, i);
+                            (o.rows4_2d(&g, m, i), m)
+                        }
+                        (None, None) => unreachable!("LanesOn has a list"),
                     }
                 };
                 let v = |x: glam::DVec2| D::V::from_slice_(&x.to_array());
@@ -1002,6 +1006,25 @@ impl LanesOn<'_> {
             1 => lanes::rows4::<false, false, G>(geo, m, p, g, nt, k, i),
             2 => lanes::rows4::<true, false, G>(geo, m, p, g, nt, k, i),
             _ => lanes::rows4::<false, true, G>(geo, m, p, g, nt, k, i),
+        }
+    }
+
+    /// [`lanes::rows4_2d`] of the term set over `m` entries of `geo`, rows `i..i + 4`.
+    ///
+    /// # Safety
+    /// As [`lanes::rows4_2d`].
+    #[inline(always)]
+    unsafe fn rows4_2d<G: lanes::Geo2>(
+        &self,
+        geo: &G,
+        m: usize,
+        i: usize,
+    ) -> [Sums<tsph_sdk::D2>; 4] {
+        let (p, g, nt, k) = (self.parts2, self.grad, self.nu_t, &self.consts);
+        match self.set {
+            1 => lanes::rows4_2d::<false, false, G>(geo, m, p, g, nt, k, i),
+            2 => lanes::rows4_2d::<true, false, G>(geo, m, p, g, nt, k, i),
+            _ => lanes::rows4_2d::<false, true, G>(geo, m, p, g, nt, k, i),
         }
     }
 }

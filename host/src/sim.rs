@@ -728,13 +728,17 @@ impl<D: Dim> Sim<D> {
         if self.indexes_geometry() {
             return true;
         }
-        let one_pass = !self.needs.any() && self.pr.density != DensityMode::Summation;
         let lanes_2d = D::D == 2 && physics::simd_lanes();
         let bytes = self.geometry_bytes();
         self.store_geometry
             || (self.auto_geometry()
                 && bytes <= neighbours::STORE_MAX_BYTES
-                && (!one_pass || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
+                && (!self.one_pass() || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
+    }
+
+    /// Whether a step runs one pair pass (plain WCSPH: no derived fields, no summation).
+    fn one_pass(&self) -> bool {
+        !self.needs.any() && self.pr.density != DensityMode::Summation
     }
 
     /// Bytes per listed pair of the indexed active list (with or without W and F).
@@ -771,14 +775,26 @@ impl<D: Dim> Sim<D> {
     /// [`neighbours::STORE_MAX_BYTES`]: there it costs a few per cent at most over the stored
     /// list at half its memory (wall ÷ stored, medians: 1.13 and 1.01 at 32³, 1.01 at 48³, 1.00
     /// at 64³, the review's resolution: docs/results/bench/indexed*/modes.md), and is faster
-    /// than computed; in 2D, whose lists fit
-    /// in cache, slower, and without the lanes no faster. Never where a closure or the walls
-    /// read the stored geometry (`store_geometry`).
+    /// than computed. In 2D under `auto` only for one pass (plain WCSPH) whose stored list
+    /// would pass [`neighbours::STORE_LIMIT_BYTES`] (32 MiB, about this host's L3): there the
+    /// stored list streams from memory and the indices-only one, its kernel recomputed in the
+    /// 2D force lanes, measured 0.84× the stored list's wall at 316² (four rounds in turns; the
+    /// force loop 0.47 against 0.61 s by the medians); at 100², in cache, 1.10×, and with the
+    /// default scheme's derived pass, which reads a stored list in lanes, 1.58× at 50²
+    /// (issue 13's note). Never where a closure or the walls read the stored geometry
+    /// (`store_geometry`).
     pub fn indexes_geometry(&self) -> bool {
+        let fits = self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
+        let lanes = physics::simd_lanes() && fits;
         let auto = self.auto_geometry()
-            && D::D == 3
-            && physics::simd_lanes()
-            && self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
+            && match D::D {
+                3 => lanes,
+                _ => {
+                    lanes
+                        && self.one_pass()
+                        && self.geometry_bytes() > neighbours::STORE_LIMIT_BYTES
+                }
+            };
         (self.case.sph.pair_geometry.is_indexed() || auto) && !self.store_geometry
     }
 

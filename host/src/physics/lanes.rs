@@ -286,15 +286,16 @@ impl Geo4 for StoredRows {
     }
 }
 
-/// An indexed active list (`neighbours::Indexed` in 3D) as [`IndexedRows`] reads it.
+/// An indexed active list (`neighbours::Indexed`) as [`IndexedRows`] (3D) and [`IndexedRows2`]
+/// (2D) read it.
 pub(super) struct Indexed3<'a> {
     pub astart: &'a [u32],
     pub aend: &'a [u32],
     pub aj: &'a [u32],
     pub ashift: &'a [u8],
-    /// Three values per particle.
+    /// Three values per particle in 3D, two in 2D.
     pub pos: &'a [f64],
-    /// The image offsets padded to four values (the fourth 0).
+    /// The image offsets padded to four values (the fourth 0; in 2D the first two read).
     pub table: [[f64; 4]; 27],
     /// W and F of each entry, or (`kq`, the quintic's constants) none: W and F recomputed.
     pub wf: &'a [f64],
@@ -657,71 +658,150 @@ unsafe fn gather4(p: *const f64, j: [usize; 4], c: usize, n: usize) -> __m256d {
     )
 }
 
-/// Entry `k` of four stored 2D rows (`g0`, `j0`: the rows' first entries): the neighbours `j`,
-/// `[x_ij, y_ij, r, W, F]` and the neighbours' `[v_x, v_y, ρ, m, V, p/ρ²]` in lanes (`pd`: the
-/// particles' [`PairData`], `per` values each).
+/// Where [`rows4_2d`] gets the geometry of entry `k` of its four rows.
+pub(super) trait Geo2 {
+    /// The four rows' neighbours `j` at entry `k` and their `[x_ij, y_ij, r, W, F]` in lanes.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `k` below the shortest row's length.
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 5]);
+}
+
+/// Four rows of a stored 2D active list (`x_ij (2), r, W, F` per entry).
+pub(super) struct StoredRows2 {
+    g0: [*const f64; 4],
+    j0: [*const u32; 4],
+}
+
+impl StoredRows2 {
+    /// Rows `i..i + 4` of `st`, with the shortest row's length.
+    pub(super) fn new(st: &Stored<'_>, i: usize) -> (Self, usize) {
+        let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
+        let m = (0..4).map(|q| row(q).len()).min().unwrap();
+        assert!((0..4).all(|q| row(q).end <= st.aj.len() && 5 * row(q).end <= st.geom.len()));
+        let g0 = [0, 1, 2, 3].map(|q| st.geom[row(q).start * 5..].as_ptr());
+        let j0 = [0, 1, 2, 3].map(|q| st.aj[row(q).start..].as_ptr());
+        (StoredRows2 { g0, j0 }, m)
+    }
+}
+
+impl Geo2 for StoredRows2 {
+    #[inline(always)]
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 5]) {
+        let mut rows = [_mm256_setzero_pd(); 4];
+        let (mut fs, mut j) = ([0.0; 4], [0usize; 4]);
+        for q in 0..4 {
+            let e = self.g0[q].add(5 * k);
+            rows[q] = _mm256_loadu_pd(e);
+            fs[q] = *e.add(4);
+            j[q] = *self.j0[q].add(k) as usize;
+        }
+        let [dx, dy, r, w] = transpose(rows);
+        (j, [dx, dy, r, w, _mm256_loadu_pd(fs.as_ptr())])
+    }
+}
+
+/// Four rows of an indexed 2D active list, their geometry recomputed entry by entry with the
+/// geometry pass's operations (`x_ij = (x_i − x_j) − t`, `r² = x² + y²`, `r = √r²`; W and F
+/// as stored, or the quintic's recomputed), so the same bits as the stored rows.
+pub(super) struct IndexedRows2<'a> {
+    ix: &'a Indexed3<'a>,
+    k0: [usize; 4],
+    xi: [__m128d; 4],
+}
+
+impl<'a> IndexedRows2<'a> {
+    /// Rows `i..i + 4` of `ix` (two position values per particle), with the shortest row's
+    /// length.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `i + 4` at most the number of particles.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn new(ix: &'a Indexed3<'a>, i: usize) -> (Self, usize) {
+        let row = |q: usize| ix.astart[i + q] as usize..ix.aend[i + q] as usize;
+        let m = (0..4).map(|q| row(q).len()).min().unwrap();
+        let wf = |e: usize| ix.kq.is_some() || 2 * e <= ix.wf.len();
+        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && wf(e);
+        assert!((0..4).all(|q| fits(row(q).end)));
+        assert!(2 * (i + 4) <= ix.pos.len());
+        let xi = [0, 1, 2, 3].map(|q| _mm_loadu_pd(ix.pos.as_ptr().add(2 * (i + q))));
+        let k0 = [0, 1, 2, 3].map(|q| row(q).start);
+        (IndexedRows2 { ix, k0, xi }, m)
+    }
+}
+
+impl Geo2 for IndexedRows2<'_> {
+    #[inline(always)]
+    unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 5]) {
+        let ix = self.ix;
+        let mut d = [_mm_setzero_pd(); 4];
+        let mut j = [0; 4];
+        for q in 0..4 {
+            j[q] = *ix.aj.get_unchecked(self.k0[q] + k) as usize;
+            let s = *ix.ashift.get_unchecked(self.k0[q] + k) as usize;
+            let p = _mm_loadu_pd(ix.pos.as_ptr().add(2 * j[q]));
+            let t = _mm_loadu_pd(ix.table.get_unchecked(s).as_ptr());
+            d[q] = _mm_sub_pd(_mm_sub_pd(self.xi[q], p), t);
+        }
+        // As `neighbours::lanes::block2`: r² = x² + y² by horizontal adds.
+        let r01 = _mm_hadd_pd(_mm_mul_pd(d[0], d[0]), _mm_mul_pd(d[1], d[1]));
+        let r23 = _mm_hadd_pd(_mm_mul_pd(d[2], d[2]), _mm_mul_pd(d[3], d[3]));
+        let r = _mm256_sqrt_pd(_mm256_set_m128d(r23, r01));
+        // [x0 y0 x2 y2] and [x1 y1 x3 y3] unpacked into the x and y lanes.
+        let t0 = _mm256_set_m128d(d[2], d[0]);
+        let t1 = _mm256_set_m128d(d[3], d[1]);
+        let (dx, dy) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+        if let Some(kq) = &ix.kq {
+            let (w, f) = quintic4(kq, r);
+            return (j, [dx, dy, r, w, f]);
+        }
+        let mut wf = [_mm_setzero_pd(); 4];
+        for q in 0..4 {
+            wf[q] = _mm_loadu_pd(ix.wf.as_ptr().add(2 * (self.k0[q] + k)));
+        }
+        let t0 = _mm256_set_m128d(wf[2], wf[0]);
+        let t1 = _mm256_set_m128d(wf[3], wf[1]);
+        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
+        (j, [dx, dy, r, w, f])
+    }
+}
+
+/// The neighbours' `[v_x, v_y, ρ, m, V, p/ρ²]` in lanes (`pd`: the particles' [`PairData`],
+/// `per` values each).
 #[inline(always)]
-unsafe fn entry2d(
-    g0: &[*const f64; 4],
-    j0: &[*const u32; 4],
-    pd: *const f64,
-    per: usize,
-    k: usize,
-) -> ([usize; 4], [__m256d; 5], [__m256d; 6]) {
+unsafe fn data2d(j: [usize; 4], pd: *const f64, per: usize) -> [__m256d; 6] {
     // `V, p/ρ², pad` and, masked out, the next particle's first value.
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let (mut rows, mut a, mut b) = (
-        [_mm256_setzero_pd(); 4],
-        [_mm256_setzero_pd(); 4],
-        [_mm256_setzero_pd(); 4],
-    );
-    let (mut fs, mut j) = ([0.0; 4], [0usize; 4]);
+    let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [_mm256_setzero_pd(); 4]);
     for q in 0..4 {
-        let e = g0[q].add(5 * k);
-        rows[q] = _mm256_loadu_pd(e);
-        fs[q] = *e.add(4);
-        j[q] = *j0[q].add(k) as usize;
         a[q] = _mm256_loadu_pd(pd.add(per * j[q]));
         b[q] = _mm256_maskload_pd(pd.add(per * j[q] + 4), mask3);
     }
-    let [dx, dy, r, w] = transpose(rows);
     let [vjx, vjy, rhoj, mj] = transpose(a);
     let [vj, pj_r2, _, _] = transpose(b);
-    (
-        j,
-        [dx, dy, r, w, _mm256_loadu_pd(fs.as_ptr())],
-        [vjx, vjy, rhoj, mj, vj, pj_r2],
-    )
+    [vjx, vjy, rhoj, mj, vj, pj_r2]
 }
 
 /// The 2D force loop of the default and plain term sets (and with `NU_T` the eddy set) in
-/// the same lanes, over four rows of a stored 2D active list (`x_ij (2), r, W, F` per entry):
-/// [`rows4`]'s operations with the z components left out, so the 2D scalar loop's bits
-/// (glam's 2D dot is `a₀b₀ + a₁b₁`).
+/// the same lanes, over the first `m` entries of four rows of a 2D active list (`geo`'s, stored
+/// or indexed): [`rows4`]'s operations with the z components left out, so the 2D scalar
+/// loop's bits (glam's 2D dot is `a₀b₀ + a₁b₁`).
 ///
 /// # Safety
-/// AVX2 must be present; `st` must be the particles' active list, `i + 4 ≤ n`, `grad` 2 values
-/// per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
+/// AVX2 must be present; `geo` must be rows `i..i + 4` of the particles' active list,
+/// `i + 4 ≤ n`, `grad` 2 values per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
 // Compiled for AVX-512's register file too where the CPU has it, as rows4.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
-pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
-    st: &Stored<'_>,
+pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
+    geo: &G,
+    m: usize,
     parts: &[PairData<glam::DVec2>],
     grad: &[f64],
     nu_t: &[f64],
     c: &Coeffs,
     i: usize,
-) -> ([Sums<tsph_sdk::D2>; 4], usize) {
-    let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
-    let m = (0..4).map(|q| row(q).len()).min().unwrap();
-    assert!((0..4).all(|q| row(q).end <= st.aj.len() && 5 * row(q).end <= st.geom.len()));
+) -> [Sums<tsph_sdk::D2>; 4] {
     assert!(i + 4 <= parts.len() && (PLAIN || 2 * parts.len() <= grad.len()));
-    let mut g0 = [std::ptr::null(); 4];
-    let mut j0 = [std::ptr::null(); 4];
-    for q in 0..4 {
-        g0[q] = st.geom.as_ptr().add(5 * row(q).start);
-        j0[q] = st.aj.as_ptr().add(row(q).start);
-    }
     // f64 values per particle (56 bytes: v, ρ, m | V, p/ρ², pad).
     let per = std::mem::size_of::<PairData<glam::DVec2>>() / 8;
     let pd = parts.as_ptr() as *const f64;
@@ -736,7 +816,8 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
     let zero = _mm256_set1_pd(0.0);
     let mut s = Acc4::zero();
     for k in 0..m {
-        let (j, [dx, dy, r, w, f], [vjx, vjy, rho, m, vol, p_r2]) = entry2d(&g0, &j0, pd, per, k);
+        let (j, [dx, dy, r, w, f]) = geo.at(k);
+        let [vjx, vjy, rho, m, vol, p_r2] = data2d(j, pd, per);
         let gj = if PLAIN {
             [zero; 2]
         } else {
@@ -764,8 +845,7 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool>(
     let ([ax, ay], [shx, shy], dr) = (s.a, s.sh, s.dr);
     let (ax, ay, shx, shy, dr) = (out(ax), out(ay), out(shx), out(shy), out(dr));
     let v = |x: [f64; 4], y: [f64; 4], q: usize| glam::DVec2::new(x[q], y[q]);
-    let sums = [0, 1, 2, 3].map(|q| (v(ax, ay, q), v(shx, shy, q), dr[q]));
-    (sums, m)
+    [0, 1, 2, 3].map(|q| (v(ax, ay, q), v(shx, shy, q), dr[q]))
 }
 
 #[cfg(test)]
