@@ -846,8 +846,10 @@ def geometry_2d_lanes():
     return ("The table above is of a binary without the 2D force lanes, which read a stored list only. "
             "With them (`geometry-2d-lanes/*/sweep.csv`, make.sh step `geometry-2d-lanes`: plain WCSPH, "
             "two runs per setting, 2 threads), storing is the faster at every size from 200² to 1000², so "
-            "`auto` now stores in 2D with the lanes whatever the passes, up to 4 GiB (the memory it "
-            "costs is the scaling table's B/particle): particle-steps/s, lowest – highest run\n\n" + table(
+            "`auto` stored in 2D with the lanes whatever the passes, up to 4 GiB; since 16d7dab plain "
+            "WCSPH past 32 MiB of stored list takes the indices-only list instead, with the 2D force lanes "
+            "over it (not in these sweeps, of an older binary; the scaling table's 10⁵ and 10⁶ rows): "
+            "particle-steps/s, lowest – highest run\n\n" + table(
                 ["2D plain", "auto", "stored", "computed", "stored ÷ computed (medians)"], body))
 
 
