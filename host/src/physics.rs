@@ -960,7 +960,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                 let (sums, m) = unsafe {
                     match (&o.st, &o.ix) {
                         (Some(st), _) => {
-                            let (g, m) = lanes::StoredRows2::new(st, i);
+                            let (g, m) = lanes::StoredRows::<5>::new(st, i);
                             (o.rows4_2d(&g, m, i), m)
                         }
                         (None, Some(ix)) => {
@@ -976,7 +976,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
             let (sums, m) = unsafe {
                 match (&o.st, &o.ix) {
                     (Some(st), _) => {
-                        let (g, m) = lanes::StoredRows::new(st, i);
+                        let (g, m) = lanes::StoredRows::<6>::new(st, i);
                         (o.rows4(&g, m, i), m)
                     }
                     (None, Some(ix)) => {

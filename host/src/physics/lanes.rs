@@ -245,19 +245,20 @@ pub(super) trait Geo4 {
     unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]);
 }
 
-/// Four rows of a stored active list.
-pub(super) struct StoredRows {
+/// Four rows of a stored active list, `PER` values per entry (`x_ij, r, W, F`: 6 in 3D, read
+/// as [`Geo4`], 5 in 2D, as [`Geo2`]).
+pub(super) struct StoredRows<const PER: usize> {
     g0: [*const f64; 4],
     j0: [*const u32; 4],
 }
 
-impl StoredRows {
+impl<const PER: usize> StoredRows<PER> {
     /// Rows `i..i + 4` of `st`, with the shortest row's length.
     pub(super) fn new(st: &Stored<'_>, i: usize) -> (Self, usize) {
         let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
         let m = (0..4).map(|q| row(q).len()).min().unwrap();
-        assert!((0..4).all(|q| row(q).end <= st.aj.len() && 6 * row(q).end <= st.geom.len()));
-        let g0 = [0, 1, 2, 3].map(|q| st.geom[row(q).start * 6..].as_ptr());
+        assert!((0..4).all(|q| row(q).end <= st.aj.len() && PER * row(q).end <= st.geom.len()));
+        let g0 = [0, 1, 2, 3].map(|q| st.geom[row(q).start * PER..].as_ptr());
         let j0 = [0, 1, 2, 3].map(|q| st.aj[row(q).start..].as_ptr());
         (StoredRows { g0, j0 }, m)
     }
@@ -265,7 +266,7 @@ impl StoredRows {
 
 // The `at`s use loops, not closures: a closure has no target features of its own, so the
 // intrinsics in it would not inline (`at` inlines into rows4, which has AVX2).
-impl Geo4 for StoredRows {
+impl Geo4 for StoredRows<6> {
     #[inline(always)]
     unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]) {
         let mut rows = [_mm256_setzero_pd(); 4];
@@ -300,6 +301,20 @@ pub(super) struct Indexed3<'a> {
     /// W and F of each entry, or (`kq`, the quintic's constants) none: W and F recomputed.
     pub wf: &'a [f64],
     pub kq: Option<[f64; 3]>,
+}
+
+impl Indexed3<'_> {
+    /// Rows `i..i + 4`' first entries and the shortest row's length, every entry of the rows
+    /// and the four particles' `dim` position values checked in bounds.
+    fn rows(&self, i: usize, dim: usize) -> ([usize; 4], usize) {
+        let row = |q: usize| self.astart[i + q] as usize..self.aend[i + q] as usize;
+        let m = (0..4).map(|q| row(q).len()).min().unwrap();
+        let wf = |e: usize| self.kq.is_some() || 2 * e <= self.wf.len();
+        let fits = |e: usize| e <= self.aj.len() && e <= self.ashift.len() && wf(e);
+        assert!((0..4).all(|q| fits(row(q).end)));
+        assert!(dim * (i + 4) <= self.pos.len());
+        ([0, 1, 2, 3].map(|q| row(q).start), m)
+    }
 }
 
 /// The quintic spline's W and F at four distances, [`crate::kernel::Kernel::eval`]'s operations
@@ -354,15 +369,9 @@ impl<'a> IndexedRows<'a> {
     /// AVX2 must be present; `i + 4` at most the number of particles.
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn new(ix: &'a Indexed3<'a>, i: usize) -> (Self, usize) {
-        let row = |q: usize| ix.astart[i + q] as usize..ix.aend[i + q] as usize;
-        let m = (0..4).map(|q| row(q).len()).min().unwrap();
-        let wf = |e: usize| ix.kq.is_some() || 2 * e <= ix.wf.len();
-        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && wf(e);
-        assert!((0..4).all(|q| fits(row(q).end)));
-        assert!(3 * (i + 4) <= ix.pos.len());
+        let (k0, m) = ix.rows(i, 3);
         let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
         let xi = [0, 1, 2, 3].map(|q| _mm256_maskload_pd(ix.pos.as_ptr().add(3 * (i + q)), mask3));
-        let k0 = [0, 1, 2, 3].map(|q| row(q).start);
         (IndexedRows { ix, k0, xi }, m)
     }
 }
@@ -667,25 +676,7 @@ pub(super) trait Geo2 {
     unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 5]);
 }
 
-/// Four rows of a stored 2D active list (`x_ij (2), r, W, F` per entry).
-pub(super) struct StoredRows2 {
-    g0: [*const f64; 4],
-    j0: [*const u32; 4],
-}
-
-impl StoredRows2 {
-    /// Rows `i..i + 4` of `st`, with the shortest row's length.
-    pub(super) fn new(st: &Stored<'_>, i: usize) -> (Self, usize) {
-        let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
-        let m = (0..4).map(|q| row(q).len()).min().unwrap();
-        assert!((0..4).all(|q| row(q).end <= st.aj.len() && 5 * row(q).end <= st.geom.len()));
-        let g0 = [0, 1, 2, 3].map(|q| st.geom[row(q).start * 5..].as_ptr());
-        let j0 = [0, 1, 2, 3].map(|q| st.aj[row(q).start..].as_ptr());
-        (StoredRows2 { g0, j0 }, m)
-    }
-}
-
-impl Geo2 for StoredRows2 {
+impl Geo2 for StoredRows<5> {
     #[inline(always)]
     unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 5]) {
         let mut rows = [_mm256_setzero_pd(); 4];
@@ -718,14 +709,8 @@ impl<'a> IndexedRows2<'a> {
     /// AVX2 must be present; `i + 4` at most the number of particles.
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn new(ix: &'a Indexed3<'a>, i: usize) -> (Self, usize) {
-        let row = |q: usize| ix.astart[i + q] as usize..ix.aend[i + q] as usize;
-        let m = (0..4).map(|q| row(q).len()).min().unwrap();
-        let wf = |e: usize| ix.kq.is_some() || 2 * e <= ix.wf.len();
-        let fits = |e: usize| e <= ix.aj.len() && e <= ix.ashift.len() && wf(e);
-        assert!((0..4).all(|q| fits(row(q).end)));
-        assert!(2 * (i + 4) <= ix.pos.len());
+        let (k0, m) = ix.rows(i, 2);
         let xi = [0, 1, 2, 3].map(|q| _mm_loadu_pd(ix.pos.as_ptr().add(2 * (i + q))));
-        let k0 = [0, 1, 2, 3].map(|q| row(q).start);
         (IndexedRows2 { ix, k0, xi }, m)
     }
 }
