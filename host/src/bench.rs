@@ -130,15 +130,8 @@ fn measure<D: Dim>(
             sim.attach(inst)?;
         }
         sim.evaluate(0.0)?;
-        // Warm up until a step has rebuilt the list, then reset the counters.
-        let r0 = sim.rebuilds;
-        for _ in 0..CYCLE_CAP {
-            let dt = sim.compute_dt();
-            sim.advance(dt)?;
-            if sim.rebuilds > r0 {
-                break;
-            }
-        }
+        // Warm up to the end of the first rebuild interval, then reset the counters.
+        timed_steps(&mut sim, 1)?;
         sim.times = Default::default();
         sim.pair_interactions = 0;
         let rebuilds0 = sim.rebuilds;
