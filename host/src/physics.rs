@@ -310,6 +310,10 @@ pub fn derived_prepare<'a, D: Dim>(
 /// The derived fields of one chunk's particles: one fused sweep of each particle's pairs for
 /// M, ∇u, ∇ρ and ⟨u⟩, then the corrections; over a stored list, four rows at a time in AVX2
 /// lanes where [`derived_lanes`] fits.
+// Inlined so that it compiles with the target features of its caller, the multiversioned
+// `derived`: a generic function of its own was instantiated for the baseline target, SSE2, and
+// the diagnostics' ∇u pass (each energy.csv row) spent 3 % of a 3D run in it.
+#[inline(always)]
 pub fn derived_rows<D: Dim, G: PairGeom<D>>(
     geo: &G,
     inp: &DerivedIn<'_, D>,
