@@ -12,6 +12,13 @@ fields when they are fused into it; forces = the force loop) and the peak reside
         --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
         --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed
 
+`--simd LABEL=VALUE` adds a setting that is the same binary and case run with
+`TSPH_SIMD=VALUE` (`off`: the scalar loops; `avx2`: four lanes where the CPU has AVX-512; the
+same bits, so this times one code path against another):
+
+    benchmarks/modes.py --out docs/results/bench/lanes8 --rounds 8 \\
+        --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" --simd four=avx2 --simd eight=on
+
 `--binary LABEL=PATH` adds a setting that is another tsph binary with the case as it is (a
 speed-only code change against its base, timed in the same turns; the same-bits check then
 compares the two builds):
@@ -26,12 +33,13 @@ table again from OUT/modes.json.
 import argparse, json, os, shutil, statistics, subprocess, sys
 
 
-def run(tsph, case, sets, out):
+def run(tsph, case, sets, out, env=None):
     shutil.rmtree(out, ignore_errors=True)
     cmd = [tsph, "run", case, "--out", out, "--set", "output.snapshots=false"]
     for s in sets:
         cmd += ["--set", s]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, **(env or {})})
     with open(os.path.join(out, "summary.json")) as f:
         s = json.load(f)
     with open(os.path.join(out, "energy.csv"), "rb") as f:
@@ -61,7 +69,9 @@ def write_table(doc, out):
             ratios = [x["wall"] / f["wall"] for x, f in zip(rs, first)]
             simd, commit = rs[0].get("simd"), rs[0].get("git_commit")
             binary = doc["modes"][m][0].startswith("binary ") if doc["modes"][m] else False
+            env = doc["modes"][m][0].startswith("TSPH_SIMD=") if doc["modes"][m] else False
             label = f"{m} ({rs[0].get('git_commit')})" if binary else m
+            label = f"{m} (simd {simd})" if env else label
             lines.append(f"| {c['case']} | {label} | {bm('wall')} | {bm('neighbours')} | "
                          f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
@@ -86,6 +96,7 @@ def main():
     ap.add_argument("--case", action="append", default=[], help="LABEL=FILE[:k=v,...]")
     ap.add_argument("--mode", action="append", default=[], help="LABEL=k=v[,k=v...]")
     ap.add_argument("--binary", action="append", default=[], help="LABEL=PATH (another tsph)")
+    ap.add_argument("--simd", action="append", default=[], help="LABEL=VALUE (TSPH_SIMD)")
     ap.add_argument("--retable", action="store_true", help="only write OUT/modes.md again")
     a = ap.parse_args()
     if a.retable:
@@ -97,15 +108,17 @@ def main():
         label, spec = c.split("=", 1)
         path, _, sets = spec.partition(":")
         cases.append((label, path, [s for s in sets.split(",") if s]))
-    modes = [(m.split("=", 1)[0], m.split("=", 1)[1].split(","), a.tsph) for m in a.mode]
-    modes += [(b.split("=", 1)[0], [], b.split("=", 1)[1]) for b in a.binary]
+    modes = [(m.split("=", 1)[0], m.split("=", 1)[1].split(","), a.tsph, {}) for m in a.mode]
+    modes += [(b.split("=", 1)[0], [], b.split("=", 1)[1], {}) for b in a.binary]
+    modes += [(e.split("=", 1)[0], [], a.tsph, {"TSPH_SIMD": e.split("=", 1)[1]})
+              for e in a.simd]
     os.makedirs(a.out, exist_ok=True)
     tmp = os.path.join(a.out, ".runs")
     rounds, same = {}, {}
     for r in range(a.rounds):
         for label, path, sets in cases:
-            for mode, msets, tsph in modes:
-                res, energy = run(tsph, path, sets + msets, os.path.join(tmp, "run"))
+            for mode, msets, tsph, env in modes:
+                res, energy = run(tsph, path, sets + msets, os.path.join(tmp, "run"), env)
                 rounds.setdefault(label, {}).setdefault(mode, []).append(res)
                 first = same.setdefault(label, {"energy": energy, "same": True})
                 first["same"] &= first["energy"] == energy
@@ -113,8 +126,9 @@ def main():
     shutil.rmtree(tmp, ignore_errors=True)
     doc = {"tsph": a.tsph, "rounds": a.rounds,
            "cases": [{"case": l, "file": p, "sets": s, "same_bits": same[l]["same"],
-                      "modes": {m: rounds[l][m] for m, _, _ in modes}} for l, p, s in cases],
-           "modes": {m: s if s else [f"binary {t}"] for m, s, t in modes}}
+                      "modes": {m: rounds[l][m] for m, _, _, _ in modes}} for l, p, s in cases],
+           "modes": {m: s or [f"TSPH_SIMD={e['TSPH_SIMD']}"] if e else s or [f"binary {t}"]
+                     for m, s, t, e in modes}}
     with open(os.path.join(a.out, "modes.json"), "w") as f:
         json.dump(doc, f, indent=1)
     print(write_table(doc, a.out))

@@ -282,7 +282,9 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
 /// scalar loops) the energy tables must be the same bytes, in 3D and 2D, for the default term
 /// set (δ-SPH, shifting), the plain one and the eddy-viscosity closure's (ν_t). Catches a lane reading another particle's row or
 /// neighbour, a term in another order or fused into an FMA, or a scalar tail not carrying on
-/// from the lanes' sums.
+/// from the lanes' sums. Where the CPU has AVX-512F the 3D force loop runs eight lanes to the
+/// end of each row (`physics/lanes8.rs`), so `TSPH_SIMD=avx2` checks the four-lane loop too; a
+/// lane that adds a term past its row's end fails here.
 #[test]
 fn simd_lanes_give_the_scalar_bits() {
     for (name, case, extra) in [
@@ -302,7 +304,9 @@ fn simd_lanes_give_the_scalar_bits() {
         ("2D eddy", "cases/tgv2d-eddy.toml", ""),
     ] {
         let mut tables = Vec::new();
-        for simd in ["on", "off"] {
+        // `avx2`: the four-lane force loop where the CPU would run eight (the same as `on`
+        // where it has no AVX-512).
+        for simd in ["on", "off", "avx2"] {
             let out = tmp(&format!("lanes-{name}-{simd}"));
             let mut args = vec![
                 "run",
@@ -319,14 +323,19 @@ fn simd_lanes_give_the_scalar_bits() {
             let o = tsph_run(&args, &[("TSPH_SIMD", simd)]);
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
             let s = summary(&out);
-            // On: the lanes, in their AVX-512 copy where this CPU has AVX-512F/VL.
+            // On: the lanes, in their AVX-512 copy where this CPU has AVX-512F/VL, with eight
+            // lanes in 3D's force loop (`+lanes8`) where it has AVX-512F.
             let want = match simd {
                 "on" => tsph::simd(),
+                "avx2" => match tsph::simd() {
+                    "avx512+lanes8" => "avx512vl+lanes",
+                    s => s,
+                },
                 _ => "avx2",
             };
             if simd == "on" && tsph::simd() != "baseline" {
                 assert!(
-                    want.ends_with("+lanes"),
+                    want.contains("+lanes"),
                     "{name}: lanes off by default: {want}"
                 );
             }
@@ -337,5 +346,9 @@ fn simd_lanes_give_the_scalar_bits() {
         }
         assert!(tables[0].lines().count() > 3, "{name}: too few rows");
         assert_eq!(tables[0], tables[1], "{name}: lanes and scalar loop differ");
+        assert_eq!(
+            tables[2], tables[1],
+            "{name}: four lanes and scalar loop differ"
+        );
     }
 }

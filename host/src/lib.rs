@@ -35,12 +35,15 @@ use tsph_sdk::{Dim, D2, D3};
 /// in AVX2 lanes ([`physics::simd_lanes`]), the same bits again. `avx512vl+lanes`: the same,
 /// with the force and derived lanes in their copy compiled with AVX-512F/VL enabled (256-bit
 /// operations, 32 vector registers; `multiversion` picks it where the CPU has both).
+/// `avx512+lanes8`: that, and the 3D force loop runs eight particles at once in AVX-512 lanes
+/// (`physics/lanes8.rs`; `TSPH_SIMD=avx2` keeps four), the same bits again.
 pub fn simd() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("avx2") {
         let avx512 = std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("avx512vl");
         return match (physics::simd_lanes(), avx512) {
+            (true, true) if physics::simd_lanes8() => "avx512+lanes8",
             (true, true) => "avx512vl+lanes",
             (true, false) => "avx2+lanes",
             (false, _) => "avx2",

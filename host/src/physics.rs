@@ -9,12 +9,25 @@ use tsph_sdk::{DensityMode, Dim, Matrix, Vector};
 
 #[cfg(target_arch = "x86_64")]
 mod lanes;
+#[cfg(target_arch = "x86_64")]
+mod lanes8;
+#[cfg(target_arch = "x86_64")]
+mod vector;
 
 /// Whether the force loops (3D and 2D) run four particles in AVX2 lanes ([`lanes`]; `TSPH_SIMD=off`
 /// turns it off, for timing or checking the scalar loop: both give the same bits).
 pub fn simd_lanes() -> bool {
     #[cfg(target_arch = "x86_64")]
     return lanes::available();
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// Whether the 3D force loop runs eight particles at once in AVX-512 lanes ([`lanes8`]; AVX-512F
+/// present, `TSPH_SIMD` neither `off` nor `avx2`).
+pub fn simd_lanes8() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return lanes8::available();
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
@@ -901,6 +914,8 @@ struct LanesOn<'a> {
     nu_t: &'a [f64],
     consts: Coeffs,
     set: u8,
+    /// Whether the 3D rows run eight at a time in AVX-512 lanes ([`lanes8`]).
+    wide: bool,
 }
 
 impl<'a, D: Dim> Lanes<'a, D> {
@@ -940,6 +955,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
                     nu_t: inp.nu_t,
                     consts: Coeffs::of(pr),
                     set,
+                    wide: !d2 && lanes8::available(),
                 }
             })
         };
@@ -948,6 +964,34 @@ impl<'a, D: Dim> Lanes<'a, D> {
             on,
             _d: std::marker::PhantomData,
         }
+    }
+
+    /// Rows `i..i + 8`'s sums over all their entries in AVX-512 lanes ([`lanes8::rows8`]),
+    /// where they run (3D) and no row is empty.
+    #[inline(always)]
+    #[allow(unused_variables)]
+    fn rows8(&self, i: usize) -> Option<[Sums<D>; 8]> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(o) = self.on.as_ref().filter(|o| o.wide) {
+            // Safety: AVX-512F and AVX2 detected (`wide`), the list is the particles' own,
+            // i + 8 ≤ n (the caller's chunk holds rows i..i + 8), grad and nu_t as in rows4.
+            let sums = unsafe {
+                match (&o.st, &o.ix) {
+                    (Some(st), _) => {
+                        let (g, lens) = lanes8::StoredRows8::new(st, i)?;
+                        o.rows8(&g, lens, i)
+                    }
+                    (None, Some(ix)) => {
+                        let (g, lens) = lanes8::IndexedRows8::new(ix, i)?;
+                        o.rows8(&g, lens, i)
+                    }
+                    (None, None) => unreachable!("LanesOn has a list"),
+                }
+            };
+            let v = |x: glam::DVec3| D::V::from_slice_(&x.to_array());
+            return Some(sums.map(|(a, sh, dr)| (v(a), v(sh), dr)));
+        }
+        None
     }
 
     /// Rows `i..i + 4`'s sums over their first `m` entries, with `m` (see [`lanes::rows4`]).
@@ -1010,6 +1054,25 @@ impl LanesOn<'_> {
             1 => lanes::rows4::<false, false, G>(geo, m, p, g, nt, k, i),
             2 => lanes::rows4::<true, false, G>(geo, m, p, g, nt, k, i),
             _ => lanes::rows4::<false, true, G>(geo, m, p, g, nt, k, i),
+        }
+    }
+
+    /// [`lanes8::rows8`] of the term set over the rows `i..i + 8` of `geo`.
+    ///
+    /// # Safety
+    /// As [`lanes8::rows8`].
+    #[inline(always)]
+    unsafe fn rows8<G: lanes8::Geo8>(
+        &self,
+        geo: &G,
+        lens: lanes8::Lens,
+        i: usize,
+    ) -> [Sums<tsph_sdk::D3>; 8] {
+        let (p, g, nt, k) = (self.parts, self.grad, self.nu_t, &self.consts);
+        match self.set {
+            1 => lanes8::rows8::<false, false, G>(geo, lens, p, g, nt, k, i),
+            2 => lanes8::rows8::<true, false, G>(geo, lens, p, g, nt, k, i),
+            _ => lanes8::rows8::<false, true, G>(geo, lens, p, g, nt, k, i),
         }
     }
 
@@ -1192,6 +1255,15 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
             let mut l = 0;
             while l < len {
                 let i = c * CHUNK + l;
+                if l + 8 <= len {
+                    if let Some(sums) = simd.rows8(i) {
+                        for (q, s) in sums.into_iter().enumerate() {
+                            write(l + q, s);
+                        }
+                        l += 8;
+                        continue;
+                    }
+                }
                 if l + 4 <= len {
                     if let Some((sums, m)) = simd.rows4(i) {
                         for (q, s) in sums.into_iter().enumerate() {

@@ -70,7 +70,7 @@ pub struct Summary {
     pub wall_seconds: f64,
     pub threads: usize,
     /// The pair passes' instruction set ([`crate::simd`]: `baseline`, `avx2`, `avx2+lanes`,
-    /// `avx512vl+lanes`; empty in summaries written before it was recorded).
+    /// `avx512vl+lanes`, `avx512+lanes8`; empty in summaries written before it was recorded).
     #[serde(default)]
     pub simd: String,
     /// The host ([`crate::bench::machine`]: CPU, family and model, vector extensions, caches):

@@ -10,10 +10,12 @@
 //! into lanes would be a different sum. The rows are read as they are stored (`x_ij, r, W, F`
 //! per entry, one `PairData` cache line per neighbour) and transposed in registers.
 //!
-//! The terms of one entry live once, for both dimensions: [`pair4`] (forces) and
+//! The terms of one entry live once, for both dimensions and both widths: [`pair_terms`]
+//! (forces; generic over `D` and the vector, four lanes here and eight in `lanes8`) and
 //! [`derived_pair4`] (M, ∇u, ∇ρ), generic over `D` with `[__m256d; D]` components; the loops
 //! around them only load and transpose each layout's entries.
 
+use super::vector::Lane;
 use super::{Coeffs, PairData, Sums};
 use crate::neighbours::Stored;
 use core::arch::x86_64::*;
@@ -34,126 +36,111 @@ pub(super) fn available() -> bool {
 
 /// `(a₀b₀ + a₁b₁) + a₂b₂` (in 2D `a₀b₀ + a₁b₁`), the order of glam's `dot`.
 #[inline(always)]
-unsafe fn dot<const D: usize>(a: [__m256d; D], b: [__m256d; D]) -> __m256d {
-    let mut s = _mm256_mul_pd(a[0], b[0]);
+unsafe fn dot<V: Lane, const D: usize>(a: [V; D], b: [V; D]) -> V {
+    let mut s = a[0].mul(b[0]);
     for c in 1..D {
-        s = _mm256_add_pd(s, _mm256_mul_pd(a[c], b[c]));
+        s = s.add(a[c].mul(b[c]));
     }
     s
 }
 
 /// Pressure: `0 + −(m_j (p_i/ρ_i² + p_j/ρ_j²))`, the scalar `0.0 + terms::pressure`.
 #[inline(always)]
-unsafe fn pressure4(mj: __m256d, pi_r2: __m256d, pj_r2: __m256d) -> __m256d {
-    let p = _mm256_mul_pd(mj, _mm256_add_pd(pi_r2, pj_r2));
-    _mm256_add_pd(_mm256_set1_pd(0.0), _mm256_xor_pd(p, _mm256_set1_pd(-0.0)))
+unsafe fn pressure<V: Lane>(mj: V, pi_r2: V, pj_r2: V) -> V {
+    V::splat(0.0).add(mj.mul(pi_r2.add(pj_r2)).neg())
 }
 
 /// Morris: `(ν_i V_j + ν_j m_j/ρ_i) r²F/(r² + η²)`, as `terms::viscosity_morris`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn morris4(
-    nui: __m256d,
-    nuj: __m256d,
-    vj: __m256d,
-    mj: __m256d,
-    inv_rhoi: __m256d,
-    r2: __m256d,
-    f: __m256d,
-    eta2: __m256d,
-) -> __m256d {
-    let nv = _mm256_add_pd(
-        _mm256_mul_pd(nui, vj),
-        _mm256_mul_pd(nuj, _mm256_mul_pd(mj, inv_rhoi)),
-    );
-    _mm256_div_pd(
-        _mm256_mul_pd(nv, _mm256_mul_pd(r2, f)),
-        _mm256_add_pd(r2, eta2),
-    )
+unsafe fn morris<V: Lane>(nui: V, nuj: V, vj: V, mj: V, inv_rhoi: V, r2: V, f: V, eta2: V) -> V {
+    let nv = nui.mul(vj).add(nuj.mul(mj.mul(inv_rhoi)));
+    nv.mul(r2.mul(f)).div(r2.add(eta2))
 }
 
 /// Shifting weight `V_j (1 + 0.2 q²q²)`, `q = W/W(Δx)`, as `terms::shifting_weight`.
 #[inline(always)]
-unsafe fn shift_weight4(vj: __m256d, w: __m256d, inv_wdx: __m256d) -> __m256d {
-    let q = _mm256_mul_pd(w, inv_wdx);
-    let q2 = _mm256_mul_pd(q, q);
-    let t = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(0.2), q2), q2);
-    _mm256_mul_pd(vj, _mm256_add_pd(_mm256_set1_pd(1.0), t))
+unsafe fn shift_weight<V: Lane>(vj: V, w: V, inv_wdx: V) -> V {
+    let q = w.mul(inv_wdx);
+    let q2 = q.mul(q);
+    let t = V::splat(0.2).mul(q2).mul(q2);
+    vj.mul(V::splat(1.0).add(t))
 }
 
-/// The four particles' own values and the run's constants in lanes, as [`pair4`] reads them.
-struct Own4<const D: usize> {
-    v: [__m256d; D],
-    rho: __m256d,
-    p_r2: __m256d,
-    inv_rho: __m256d,
+/// The lanes' particles' own values and the run's constants, as [`pair_terms`] reads them.
+pub(super) struct Own<V, const D: usize> {
+    v: [V; D],
+    rho: V,
+    p_r2: V,
+    inv_rho: V,
     /// ∇ρ (zero in the plain set).
-    g: [__m256d; D],
+    g: [V; D],
     /// ν_i: ν + ν_t,i, or ν + 0 (also ν_j then).
-    nui: __m256d,
+    nui: V,
     /// ν, for ν_j = ν + ν_t,j.
-    nu0: __m256d,
-    eta2: __m256d,
-    delta: __m256d,
-    inv_wdx: __m256d,
+    nu0: V,
+    eta2: V,
+    delta: V,
+    inv_wdx: V,
 }
 
-impl<const D: usize> Own4<D> {
-    /// The own values of particles `i..i + 4` (`nu_t`: one value per particle, read if `NU_T`).
+impl<V: Lane, const D: usize> Own<V, D> {
+    /// The own values of particles `i..i + LANES` (`nu_t`: one value per particle, read if
+    /// `NU_T`).
     #[inline(always)]
-    unsafe fn new<const NU_T: bool>(
-        (v, rho, p_r2, g): ([__m256d; D], __m256d, __m256d, [__m256d; D]),
+    pub(super) unsafe fn new<const NU_T: bool>(
+        (v, rho, p_r2, g): ([V; D], V, V, [V; D]),
         c: &Coeffs,
         nu_t: &[f64],
         i: usize,
     ) -> Self {
-        let nu0 = _mm256_set1_pd(c.nu);
+        let nu0 = V::splat(c.nu);
         // ν_i = ν + ν_t,i (or ν + 0).
         let nui = if NU_T {
-            _mm256_add_pd(nu0, _mm256_loadu_pd(nu_t.as_ptr().add(i)))
+            nu0.add(V::loadu(nu_t.as_ptr().add(i)))
         } else {
-            _mm256_set1_pd(c.nu + 0.0)
+            V::splat(c.nu + 0.0)
         };
-        Own4 {
+        Own {
             v,
             rho,
             p_r2,
-            inv_rho: _mm256_div_pd(_mm256_set1_pd(1.0), rho),
+            inv_rho: V::splat(1.0).div(rho),
             g,
             nui,
             nu0,
-            eta2: _mm256_set1_pd(c.eta2),
-            delta: _mm256_set1_pd(c.delta),
-            inv_wdx: _mm256_set1_pd(c.inv_wdx),
+            eta2: V::splat(c.eta2),
+            delta: V::splat(c.delta),
+            inv_wdx: V::splat(c.inv_wdx),
         }
     }
 }
 
-/// One entry of four rows in lanes: `x_ij`, r, W, F and the neighbours' `[v, ρ, m, V, p/ρ²]`.
-struct Pair4<const D: usize> {
-    dx: [__m256d; D],
-    r: __m256d,
-    w: __m256d,
-    f: __m256d,
-    v: [__m256d; D],
-    rho: __m256d,
-    m: __m256d,
-    vol: __m256d,
-    p_r2: __m256d,
+/// One entry of the lanes' rows: `x_ij`, r, W, F and the neighbours' `[v, ρ, m, V, p/ρ²]`.
+pub(super) struct Pair<V, const D: usize> {
+    pub dx: [V; D],
+    pub r: V,
+    pub w: V,
+    pub f: V,
+    pub v: [V; D],
+    pub rho: V,
+    pub m: V,
+    pub vol: V,
+    pub p_r2: V,
 }
 
-/// The running sums of four rows: acceleration, shifting sum, dρ/dt.
-struct Acc4<const D: usize> {
-    a: [__m256d; D],
-    sh: [__m256d; D],
-    dr: __m256d,
+/// The running sums of the lanes' rows: acceleration, shifting sum, dρ/dt.
+pub(super) struct Acc<V, const D: usize> {
+    pub a: [V; D],
+    pub sh: [V; D],
+    pub dr: V,
 }
 
-impl<const D: usize> Acc4<D> {
+impl<V: Lane, const D: usize> Acc<V, D> {
     #[inline(always)]
-    unsafe fn zero() -> Self {
-        let z = _mm256_set1_pd(0.0);
-        Acc4 {
+    pub(super) unsafe fn zero() -> Self {
+        let z = V::splat(0.0);
+        Acc {
             a: [z; D],
             sh: [z; D],
             dr: z,
@@ -161,54 +148,51 @@ impl<const D: usize> Acc4<D> {
     }
 }
 
-/// Adds one entry's terms to the sums, the scalar loop's operations in its order (`row` in
-/// `physics.rs`): continuity, δ-SPH (unless `PLAIN`; `gj` the neighbours' ∇ρ), pressure,
-/// Morris viscosity (with ν_t,j from `nu_t` if `NU_T`), shifting (unless `PLAIN`).
+/// Adds one entry's terms to the sums of the lanes in `m`, the scalar loop's operations in its
+/// order (`row` in `physics.rs`): continuity, δ-SPH (unless `PLAIN`; `gj` the neighbours' ∇ρ),
+/// pressure, Morris viscosity (with `nut_j`, the neighbours' ν_t, if `NU_T`), shifting (unless
+/// `PLAIN`).
 #[inline(always)]
-unsafe fn pair4<const D: usize, const PLAIN: bool, const NU_T: bool>(
-    o: &Own4<D>,
-    p: &Pair4<D>,
-    gj: [__m256d; D],
-    (j, nu_t): ([usize; 4], &[f64]),
-    s: &mut Acc4<D>,
+pub(super) unsafe fn pair_terms<V: Lane, const D: usize, const PLAIN: bool, const NU_T: bool>(
+    o: &Own<V, D>,
+    p: &Pair<V, D>,
+    gj: [V; D],
+    nut_j: V,
+    s: &mut Acc<V, D>,
+    m: V::Mask,
 ) {
     let mut dv = o.v;
     let mut gw = p.dx;
     for c in 0..D {
-        dv[c] = _mm256_sub_pd(o.v[c], p.v[c]);
-        gw[c] = _mm256_mul_pd(p.dx[c], p.f);
+        dv[c] = o.v[c].sub(p.v[c]);
+        gw[c] = p.dx[c].mul(p.f);
     }
-    let r2 = _mm256_mul_pd(p.r, p.r);
+    let r2 = p.r.mul(p.r);
     // Continuity: m_j dv·gw.
-    s.dr = _mm256_add_pd(s.dr, _mm256_mul_pd(p.m, dot(dv, gw)));
+    s.dr = s.dr.add_in(p.m.mul(dot(dv, gw)), m);
     if !PLAIN {
         // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
         let mut sum = gj;
         for c in 0..D {
-            sum[c] = _mm256_add_pd(o.g[c], gj[c]);
+            sum[c] = o.g[c].add(gj[c]);
         }
         let sdot = dot(sum, p.dx);
-        let half = _mm256_set1_pd(0.5);
-        let diff = _mm256_add_pd(_mm256_sub_pd(p.rho, o.rho), _mm256_mul_pd(half, sdot));
-        let m2f = _mm256_mul_pd(_mm256_set1_pd(-2.0), p.f);
-        let k = _mm256_mul_pd(_mm256_mul_pd(o.delta, p.vol), m2f);
-        s.dr = _mm256_add_pd(s.dr, _mm256_mul_pd(k, diff));
+        let diff = p.rho.sub(o.rho).add(V::splat(0.5).mul(sdot));
+        let m2f = V::splat(-2.0).mul(p.f);
+        let k = o.delta.mul(p.vol).mul(m2f);
+        s.dr = s.dr.add_in(k.mul(diff), m);
     }
-    let coef = pressure4(p.m, o.p_r2, p.p_r2);
-    let nuj = if NU_T {
-        _mm256_add_pd(o.nu0, gather4(nu_t.as_ptr(), j, 0, 1))
-    } else {
-        o.nui
-    };
-    let visc = morris4(o.nui, nuj, p.vol, p.m, o.inv_rho, r2, p.f, o.eta2);
+    let coef = pressure(p.m, o.p_r2, p.p_r2);
+    let nuj = if NU_T { o.nu0.add(nut_j) } else { o.nui };
+    let visc = morris(o.nui, nuj, p.vol, p.m, o.inv_rho, r2, p.f, o.eta2);
     for c in 0..D {
-        s.a[c] = _mm256_add_pd(s.a[c], _mm256_mul_pd(dv[c], visc));
-        s.a[c] = _mm256_add_pd(s.a[c], _mm256_mul_pd(gw[c], coef));
+        s.a[c] = s.a[c].add_in(dv[c].mul(visc), m);
+        s.a[c] = s.a[c].add_in(gw[c].mul(coef), m);
     }
     if !PLAIN {
-        let sw = shift_weight4(p.vol, p.w, o.inv_wdx);
+        let sw = shift_weight(p.vol, p.w, o.inv_wdx);
         for c in 0..D {
-            s.sh[c] = _mm256_add_pd(s.sh[c], _mm256_mul_pd(gw[c], sw));
+            s.sh[c] = s.sh[c].add_in(gw[c].mul(sw), m);
         }
     }
 }
@@ -223,7 +207,7 @@ unsafe fn out(v: __m256d) -> [f64; 4] {
 
 /// Transposes four rows `[x y z w]` into the columns `x`, `y`, `z`, `w`.
 #[inline(always)]
-unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+pub(super) unsafe fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
     let t0 = _mm256_unpacklo_pd(r[0], r[1]);
     let t1 = _mm256_unpackhi_pd(r[0], r[1]);
     let t2 = _mm256_unpacklo_pd(r[2], r[3]);
@@ -253,6 +237,12 @@ pub(super) struct StoredRows<const PER: usize> {
 }
 
 impl<const PER: usize> StoredRows<PER> {
+    /// Four rows from their entries' pointers: `g0[q]` row `q`'s entry 0's `PER` values, `j0[q]`
+    /// its `j` (for `lanes8`, which points them at each row's entry of the step).
+    pub(super) fn from_parts(g0: [*const f64; 4], j0: [*const u32; 4]) -> Self {
+        StoredRows { g0, j0 }
+    }
+
     /// Rows `i..i + 4` of `st`, with the shortest row's length.
     pub(super) fn new(st: &Stored<'_>, i: usize) -> (Self, usize) {
         let row = |q: usize| st.astart[i + q] as usize..st.aend[i + q] as usize;
@@ -317,40 +307,26 @@ impl Indexed3<'_> {
     }
 }
 
-/// The quintic spline's W and F at four distances, [`crate::kernel::Kernel::eval`]'s operations
-/// lane by lane (`kq`: 1/h and the two factors), so the same bits as the geometry pass's.
+/// The quintic spline's W and F at the lanes' distances, [`crate::kernel::Kernel::eval`]'s
+/// operations lane by lane (`kq`: 1/h and the two factors), so the same bits as the geometry
+/// pass's.
 #[inline(always)]
-unsafe fn quintic4(kq: &[f64; 3], r: __m256d) -> (__m256d, __m256d) {
-    let q = _mm256_mul_pd(r, _mm256_set1_pd(kq[0]));
-    let zero = _mm256_set1_pd(0.0);
+pub(super) unsafe fn quintic<V: Lane>(kq: &[f64; 3], r: V) -> (V, V) {
+    let q = r.mul(V::splat(kq[0]));
+    let zero = V::splat(0.0);
     // `(k − q).max(0.0)`: for a finite q the same as maxpd's.
-    let a = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(3.0), q), zero);
-    let b = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(2.0), q), zero);
-    let c = _mm256_max_pd(_mm256_sub_pd(_mm256_set1_pd(1.0), q), zero);
-    let (a2, b2, c2) = (
-        _mm256_mul_pd(a, a),
-        _mm256_mul_pd(b, b),
-        _mm256_mul_pd(c, c),
-    );
-    let (a4, b4, c4) = (
-        _mm256_mul_pd(a2, a2),
-        _mm256_mul_pd(b2, b2),
-        _mm256_mul_pd(c2, c2),
-    );
-    let (six, fifteen) = (_mm256_set1_pd(6.0), _mm256_set1_pd(15.0));
-    let b4s = _mm256_mul_pd(six, b4);
-    let c4s = _mm256_mul_pd(fifteen, c4);
+    let a = V::splat(3.0).sub(q).max(zero);
+    let b = V::splat(2.0).sub(q).max(zero);
+    let c = V::splat(1.0).sub(q).max(zero);
+    let (a2, b2, c2) = (a.mul(a), b.mul(b), c.mul(c));
+    let (a4, b4, c4) = (a2.mul(a2), b2.mul(b2), c2.mul(c2));
+    let b4s = V::splat(6.0).mul(b4);
+    let c4s = V::splat(15.0).mul(c4);
     // f = ((a⁴a − (6b⁴)b) + (15c⁴)c); dfq = (−5 ((a⁴ − 6b⁴) + 15c⁴)) / q.
-    let f = _mm256_add_pd(
-        _mm256_sub_pd(_mm256_mul_pd(a4, a), _mm256_mul_pd(b4s, b)),
-        _mm256_mul_pd(c4s, c),
-    );
-    let s = _mm256_add_pd(_mm256_sub_pd(a4, b4s), c4s);
-    let dfq = _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(-5.0), s), q);
-    (
-        _mm256_mul_pd(_mm256_set1_pd(kq[1]), f),
-        _mm256_mul_pd(_mm256_set1_pd(kq[2]), dfq),
-    )
+    let f = a4.mul(a).sub(b4s.mul(b)).add(c4s.mul(c));
+    let s = a4.sub(b4s).add(c4s);
+    let dfq = V::splat(-5.0).mul(s).div(q);
+    (V::splat(kq[1]).mul(f), V::splat(kq[2]).mul(dfq))
 }
 
 /// Four rows of an indexed active list, their geometry recomputed entry by entry with
@@ -397,7 +373,7 @@ impl Geo4 for IndexedRows<'_> {
         let r = _mm256_sqrt_pd(r2);
         let [dx, dy, dz, _] = transpose(d);
         if let Some(kq) = &ix.kq {
-            let (w, f) = quintic4(kq, r);
+            let (w, f) = quintic(kq, r);
             return (j, [dx, dy, dz, r, w, f]);
         }
         let mut wf = [_mm_setzero_pd(); 4];
@@ -441,10 +417,10 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
     let v = [lanes(&|p| p.v.x), lanes(&|p| p.v.y), lanes(&|p| p.v.z)];
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[3 * (i + q) + d] };
     let gi = [0, 1, 2].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
-    let o = Own4::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
+    let o = Own::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
     let zero = _mm256_set1_pd(0.0);
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let mut s = Acc4::zero();
+    let mut s = Acc::zero();
     for k in 0..m {
         let (j, [dx, dy, dz, r, w, f]) = geo.at(k);
         let [vjx, vjy, vjz, rho] = transpose(j.map(|j| _mm256_loadu_pd(pd.add(8 * j))));
@@ -457,7 +433,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
             [gjx, gjy, gjz]
         };
         let (dx, v) = ([dx, dy, dz], [vjx, vjy, vjz]);
-        let p = Pair4 {
+        let p = Pair {
             dx,
             r,
             w,
@@ -468,7 +444,12 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
             vol,
             p_r2,
         };
-        pair4::<3, PLAIN, NU_T>(&o, &p, gj, (j, nu_t), &mut s);
+        let nut_j = if NU_T {
+            gather4(nu_t.as_ptr(), j, 0, 1)
+        } else {
+            zero
+        };
+        pair_terms::<_, 3, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, ());
     }
     sums_of(s.a, s.sh, s.dr)
 }
@@ -658,7 +639,7 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
 
 /// Value `c` of the `n` per particle of the particles `j`, in lanes.
 #[inline(always)]
-unsafe fn gather4(p: *const f64, j: [usize; 4], c: usize, n: usize) -> __m256d {
+pub(super) unsafe fn gather4(p: *const f64, j: [usize; 4], c: usize, n: usize) -> __m256d {
     _mm256_setr_pd(
         *p.add(n * j[0] + c),
         *p.add(n * j[1] + c),
@@ -737,7 +718,7 @@ impl Geo2 for IndexedRows2<'_> {
         let t1 = _mm256_set_m128d(d[3], d[1]);
         let (dx, dy) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
         if let Some(kq) = &ix.kq {
-            let (w, f) = quintic4(kq, r);
+            let (w, f) = quintic(kq, r);
             return (j, [dx, dy, r, w, f]);
         }
         let mut wf = [_mm_setzero_pd(); 4];
@@ -797,9 +778,9 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
     let v = [lanes(&|p| p.v.x), lanes(&|p| p.v.y)];
     let gl = |q: usize, d: usize| if PLAIN { 0.0 } else { grad[2 * (i + q) + d] };
     let gi = [0, 1].map(|d| _mm256_setr_pd(gl(0, d), gl(1, d), gl(2, d), gl(3, d)));
-    let o = Own4::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
+    let o = Own::new::<NU_T>((v, lanes(&|p| p.rho), lanes(&|p| p.p_r2), gi), c, nu_t, i);
     let zero = _mm256_set1_pd(0.0);
-    let mut s = Acc4::zero();
+    let mut s = Acc::zero();
     for k in 0..m {
         let (j, [dx, dy, r, w, f]) = geo.at(k);
         let [vjx, vjy, rho, m, vol, p_r2] = data2d(j, pd, per);
@@ -814,7 +795,7 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
             let t1 = _mm256_set_m128d(gj[3], gj[1]);
             [_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1)]
         };
-        let p = Pair4 {
+        let p = Pair {
             dx: [dx, dy],
             r,
             w,
@@ -825,7 +806,12 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
             vol,
             p_r2,
         };
-        pair4::<2, PLAIN, NU_T>(&o, &p, gj, (j, nu_t), &mut s);
+        let nut_j = if NU_T {
+            gather4(nu_t.as_ptr(), j, 0, 1)
+        } else {
+            zero
+        };
+        pair_terms::<_, 2, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, ());
     }
     let ([ax, ay], [shx, shy], dr) = (s.a, s.sh, s.dr);
     let (ax, ay, shx, shy, dr) = (out(ax), out(ay), out(shx), out(shy), out(dr));
@@ -838,10 +824,10 @@ mod tests {
     use crate::kernel::{Kernel, KernelKind};
     use core::arch::x86_64::*;
 
-    /// [`super::quintic4`] gives `Kernel::eval`'s bits at every r of the support (the indices
+    /// [`super::quintic`] in four lanes gives `Kernel::eval`'s bits at every r of the support (the indices
     /// list's force loop relies on it), in 2D's and 3D's normalisation.
     #[test]
-    fn quintic4_has_the_kernels_bits() {
+    fn quintic_has_the_kernels_bits() {
         if !super::available() {
             return;
         }
@@ -857,7 +843,7 @@ mod tests {
                     #[target_feature(enable = "avx2")]
                     unsafe fn at(kq: &[f64; 3], r: &[f64; 4]) -> ([f64; 4], [f64; 4]) {
                         let (w, f) =
-                            crate::physics::lanes::quintic4(kq, _mm256_loadu_pd(r.as_ptr()));
+                            crate::physics::lanes::quintic(kq, _mm256_loadu_pd(r.as_ptr()));
                         (crate::physics::lanes::out(w), crate::physics::lanes::out(f))
                     }
                     at(&kq, &r)
