@@ -78,7 +78,9 @@ def write_table(doc, out):
                          f"{'yes' if c['same_bits'] else 'NO'} |")
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())
     builds = any(s and s[0].startswith("binary ") for s in doc["modes"].values())
+    envs = any(s and s[0].startswith("TSPH_SIMD=") for s in doc["modes"].values())
     title = "tsph builds timed in turns" if builds else "Pair-geometry settings timed in turns"
+    title = "SIMD code paths timed in turns" if envs and not builds else title
     which = "each build's commit in its row" if builds else f"tsph {commit}"
     md = (f"# {title}\n\n`benchmarks/modes.py`, {doc['rounds']} "
           f"rounds, 2 threads, simd {simd}, {which}. Settings: {settings}. Same bits: every "
