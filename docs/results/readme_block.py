@@ -598,10 +598,11 @@ def roofline():
     p = os.path.join(HERE, "bench/bench.json")
     if not os.path.exists(p):
         return ""
-    rl = json.load(open(p)).get("roofline")
+    doc = json.load(open(p))
+    rl = doc.get("roofline")
     if not rl:
         return ""
-    m = rl["machine"]
+    m = {**rl["machine"], "simd": doc.get("machine", {}).get("simd", "")}
     body = []
     for c in rl["cases"]:
         for q in c["passes"]:
@@ -616,7 +617,10 @@ def roofline():
     lanes = m.get("lanes", 2)
     # Files before 2026-12-24's roofline fix timed four AVX2 registers, latency-bound.
     wide = m.get("flops_avx512", 0)
-    avx512 = (f"; in AVX-512's eight lanes, which the passes do not use, {wide / 1e9:.1f} Gflop/s" if wide else "")
+    eight = str(m.get("simd", "")).endswith("+lanes8")
+    use = ("the 3D force loop's rate, which runs eight lanes (its compute limit below)" if eight
+           else "which the passes do not use")
+    avx512 = (f"; in AVX-512's eight lanes, {use}, {wide / 1e9:.1f} Gflop/s" if wide else "")
     chains = "fourteen registers per thread" if "flops_avx512" in m else "sixteen f64 chains per thread"
     return ("Roofline (`bench/bench.json`, `roofline`; measured by `tsph bench` on 2 threads: triad "
             f"{m['bandwidth_small'] / 1e9:.0f} / {m['bandwidth_medium'] / 1e9:.0f} / "

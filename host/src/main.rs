@@ -497,7 +497,7 @@ fn print_roofline(v: &serde_json::Value) {
     );
     if f("flops_avx512") > 0.0 {
         println!(
-            "  (AVX-512, which the pair passes do not use: {:.2} Gflop/s in 8 lanes)",
+            "  (AVX-512: {:.2} Gflop/s in 8 lanes, the 3D force loop's rate where it runs them)",
             f("flops_avx512") / 1e9
         );
     }

@@ -34,9 +34,9 @@ pub struct Machine {
     pub lanes: f64,
     /// Square roots or divisions per second, independent, in the same instruction set.
     pub divsqrt: f64,
-    /// [`Machine::flops`] in AVX-512's eight lanes, where the CPU has AVX-512F (else 0): what
-    /// eight-lane code could reach; the pair passes run four lanes (an eight-lane 3D force
-    /// loop measured no faster on 2026-12-24: issue 13's note).
+    /// [`Machine::flops`] in AVX-512's eight lanes, where the CPU has AVX-512F (else 0): the
+    /// 3D force loop's flop rate where it runs eight lanes (`physics/lanes8.rs`, `simd`
+    /// `avx512+lanes8`); the other passes run four.
     pub flops_avx512: f64,
 }
 
@@ -284,7 +284,7 @@ fn has_avx512() -> bool {
 }
 
 /// [`chains`] in the pair passes' packed instruction set ([`pass_lanes`]), or (`AVX512`) in
-/// AVX-512's eight lanes, which the passes do not use (0 where the CPU lacks AVX-512F).
+/// AVX-512's eight lanes, which only the 3D force loop uses (0 where the CPU lacks AVX-512F).
 fn packed<const DIV: bool, const AVX512: bool>(iters: usize, seed: f64) -> f64 {
     #[cfg(target_arch = "x86_64")]
     // Safety: each runs only where its instruction set was detected (`pass_lanes` 4: AVX2).
@@ -500,12 +500,21 @@ pub fn limits(
         };
         model.splice(0..2, [("geometry + derived", both, measured[0])]);
     }
+    // The 3D force loop in eight lanes: its flops at the eight-lane rate (its divisions and
+    // square roots at the four-lane one, as measured: the divider is not timed in eight).
+    let eight = d == 3 && crate::physics::simd_lanes8() && m.flops_avx512 > 0.0;
     model
         .into_iter()
         .map(|(name, model, measured_ns)| {
             let memory_ns = model.bytes / bw * 1e9;
-            let compute_ns = (model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
+            let flops = if eight && name == "forces" {
+                m.flops_avx512
+            } else {
+                m.flops
+            };
+            let compute_ns = (model.flops / flops + model.divsqrt / m.divsqrt) * 1e9;
             let limit_ns = memory_ns.max(compute_ns);
+            // Scalar code: one lane of the four-lane rate, whatever the pass runs.
             let scalar_ns = (m.lanes * model.flops / m.flops + model.divsqrt / m.divsqrt) * 1e9;
             let scalar_limit_ns = memory_ns.max(scalar_ns);
             PassLimit {
