@@ -233,3 +233,92 @@ pub(super) unsafe fn search3<const LOWER: bool>(
     }
     j
 }
+
+/// [`search3`] eight candidates at a time in AVX-512 (`crate::physics::simd_lanes8`): the
+/// eight candidates' positions are 24 consecutive values, loaded as three registers and
+/// deinterleaved into x, y and z by two-source permutes; the kept indices are compressed in a
+/// register and stored whole (a compressing store to memory is slow on this kind of core), the
+/// length moved on by their count; the run's last block is loaded under a mask, so the whole
+/// run is done here (returns `hi`). The same operations per candidate as `search3`, so the
+/// same pairs.
+///
+/// # Safety
+/// AVX-512F/VL and AVX2 must be present; `pos` holds three values per particle and `hi` at
+/// most its particles.
+#[target_feature(enable = "avx512f,avx512vl,avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn search8<const LOWER: bool>(
+    pos: &[f64],
+    xi: [f64; 3],
+    sh: [f64; 3],
+    (lo, hi): (usize, usize),
+    r2max: f64,
+    code: u8,
+    js: &mut Vec<u32>,
+    codes: &mut Vec<u8>,
+) -> usize {
+    debug_assert!(3 * hi <= pos.len());
+    let lim = _mm512_set1_pd(r2max);
+    let (x, s) = (xi.map(|v| _mm512_set1_pd(v)), sh.map(|v| _mm512_set1_pd(v)));
+    // As search3: x_i − s per component, once.
+    let xs = [0, 1, 2].map(|c| _mm512_sub_pd(x[c], s[c]));
+    // Lanes of [a b] (0–15) then of [t c] for x, y, z: a = x0 y0 z0 x1 y1 z1 x2 y2,
+    // b = z2 x3 y3 z3 x4 y4 z4 x5, c = y5 z5 x6 y6 z6 x7 y7 z7.
+    let first = [
+        _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
+        _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
+        _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
+    ];
+    let second = [
+        _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13),
+        _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14),
+        _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15),
+    ];
+    let step = _mm256_set1_epi32(8);
+    let mut jv = _mm256_add_epi32(
+        _mm256_set1_epi32(lo as i32),
+        _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+    );
+    let mut j = lo;
+    while j < hi {
+        js.reserve(8);
+        codes.reserve(8);
+        // The last block's candidates past `hi` masked out: no load reaches past them, and
+        // none is kept.
+        let left = (hi - j).min(8);
+        let vals = |from: usize| ((1u32 << (3 * left).saturating_sub(from).min(8)) - 1) as u8;
+        // `wrapping_add`: near the end of `pos` the second and third addresses may lie past
+        // it, where nothing is read.
+        let p = pos.as_ptr().wrapping_add(3 * j);
+        let a = _mm512_maskz_loadu_pd(vals(0), p);
+        let b = _mm512_maskz_loadu_pd(vals(8), p.wrapping_add(8));
+        let c = _mm512_maskz_loadu_pd(vals(16), p.wrapping_add(16));
+        let mut r2 = _mm512_setzero_pd();
+        for k in 0..3 {
+            let t = _mm512_permutex2var_pd(a, first[k], b);
+            let pk = _mm512_permutex2var_pd(t, second[k], c);
+            let d = if LOWER {
+                _mm512_sub_pd(_mm512_add_pd(pk, s[k]), x[k])
+            } else {
+                _mm512_sub_pd(xs[k], pk)
+            };
+            // (x² + y²) + z², glam's order.
+            let sq = _mm512_mul_pd(d, d);
+            r2 = if k == 0 { sq } else { _mm512_add_pd(r2, sq) };
+        }
+        let keep = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, lim) & ((1u32 << left) - 1) as u8;
+        let n = js.len();
+        _mm256_storeu_si256(
+            js.as_mut_ptr().add(n) as *mut __m256i,
+            _mm256_maskz_compress_epi32(keep, jv),
+        );
+        // Every kept pair's code is the run's.
+        std::ptr::write_bytes(codes.as_mut_ptr().add(n), code, 8);
+        let o = n + keep.count_ones() as usize;
+        js.set_len(o);
+        codes.set_len(o);
+        jv = _mm256_add_epi32(jv, step);
+        j += left;
+    }
+    hi
+}

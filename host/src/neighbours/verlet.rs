@@ -81,9 +81,15 @@ unsafe fn search3<D: Dim, const LOWER: bool>(
 ) -> usize {
     use core::arch::x86_64::_mm256_setr_pd;
     let p: &[f64] = bytemuck::cast_slice(pos);
+    let (bj, bs) = (&mut buf.j, &mut buf.shift);
+    let mut range = range;
+    if crate::physics::simd_lanes8() {
+        // Safety: AVX-512F and AVX2 detected (`simd_lanes8`); as below.
+        let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
+        range.0 = super::lanes::search8::<LOWER>(p, x, *shift, range, r2max, code, bj, bs);
+    }
     let x4 = _mm256_setr_pd(xi.get(0), xi.get(1), xi.get(D::D - 1), 0.0);
     let s4 = _mm256_setr_pd(shift[0], shift[1], shift[2], 0.0);
-    let (bj, bs) = (&mut buf.j, &mut buf.shift);
     super::lanes::search3::<LOWER>(p, x4, s4, range, r2max, code, bj, bs)
 }
 

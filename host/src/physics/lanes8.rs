@@ -17,7 +17,8 @@ use core::arch::x86_64::*;
 use glam::DVec3;
 use tsph_sdk::D3;
 
-/// Whether this process runs [`rows8`]: AVX-512F on the CPU, the four-lane loops on
+/// Whether this process runs [`rows8`] (and the list build its eight-candidate test,
+/// `neighbours::lanes::search8`): AVX-512F and VL on the CPU, the four-lane loops on
 /// ([`super::lanes::available`]), and `TSPH_SIMD` not `avx2` (which keeps the four lanes, to
 /// time or check them on a machine with AVX-512).
 pub(super) fn available() -> bool {
@@ -27,6 +28,7 @@ pub(super) fn available() -> bool {
         super::lanes::available()
             && std::env::var("TSPH_SIMD").map_or(true, |v| v != "avx2")
             && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
     })
 }
 
