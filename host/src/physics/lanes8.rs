@@ -2,13 +2,19 @@
 //! list (stored or indexed), entry `k` of every row at once, as [`super::lanes::rows4`] does
 //! in four. Unlike `rows4` it runs to the end of the longest row: a lane whose row has ended
 //! re-reads its last entry and adds nothing (`Lane::add_in` under a mask), so no scalar tail
-//! is left (with four lanes the tail held about a twelfth of the force loop's time, and with
-//! eight the shortest row would stop the lanes earlier still).
+//! is left (with four lanes the tail held about 8 % of the force loop's samples, `perf`, and
+//! with eight the shortest row would stop the lanes earlier still).
 //!
 //! Same bits as the scalar loop: the entry's terms are [`super::lanes::pair_terms`], the same
 //! function `rows4` runs in four lanes, each lane doing the scalar operations on its own row
-//! in the row's order. The entries are loaded and transposed four rows at a time, as in
-//! `rows4`, and the two halves joined into eight-lane registers.
+//! in the row's order. The geometry is loaded and transposed four rows at a time, as in
+//! `rows4`, and the two halves joined into eight-lane registers; each neighbour's `PairData`
+//! line is loaded whole and the eight transposed at once ([`transpose8`]).
+//!
+//! Measured in turns against four lanes (`docs/results/bench/lanes8`): the force loop 0.96×
+//! (3D default) and 0.91× (plain). The loop issues about 40 instructions per pair (index
+//! arithmetic, loads, transposes, spills, the terms), and eight lanes halve only the terms';
+//! AVX-512 gathers instead of the loads and transposes made it 1.6× slower on this host.
 
 use super::lanes::{gather4, pair_terms, quintic, transpose, Acc, Indexed3, Own, Pair, StoredRows};
 use super::{Coeffs, PairData, Sums};
