@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -335,6 +335,12 @@ step bench-indices python3 benchmarks/modes.py --tsph $T --rounds 10 --out $R/be
 step bench-indices python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/bench/indices-64 \
   --case "3D default 64³=cases/tgv3d.toml:t_end=0.05,resolution=64,spectrum.times=[]" \
   --mode indexed=sph.pair_geometry=indexed --mode indices=sph.pair_geometry=indices
+# The 3D force loop in eight AVX-512 lanes (physics/lanes8.rs) against four (TSPH_SIMD=avx2),
+# timed in turns on one binary: bench/lanes8/modes.md.
+step bench-lanes8 python3 benchmarks/modes.py --tsph $T --rounds 8 --out $R/bench/lanes8 \
+  --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \
+  --case "3D plain 32³=cases/tgv3d.toml:t_end=0.3,sph.delta_sph=0,sph.shifting=0" \
+  --simd four=avx2 --simd eight=on
 # This tsph against the revision before issue 13's 2026-12-20 changes, timed in turns on one host
 # (its speed moves by tens of per cent between days and between runs): bench/ab/ab.md.
 step bench-ab env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T benchmarks/ab.sh 494706b

@@ -259,9 +259,18 @@ pub(super) unsafe fn search8<const LOWER: bool>(
 ) -> usize {
     debug_assert!(3 * hi <= pos.len());
     let lim = _mm512_set1_pd(r2max);
-    let (x, s) = (xi.map(|v| _mm512_set1_pd(v)), sh.map(|v| _mm512_set1_pd(v)));
-    // As search3: x_i − s per component, once.
-    let xs = [0, 1, 2].map(|c| _mm512_sub_pd(x[c], s[c]));
+    // Loops, not `map` closures: a closure has no target features, so the intrinsics in it
+    // would not inline.
+    let (mut x, mut s, mut xs) = (
+        [_mm512_setzero_pd(); 3],
+        [_mm512_setzero_pd(); 3],
+        [_mm512_setzero_pd(); 3],
+    );
+    for c in 0..3 {
+        (x[c], s[c]) = (_mm512_set1_pd(xi[c]), _mm512_set1_pd(sh[c]));
+        // As search3: x_i − s per component, once.
+        xs[c] = _mm512_sub_pd(x[c], s[c]);
+    }
     // Lanes of [a b] (0–15) then of [t c] for x, y, z: a = x0 y0 z0 x1 y1 z1 x2 y2,
     // b = z2 x3 y3 z3 x4 y4 z4 x5, c = y5 z5 x6 y6 z6 x7 y7 z7.
     let first = [

@@ -356,35 +356,60 @@ impl Geo4 for IndexedRows<'_> {
     #[inline(always)]
     unsafe fn at(&self, k: usize) -> ([usize; 4], [__m256d; 6]) {
         let ix = self.ix;
+        let e = self.k0.map(|k0| k0 + k);
+        let (j, d, r2) = ix.diffs(&self.xi, e);
+        let r = _mm256_sqrt_pd(r2);
+        let [dx, dy, dz, _] = transpose(d);
+        let (w, f) = match &ix.kq {
+            Some(kq) => quintic(kq, r),
+            None => ix.wf4(e),
+        };
+        (j, [dx, dy, dz, r, w, f])
+    }
+}
+
+impl Indexed3<'_> {
+    /// The 3D entries `e` (one per lane, of the rows whose particles are at `xi`): their `j`,
+    /// their `[x y z 0]` rows of `x_ij = (x_i − x_j) − t` and their r² (`(x² + y²) + z²`, as
+    /// `neighbours::lanes`), as [`IndexedRows`] and `lanes8::IndexedRows8` read them.
+    ///
+    /// # Safety
+    /// AVX2 must be present; every entry of `e` in bounds (`Indexed3::rows`), `xi` four long.
+    #[inline(always)]
+    pub(super) unsafe fn diffs(
+        &self,
+        xi: &[__m256d],
+        e: [usize; 4],
+    ) -> ([usize; 4], [__m256d; 4], __m256d) {
         let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
         let mut d = [_mm256_setzero_pd(); 4];
         let mut sq = d;
         let mut j = [0; 4];
         for q in 0..4 {
-            j[q] = *ix.aj.get_unchecked(self.k0[q] + k) as usize;
-            let s = *ix.ashift.get_unchecked(self.k0[q] + k) as usize;
-            let p = _mm256_maskload_pd(ix.pos.as_ptr().add(3 * j[q]), mask3);
-            let t = _mm256_loadu_pd(ix.table.get_unchecked(s).as_ptr());
-            d[q] = _mm256_sub_pd(_mm256_sub_pd(self.xi[q], p), t);
+            j[q] = *self.aj.get_unchecked(e[q]) as usize;
+            let s = *self.ashift.get_unchecked(e[q]) as usize;
+            let p = _mm256_maskload_pd(self.pos.as_ptr().add(3 * j[q]), mask3);
+            let t = _mm256_loadu_pd(self.table.get_unchecked(s).as_ptr());
+            d[q] = _mm256_sub_pd(_mm256_sub_pd(xi[q], p), t);
             sq[q] = _mm256_mul_pd(d[q], d[q]);
         }
-        // As `neighbours::lanes`: r² = (x² + y²) + z².
-        let r2 = crate::neighbours::lanes::r2_of(sq);
-        let r = _mm256_sqrt_pd(r2);
-        let [dx, dy, dz, _] = transpose(d);
-        if let Some(kq) = &ix.kq {
-            let (w, f) = quintic(kq, r);
-            return (j, [dx, dy, dz, r, w, f]);
-        }
+        (j, d, crate::neighbours::lanes::r2_of(sq))
+    }
+
+    /// The stored W and F of the entries `e` in lanes.
+    ///
+    /// # Safety
+    /// AVX2 must be present; the list holds W and F (`kq` none) and `e` is in bounds.
+    #[inline(always)]
+    pub(super) unsafe fn wf4(&self, e: [usize; 4]) -> (__m256d, __m256d) {
         let mut wf = [_mm_setzero_pd(); 4];
         for q in 0..4 {
-            wf[q] = _mm_loadu_pd(ix.wf.as_ptr().add(2 * (self.k0[q] + k)));
+            wf[q] = _mm_loadu_pd(self.wf.as_ptr().add(2 * e[q]));
         }
         // [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked, as the stored rows.
         let t0 = _mm256_set_m128d(wf[2], wf[0]);
         let t1 = _mm256_set_m128d(wf[3], wf[1]);
-        let (w, f) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
-        (j, [dx, dy, dz, r, w, f])
+        (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1))
     }
 }
 

@@ -161,41 +161,27 @@ impl Geo8 for IndexedRows8<'_> {
     #[inline(always)]
     unsafe fn at(&self, k: usize) -> ([usize; 8], [__m512d; 6]) {
         let ix = self.ix;
-        let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-        let mut d = [_mm256_setzero_pd(); 8];
-        let mut sq = d;
-        let mut j = [0; 8];
         let mut e = [0; 8];
         for q in 0..8 {
             e[q] = self.k0[q] + k.min(self.last[q]);
-            j[q] = *ix.aj.get_unchecked(e[q]) as usize;
-            let s = *ix.ashift.get_unchecked(e[q]) as usize;
-            let p = _mm256_maskload_pd(ix.pos.as_ptr().add(3 * j[q]), mask3);
-            let t = _mm256_loadu_pd(ix.table.get_unchecked(s).as_ptr());
-            d[q] = _mm256_sub_pd(_mm256_sub_pd(self.xi[q], p), t);
-            sq[q] = _mm256_mul_pd(d[q], d[q]);
         }
-        // As `neighbours::lanes`: r² = (x² + y²) + z², four pairs at a time.
-        let r2a = crate::neighbours::lanes::r2_of([sq[0], sq[1], sq[2], sq[3]]);
-        let r2b = crate::neighbours::lanes::r2_of([sq[4], sq[5], sq[6], sq[7]]);
+        let (ea, eb) = ([e[0], e[1], e[2], e[3]], [e[4], e[5], e[6], e[7]]);
+        // `IndexedRows`' x_ij and r², four rows at a time.
+        let (ja, da, r2a) = ix.diffs(&self.xi[..4], ea);
+        let (jb, db, r2b) = ix.diffs(&self.xi[4..], eb);
         let r = _mm512_sqrt_pd(join(r2a, r2b));
-        let lo = transpose([d[0], d[1], d[2], d[3]]);
-        let hi = transpose([d[4], d[5], d[6], d[7]]);
-        let [dx, dy, dz, _] = join_all(lo, hi);
-        if let Some(kq) = &ix.kq {
-            let (w, f) = quintic(kq, r);
-            return (j, [dx, dy, dz, r, w, f]);
-        }
-        let mut wf = [_mm256_setzero_pd(); 2];
-        let mut ff = wf;
-        for h in 0..2 {
-            let at = |q: usize| _mm_loadu_pd(ix.wf.as_ptr().add(2 * e[4 * h + q]));
-            // [w0 f0 w2 f2] and [w1 f1 w3 f3] unpacked, as the stored rows.
-            let t0 = _mm256_set_m128d(at(2), at(0));
-            let t1 = _mm256_set_m128d(at(3), at(1));
-            (wf[h], ff[h]) = (_mm256_unpacklo_pd(t0, t1), _mm256_unpackhi_pd(t0, t1));
-        }
-        (j, [dx, dy, dz, r, join(wf[0], wf[1]), join(ff[0], ff[1])])
+        let [dx, dy, dz, _] = join_all(transpose(da), transpose(db));
+        let (w, f) = match &ix.kq {
+            Some(kq) => quintic(kq, r),
+            None => {
+                let ((wa, fa), (wb, fb)) = (ix.wf4(ea), ix.wf4(eb));
+                (join(wa, wb), join(fa, fb))
+            }
+        };
+        let mut j = [0; 8];
+        j[..4].copy_from_slice(&ja);
+        j[4..].copy_from_slice(&jb);
+        (j, [dx, dy, dz, r, w, f])
     }
 }
 
