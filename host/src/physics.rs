@@ -13,6 +13,10 @@ mod lanes;
 mod lanes8;
 #[cfg(target_arch = "x86_64")]
 mod vector;
+/// The quintic spline in lanes, for the geometry pass's eight-lane kernel
+/// (`neighbours::lanes::row8`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) use lanes::quintic;
 
 /// Whether the force loops (3D and 2D) run four particles in AVX2 lanes ([`lanes`]; `TSPH_SIMD=off`
 /// turns it off, for timing or checking the scalar loop: both give the same bits).

@@ -146,17 +146,25 @@ fn row_into<D: Dim>(
 ) -> usize {
     let xi = src.pos[i];
     let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-    let (mut k, o0) = (k0, o);
+    // `m`: the first entry whose r, W and F are still to compute.
+    let (mut k, mut m) = (k0, o);
     #[cfg(target_arch = "x86_64")]
     if let Some(s3) = src3 {
         let x = [xi.get(0), xi.get(1), xi.get(D::D - 1)];
-        // Safety: AVX2 detected; `out` holds a slot for each of the row's pairs from `o`
-        // (the caller sizes it by the Verlet rows), their j index pos, shift codes < 3^dim.
-        (k, o) = unsafe {
-            if D::D == 3 {
-                super::lanes::row::<3>(s3, x, k, k1, out.aj, out.ash, out.g, o)
-            } else {
-                super::lanes::row::<2>(s3, x, k, k1, out.aj, out.ash, out.g, o)
+        // Safety: AVX2 detected (AVX-512F/VL where `kq8` is set); `out` holds a slot for each
+        // of the row's pairs from `o` (the caller sizes it by the Verlet rows), their j index
+        // pos, shift codes < 3^dim.
+        (k, o, m) = unsafe {
+            match (D::D, &s3.kq8) {
+                (3, Some(kq)) => super::lanes::row8(s3, kq, x, k, k1, out.aj, out.ash, out.g, o),
+                (3, None) => {
+                    let (k, o) = super::lanes::row::<3>(s3, x, k, k1, out.aj, out.ash, out.g, o);
+                    (k, o, m)
+                }
+                _ => {
+                    let (k, o) = super::lanes::row::<2>(s3, x, k, k1, out.aj, out.ash, out.g, o);
+                    (k, o, m)
+                }
             }
         };
     }
@@ -168,10 +176,10 @@ fn row_into<D: Dim>(
         o = row_block::<D, 1>(src, xi, k, out, o);
         k += 1;
     }
-    // The kept pairs' r, W and F, while the row is in L1: sixteen, then eight, then four at
+    // The kept pairs' r, W and F from `m` on (`row8` has done those before it), while the
+    // row is in L1: sixteen, then eight, then four at
     // a time, so that several independent √ → kernel → division chains are in flight (each
     // wider block measured faster than four alone: issue 13's note of 2026-12-24).
-    let mut m = o0;
     while m + 4 * LANES <= o {
         row_kernel::<D, { 4 * LANES }>(src.kernel, out.g, m);
         m += 4 * LANES;
@@ -310,6 +318,9 @@ pub fn update_geometry_with<D: Dim, T: Send>(
         js,
         shifts,
         r2max: kernel.support * kernel.support,
+        kq8: kernel
+            .quintic_consts()
+            .filter(|_| D::D == 3 && crate::physics::simd_lanes8()),
     });
     let mut work = split_chunks(
         start,

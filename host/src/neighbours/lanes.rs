@@ -6,6 +6,11 @@
 //! Same bits: each pair's operations are the scalar ones, `(x_i − x_j) − t` component by
 //! component and `r² = (x² + y²) + z²` (the horizontal add's `z² + 0` is `z²`; in 2D
 //! `x² + y²`); pairs are independent, so nothing is summed across lanes.
+//!
+//! In 3D with the quintic spline and AVX-512 ([`row8`]) the pass also evaluates `r`, W and F
+//! in eight lanes from the r² it has in registers, for every listed pair (the skin's too), and
+//! writes each entry whole; `geometry::row_kernel` is left only a row's last few pairs. The
+//! geometry pass measured 0.89× (medians of six rounds in turns, 3D default 32³, t = 0.3).
 
 use core::arch::x86_64::*;
 
@@ -18,6 +23,9 @@ pub(super) struct LaneSrc<'a> {
     pub js: &'a [u32],
     pub shifts: &'a [u8],
     pub r2max: f64,
+    /// The quintic spline's constants where [`row8`] evaluates it in AVX-512 lanes (3D, the
+    /// eight lanes on, the quintic kernel), else `None`.
+    pub kq8: Option<[f64; 3]>,
 }
 
 /// Whether this process runs [`row`] (see `physics::simd_lanes`: AVX2, `TSPH_SIMD` not `off`).
@@ -68,6 +76,120 @@ pub(super) unsafe fn row<const DIM: usize>(
     (k, o)
 }
 
+/// [`row`] in 3D with the kernel: eight listed pairs per turn, their r² joined into one
+/// AVX-512 register, `r = √r²` and the quintic's W and F ([`crate::physics::quintic`]) for all
+/// eight, and each entry written whole, `[x y z r W F]`, so that `geometry::row_kernel` has
+/// only the entries after the returned cursor `ok` left (the row's last pairs, fewer than
+/// eight, that [`row`]'s blocks and the scalar ones write). The skin's pairs get a kernel
+/// value too, in lanes that would otherwise idle, and are dropped as in `row`: this replaces
+/// `row_kernel`'s shuffles of the entries' r² in and out of lanes at stride 6. Returns the
+/// first entry not done, the cursor and `ok`. Same bits: `r² < r2max` as `row`, `√` is exact
+/// at any width, and the quintic's operations are `Kernel::eval`'s lane by lane.
+///
+/// # Safety
+/// As [`row`] (with `DIM` = 3), and AVX-512F/VL present.
+#[target_feature(enable = "avx512f,avx512vl,avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn row8(
+    src: &LaneSrc<'_>,
+    kq: &[f64; 3],
+    xi: [f64; 3],
+    k0: usize,
+    k1: usize,
+    aj: &mut [u32],
+    ash: &mut [u8],
+    g: &mut [f64],
+    mut o: usize,
+) -> (usize, usize, usize) {
+    debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
+    let xi4 = _mm256_setr_pd(xi[0], xi[1], xi[2], 0.0);
+    let lim = _mm256_set1_pd(src.r2max);
+    let (ajp, shp, gp) = (aj.as_mut_ptr(), ash.as_mut_ptr(), g.as_mut_ptr());
+    let mut k = k0;
+    // Sixteen pairs per turn, two √ → kernel → division chains in flight: with one, the
+    // turn waits on its chain's latency (perf put a fifth of the samples behind the √ and
+    // the division). Loops and arrays, not `map` closures: a closure has no target features.
+    while k + 16 <= k1 {
+        let p = [
+            parts3(src, xi4, lim, k),
+            parts3(src, xi4, lim, k + 4),
+            parts3(src, xi4, lim, k + 8),
+            parts3(src, xi4, lim, k + 12),
+        ];
+        let kl = [kernel8(kq, p[0].3, p[1].3), kernel8(kq, p[2].3, p[3].3)];
+        for h in 0..2 {
+            for s in 0..2 {
+                let q = &p[2 * h + s];
+                o = store_entries((q.0, q.1, q.2, q.4), half(kl[h], s), (ajp, shp, gp), o);
+            }
+        }
+        k += 16;
+    }
+    while k + 8 <= k1 {
+        let (a, b) = (parts3(src, xi4, lim, k), parts3(src, xi4, lim, k + 4));
+        let kl = kernel8(kq, a.3, b.3);
+        o = store_entries((a.0, a.1, a.2, a.4), half(kl, 0), (ajp, shp, gp), o);
+        o = store_entries((b.0, b.1, b.2, b.4), half(kl, 1), (ajp, shp, gp), o);
+        k += 8;
+    }
+    let ok = o;
+    while k + 4 <= k1 {
+        o = store::<3>(block3(src, xi4, lim, k), ajp, shp, gp, o);
+        k += 4;
+    }
+    (k, o, ok)
+}
+
+/// `r = √r²`, W and F of eight pairs whose r² are `lo` (pairs 0–3) and `hi` (4–7).
+#[inline(always)]
+unsafe fn kernel8(kq: &[f64; 3], lo: __m256d, hi: __m256d) -> [__m512d; 3] {
+    let r = _mm512_sqrt_pd(_mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi));
+    let (w, f) = crate::physics::quintic::<__m512d>(kq, r);
+    [r, w, f]
+}
+
+/// Half `s` (0: lanes 0–3, 1: lanes 4–7) of each of `v`.
+#[inline(always)]
+unsafe fn half(v: [__m512d; 3], s: usize) -> [__m256d; 3] {
+    let mut h = [_mm256_setzero_pd(); 3];
+    for c in 0..3 {
+        h[c] = if s == 0 {
+            _mm512_castpd512_pd256(v[c])
+        } else {
+            _mm512_extractf64x4_pd::<1>(v[c])
+        };
+    }
+    h
+}
+
+/// Writes four pairs' entries `[x y z r W F]` (`d`: `[x y z ·]`, `r`, `w`, `f` in lanes) at the
+/// cursor `o` and returns the cursor moved past those within the support (`keep`), as [`store`].
+#[inline(always)]
+unsafe fn store_entries(
+    (js, sc, d, keep): ([u32; 4], [u8; 4], [__m256d; 4], usize),
+    [r, w, f]: [__m256d; 3],
+    (ajp, shp, gp): (*mut u32, *mut u8, *mut f64),
+    mut o: usize,
+) -> usize {
+    let rows = last_lane(d, r);
+    // [w0 f0 w2 f2] and [w1 f1 w3 f3].
+    let (lo, hi) = (_mm256_unpacklo_pd(w, f), _mm256_unpackhi_pd(w, f));
+    let wf = [
+        _mm256_castpd256_pd128(lo),
+        _mm256_castpd256_pd128(hi),
+        _mm256_extractf128_pd::<1>(lo),
+        _mm256_extractf128_pd::<1>(hi),
+    ];
+    for q in 0..4 {
+        _mm256_storeu_pd(gp.add(6 * o), rows[q]);
+        _mm_storeu_pd(gp.add(6 * o + 4), wf[q]);
+        *ajp.add(o) = js[q];
+        *shp.add(o) = sc[q];
+        o += (keep >> q) & 1;
+    }
+    o
+}
+
 /// [`block3`] or [`block2`].
 #[inline(always)]
 unsafe fn block<const DIM: usize>(
@@ -102,6 +224,28 @@ type Block = ([u32; 4], [u8; 4], [__m256d; 4], usize);
 /// the mask of those within the support.
 #[inline(always)]
 unsafe fn block3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Block {
+    let (js, sc, d, r2, keep) = parts3(src, xi4, lim, k);
+    (js, sc, last_lane(d, r2), keep)
+}
+
+/// Each `d[q]` with lane 3 replaced by lane `q` of `v`.
+#[inline(always)]
+unsafe fn last_lane(d: [__m256d; 4], v: __m256d) -> [__m256d; 4] {
+    [
+        _mm256_blend_pd(d[0], _mm256_permute4x64_pd(v, 0x00), 0b1000),
+        _mm256_blend_pd(d[1], _mm256_permute4x64_pd(v, 0x55), 0b1000),
+        _mm256_blend_pd(d[2], _mm256_permute4x64_pd(v, 0xaa), 0b1000),
+        _mm256_blend_pd(d[3], _mm256_permute4x64_pd(v, 0xff), 0b1000),
+    ]
+}
+
+/// [`block3`]'s parts: the pairs' `j`, shift codes, `[x y z 0]` rows, r² in lanes and the
+/// mask of those within the support.
+type Parts3 = ([u32; 4], [u8; 4], [__m256d; 4], __m256d, usize);
+
+/// The listed pairs `k..k + 4`' [`Parts3`].
+#[inline(always)]
+unsafe fn parts3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Parts3 {
     // Loops, not `map` closures: a closure has no target features of its own, so the
     // intrinsics in it would not inline wherever this function is not inlined itself.
     let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
@@ -118,13 +262,7 @@ unsafe fn block3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Blo
     }
     let r2 = r2_of(sq);
     let keep = _mm256_movemask_pd(_mm256_cmp_pd(r2, lim, _CMP_LT_OQ)) as usize;
-    let rows = [
-        _mm256_blend_pd(d[0], _mm256_permute4x64_pd(r2, 0x00), 0b1000),
-        _mm256_blend_pd(d[1], _mm256_permute4x64_pd(r2, 0x55), 0b1000),
-        _mm256_blend_pd(d[2], _mm256_permute4x64_pd(r2, 0xaa), 0b1000),
-        _mm256_blend_pd(d[3], _mm256_permute4x64_pd(r2, 0xff), 0b1000),
-    ];
-    (js, sc, rows, keep)
+    (js, sc, d, r2, keep)
 }
 
 /// Writes a [`block`] at the cursor `o` (`DIM + 3` values per entry) and

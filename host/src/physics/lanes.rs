@@ -311,7 +311,7 @@ impl Indexed3<'_> {
 /// operations lane by lane (`kq`: 1/h and the two factors), so the same bits as the geometry
 /// pass's.
 #[inline(always)]
-pub(super) unsafe fn quintic<V: Lane>(kq: &[f64; 3], r: V) -> (V, V) {
+pub(crate) unsafe fn quintic<V: Lane>(kq: &[f64; 3], r: V) -> (V, V) {
     let q = r.mul(V::splat(kq[0]));
     let zero = V::splat(0.0);
     // `(k − q).max(0.0)`: for a finite q the same as maxpd's.

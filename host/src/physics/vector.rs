@@ -9,7 +9,7 @@
 use core::arch::x86_64::*;
 
 /// An f64 vector of `LANES` lanes.
-pub(super) trait Lane: Copy {
+pub(crate) trait Lane: Copy {
     /// Which lanes an update applies to (eight bits for `__m512d`; `()` for `__m256d`,
     /// whose loops run only while every lane has an entry).
     type Mask: Copy;
