@@ -15,6 +15,15 @@
 //! (3D default) and 0.91× (plain). The loop issues about 40 instructions per pair (index
 //! arithmetic, loads, transposes, spills, the terms), and eight lanes halve only the terms';
 //! AVX-512 gathers instead of the loads and transposes made it 1.6× slower on this host.
+//!
+//! The rows are walked in blocks of [`STAGE`] entries: first the block's geometry into a buffer
+//! in L1, then its terms. Computed entry by entry beside the terms, the turn waited on its
+//! √ → kernel → division chain (an indexed list recomputes them); the block's chains are
+//! independent and overlap, and a stored list's loads are all in flight at once. Measured in
+//! turns, the force loop's time over the geometry pass's (the same code in both builds) went
+//! 1.17 → 1.10 (3D default), 0.98 → 0.68 (3D eddy viscosity, a stored list) and stayed at 1.30
+//! (plain WCSPH); computing entry k + 1's geometry before entry k's terms instead made the loop
+//! slower (more spills).
 
 use super::lanes::{gather4, pair_terms, quintic, transpose, Acc, Indexed3, Own, Pair, StoredRows};
 use super::{Coeffs, PairData, Sums};
@@ -185,6 +194,10 @@ impl Geo8 for IndexedRows8<'_> {
     }
 }
 
+/// Entries per block of [`rows8`]'s geometry buffer (32 entries of eight rows: 12 KiB of
+/// geometry and 2 KiB of indices, in L1).
+const STAGE: usize = 32;
+
 /// Transposes eight rows of eight values into the eight columns (unpacks, then 128-bit
 /// blocks from pairs of registers, twice).
 #[inline(always)]
@@ -280,33 +293,50 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
     let zero = _mm512_setzero_pd();
     let lens = _mm512_loadu_si512(lens.as_ptr() as *const _);
     let mut s = Acc::zero();
-    for k in 0..m {
-        // The lanes whose rows have an entry k.
-        let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64(k as i64));
-        let (j, [dx, dy, dz, r, w, f]) = geo.at(k);
-        let ([vx, vy, vz, rho, mj, vol, p_r2], gj) = neighbour_data::<PLAIN>(j, pd, grad.as_ptr());
-        let p = Pair {
-            dx: [dx, dy, dz],
-            r,
-            w,
-            f,
-            v: [vx, vy, vz],
-            rho,
-            m: mj,
-            vol,
-            p_r2,
-        };
-        let nut_j = if NU_T {
-            let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
-            join(
-                gather4(nu_t.as_ptr(), a, 0, 1),
-                gather4(nu_t.as_ptr(), b, 0, 1),
-            )
-        } else {
-            zero
-        };
-        let gj = if PLAIN { [zero; 3] } else { gj };
-        pair_terms::<_, 3, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, on);
+    // The rows' entries in blocks: first the block's geometry (for an indexed list the
+    // √ → kernel → division chains, independent from entry to entry, so they overlap), into
+    // a buffer in L1; then its terms, which no longer wait on those chains (computed in the
+    // same turn as the terms, perf put a fifth of the loop's samples just after the √ and
+    // the division).
+    let mut geos = [[zero; 6]; STAGE];
+    let mut js = [[0usize; 8]; STAGE];
+    let mut k0 = 0;
+    while k0 < m {
+        let n = (m - k0).min(STAGE);
+        for t in 0..n {
+            (js[t], geos[t]) = geo.at(k0 + t);
+        }
+        for t in 0..n {
+            let k = k0 + t;
+            // The lanes whose rows have an entry k.
+            let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64(k as i64));
+            let (j, [dx, dy, dz, r, w, f]) = (js[t], geos[t]);
+            let ([vx, vy, vz, rho, mj, vol, p_r2], gj) =
+                neighbour_data::<PLAIN>(j, pd, grad.as_ptr());
+            let p = Pair {
+                dx: [dx, dy, dz],
+                r,
+                w,
+                f,
+                v: [vx, vy, vz],
+                rho,
+                m: mj,
+                vol,
+                p_r2,
+            };
+            let nut_j = if NU_T {
+                let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
+                join(
+                    gather4(nu_t.as_ptr(), a, 0, 1),
+                    gather4(nu_t.as_ptr(), b, 0, 1),
+                )
+            } else {
+                zero
+            };
+            let gj = if PLAIN { [zero; 3] } else { gj };
+            pair_terms::<_, 3, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, on);
+        }
+        k0 += n;
     }
     // Loops, not closures: a closure has no target features, so the stores would not inline.
     let (mut a, mut sh, mut dr) = ([[0.0; 8]; 3], [[0.0; 8]; 3], [0.0; 8]);
