@@ -176,7 +176,7 @@ fn row_into<D: Dim>(
         o = row_block::<D, 1>(src, xi, k, out, o);
         k += 1;
     }
-    // The kept pairs' r, W and F from `m` on (`row8` has done those before it), while the
+    // The kept pairs' r, W and F from `m` on (`row8` leaves none), while the
     // row is in L1: sixteen, then eight, then four at
     // a time, so that several independent √ → kernel → division chains are in flight (each
     // wider block measured faster than four alone: issue 13's note of 2026-12-24).

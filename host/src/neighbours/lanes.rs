@@ -76,15 +76,16 @@ pub(super) unsafe fn row<const DIM: usize>(
     (k, o)
 }
 
-/// [`row`] in 3D with the kernel: eight listed pairs per turn, their r² joined into one
-/// AVX-512 register, `r = √r²` and the quintic's W and F ([`crate::physics::quintic`]) for all
-/// eight, and each entry written whole, `[x y z r W F]`, so that `geometry::row_kernel` has
-/// only the entries after the returned cursor `ok` left (the row's last pairs, fewer than
-/// eight, that [`row`]'s blocks and the scalar ones write). The skin's pairs get a kernel
-/// value too, in lanes that would otherwise idle, and are dropped as in `row`: this replaces
-/// `row_kernel`'s shuffles of the entries' r² in and out of lanes at stride 6. Returns the
-/// first entry not done, the cursor and `ok`. Same bits: `r² < r2max` as `row`, `√` is exact
-/// at any width, and the quintic's operations are `Kernel::eval`'s lane by lane.
+/// [`row`] in 3D with the kernel, the whole row `k0..k1`: eight listed pairs per turn (two
+/// turns at once), their r² joined into one AVX-512 register, `r = √r²` and the quintic's W and
+/// F ([`crate::physics::quintic`]) for all eight, and each entry written whole,
+/// `[x y z r W F]`, so that `geometry::row_kernel` and the scalar blocks have nothing left. The
+/// row's last 1–7 pairs are one more turn whose lanes past the row repeat its last pair and
+/// are neither kept nor written. The skin's pairs get a kernel value too, in lanes that would
+/// otherwise idle, and are dropped as in `row`: this replaces `row_kernel`'s shuffles of the
+/// entries' r² in and out of lanes at stride 6. Returns `k1`, the cursor and the cursor again
+/// (the first entry `row_kernel` would do). Same bits: `r² < r2max` as `row`, `√` is exact at
+/// any width, and the quintic's operations are `Kernel::eval`'s lane by lane.
 ///
 /// # Safety
 /// As [`row`] (with `DIM` = 3), and AVX-512F/VL present.
@@ -132,12 +133,35 @@ pub(super) unsafe fn row8(
         o = store_entries((b.0, b.1, b.2, b.4), half(kl, 1), (ajp, shp, gp), o);
         k += 8;
     }
-    let ok = o;
-    while k + 4 <= k1 {
-        o = store::<3>(block3(src, xi4, lim, k), ajp, shp, gp, o);
-        k += 4;
+    // The row's last 1–7 pairs as one more turn of eight, the lanes past the row reading its
+    // last pair again, kept by none and written to no slot (those may lie past the chunk).
+    if k < k1 {
+        let left = k1 - k;
+        let (a, b) = (
+            parts3_to(src, xi4, lim, k, k1 - 1),
+            parts3_to(src, xi4, lim, k + 4, k1 - 1),
+        );
+        let kl = kernel8(kq, a.3, b.3);
+        let lanes = |n: usize| (1usize << n.min(4)) - 1;
+        let out = (ajp, shp, gp);
+        o = store_first(
+            (a.0, a.1, a.2, a.4 & lanes(left)),
+            half(kl, 0),
+            out,
+            o,
+            left.min(4),
+        );
+        if left > 4 {
+            o = store_first(
+                (b.0, b.1, b.2, b.4 & lanes(left - 4)),
+                half(kl, 1),
+                out,
+                o,
+                left - 4,
+            );
+        }
     }
-    (k, o, ok)
+    (k1, o, o)
 }
 
 /// `r = √r²`, W and F of eight pairs whose r² are `lo` (pairs 0–3) and `hi` (4–7).
@@ -166,10 +190,22 @@ unsafe fn half(v: [__m512d; 3], s: usize) -> [__m256d; 3] {
 /// cursor `o` and returns the cursor moved past those within the support (`keep`), as [`store`].
 #[inline(always)]
 unsafe fn store_entries(
+    pairs: ([u32; 4], [u8; 4], [__m256d; 4], usize),
+    rwf: [__m256d; 3],
+    out: (*mut u32, *mut u8, *mut f64),
+    o: usize,
+) -> usize {
+    store_first(pairs, rwf, out, o, 4)
+}
+
+/// [`store_entries`] of the first `count` of the four pairs (a slot for each).
+#[inline(always)]
+unsafe fn store_first(
     (js, sc, d, keep): ([u32; 4], [u8; 4], [__m256d; 4], usize),
     [r, w, f]: [__m256d; 3],
     (ajp, shp, gp): (*mut u32, *mut u8, *mut f64),
     mut o: usize,
+    count: usize,
 ) -> usize {
     let rows = last_lane(d, r);
     // [w0 f0 w2 f2] and [w1 f1 w3 f3].
@@ -180,7 +216,7 @@ unsafe fn store_entries(
         _mm256_extractf128_pd::<1>(lo),
         _mm256_extractf128_pd::<1>(hi),
     ];
-    for q in 0..4 {
+    for q in 0..count {
         _mm256_storeu_pd(gp.add(6 * o), rows[q]);
         _mm_storeu_pd(gp.add(6 * o + 4), wf[q]);
         *ajp.add(o) = js[q];
@@ -246,6 +282,19 @@ type Parts3 = ([u32; 4], [u8; 4], [__m256d; 4], __m256d, usize);
 /// The listed pairs `k..k + 4`' [`Parts3`].
 #[inline(always)]
 unsafe fn parts3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Parts3 {
+    parts3_to(src, xi4, lim, k, usize::MAX)
+}
+
+/// [`parts3`] of the pairs `k..k + 4` that are at most `last` (each pair past it reads pair
+/// `last` again; `last = usize::MAX`, which the compiler folds away, reads all four).
+#[inline(always)]
+unsafe fn parts3_to(
+    src: &LaneSrc<'_>,
+    xi4: __m256d,
+    lim: __m256d,
+    k: usize,
+    last: usize,
+) -> Parts3 {
     // Loops, not `map` closures: a closure has no target features of its own, so the
     // intrinsics in it would not inline wherever this function is not inlined itself.
     let (mut js, mut sc) = ([0u32; 4], [0u8; 4]);
@@ -253,8 +302,9 @@ unsafe fn parts3(src: &LaneSrc<'_>, xi4: __m256d, lim: __m256d, k: usize) -> Par
     let pos = src.pos.as_ptr();
     let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
     for q in 0..4 {
-        js[q] = *src.js.get_unchecked(k + q);
-        sc[q] = *src.shifts.get_unchecked(k + q);
+        let e = (k + q).min(last);
+        js[q] = *src.js.get_unchecked(e);
+        sc[q] = *src.shifts.get_unchecked(e);
         let p = _mm256_maskload_pd(pos.add(3 * js[q] as usize), mask3);
         let t = _mm256_loadu_pd(src.table.get_unchecked(sc[q] as usize).as_ptr());
         d[q] = _mm256_sub_pd(_mm256_sub_pd(xi4, p), t);

@@ -23,7 +23,9 @@
 //! turns, the force loop's time over the geometry pass's (the same code in both builds) went
 //! 1.17 → 1.10 (3D default), 0.98 → 0.68 (3D eddy viscosity, a stored list) and stayed at 1.30
 //! (plain WCSPH); computing entry k + 1's geometry before entry k's terms instead made the loop
-//! slower (more spills).
+//! slower (more spills). The same blocks in the four-lane loops did not pay: `rows4` level in
+//! the 3D default case and slower with a stored list (3D eddy viscosity 0.59 → 0.68), the 2D
+//! loop slower (0.69 → 0.87).
 
 use super::lanes::{gather4, pair_terms, quintic, transpose, Acc, Indexed3, Own, Pair, StoredRows};
 use super::{Coeffs, PairData, Sums};
@@ -70,8 +72,11 @@ pub(super) trait Geo8 {
     ///
     /// # Safety
     /// AVX-512F must be present.
-    unsafe fn at(&self, k: usize) -> ([usize; 8], [__m512d; 6]);
+    unsafe fn at(&self, k: usize) -> Geo8Entry;
 }
+
+/// One entry of eight rows as [`Geo8::at`] gives it.
+type Geo8Entry = ([usize; 8], [__m512d; 6]);
 
 /// The longest of eight rows and each row's length, as [`rows8`] reads them.
 pub(super) type Lens = (usize, [i64; 8]);
@@ -298,19 +303,20 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
     // a buffer in L1; then its terms, which no longer wait on those chains (computed in the
     // same turn as the terms, perf put a fifth of the loop's samples just after the √ and
     // the division).
-    let mut geos = [[zero; 6]; STAGE];
-    let mut js = [[0usize; 8]; STAGE];
+    // Uninitialised: zeroing 14 KiB per eight rows was a memset of 0.8 % of a 3D run's samples.
+    let mut buf = [const { std::mem::MaybeUninit::<Geo8Entry>::uninit() }; STAGE];
     let mut k0 = 0;
     while k0 < m {
         let n = (m - k0).min(STAGE);
-        for t in 0..n {
-            (js[t], geos[t]) = geo.at(k0 + t);
+        for (t, b) in buf[..n].iter_mut().enumerate() {
+            b.write(geo.at(k0 + t));
         }
         for t in 0..n {
             let k = k0 + t;
             // The lanes whose rows have an entry k.
             let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64(k as i64));
-            let (j, [dx, dy, dz, r, w, f]) = (js[t], geos[t]);
+            // Safety: entries 0..n were written above.
+            let (j, [dx, dy, dz, r, w, f]) = buf[t].assume_init_read();
             let ([vx, vy, vz, rho, mj, vol, p_r2], gj) =
                 neighbour_data::<PLAIN>(j, pd, grad.as_ptr());
             let p = Pair {
