@@ -9,8 +9,10 @@
 //!
 //! In 3D with the quintic spline and AVX-512 ([`row8`]) the pass also evaluates `r`, W and F
 //! in eight lanes from the r² it has in registers, for every listed pair (the skin's too), and
-//! writes each entry whole; `geometry::row_kernel` is left only a row's last few pairs. The
-//! geometry pass measured 0.89× (medians of six rounds in turns, 3D default 32³, t = 0.3).
+//! writes each entry whole, the row's last pairs included; `geometry::row_kernel` has nothing
+//! left there. Against the four-lane `row` and `row_kernel` (194c499, eight rounds in turns,
+//! `docs/results/bench/turns-194c499`) the 3D default case's geometry pass took 1.97 s against
+//! 2.15 by the medians.
 
 use core::arch::x86_64::*;
 

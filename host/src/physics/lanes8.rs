@@ -19,13 +19,15 @@
 //! The rows are walked in blocks of [`STAGE`] entries: first the block's geometry into a buffer
 //! in L1, then its terms. Computed entry by entry beside the terms, the turn waited on its
 //! √ → kernel → division chain (an indexed list recomputes them); the block's chains are
-//! independent and overlap, and a stored list's loads are all in flight at once. Measured in
-//! turns, the force loop's time over the geometry pass's (the same code in both builds) went
-//! 1.17 → 1.10 (3D default), 0.98 → 0.68 (3D eddy viscosity, a stored list) and stayed at 1.30
-//! (plain WCSPH); computing entry k + 1's geometry before entry k's terms instead made the loop
-//! slower (more spills). The same blocks in the four-lane loops did not pay: `rows4` level in
-//! the 3D default case and slower with a stored list (3D eddy viscosity 0.59 → 0.68), the 2D
-//! loop slower (0.69 → 0.87).
+//! independent and overlap, and a stored list's loads are all in flight at once. Against
+//! 194c499 in turns (`docs/results/bench/turns-194c499`, eight rounds, with the geometry
+//! pass's `row8` of the same session) the force loop took 1.79 against 1.89 s (3D default,
+//! an indexed list) and 1.13 against 1.71 s (3D eddy viscosity, a stored list) by the
+//! medians. In development runs blocks of 16 and 64 did less than 32, and computing entry
+//! k + 1's geometry before entry k's terms instead made the loop slower (more spills). The
+//! same blocks in the four-lane loops did not pay (development runs in turns, the force loop's
+//! time over the geometry pass's): `rows4` level in the 3D default case and slower with a
+//! stored list (3D eddy viscosity 0.59 → 0.68), the 2D loop slower (0.69 → 0.87).
 
 use super::lanes::{gather4, pair_terms, quintic, transpose, Acc, Indexed3, Own, Pair, StoredRows};
 use super::{Coeffs, PairData, Sums};
