@@ -156,7 +156,11 @@ fn row_into<D: Dim>(
         // pos, shift codes < 3^dim.
         (k, o, m) = unsafe {
             match (D::D, &s3.kq8) {
-                (3, Some(kq)) => super::lanes::row8(s3, kq, x, k, k1, out.aj, out.ash, out.g, o),
+                (3, Some(kq)) => {
+                    // Every entry's r, W and F done: `row_kernel` starts at the cursor.
+                    let (k, o) = super::lanes::row8(s3, kq, x, k, k1, out.aj, out.ash, out.g, o);
+                    (k, o, o)
+                }
                 (3, None) => {
                     let (k, o) = super::lanes::row::<3>(s3, x, k, k1, out.aj, out.ash, out.g, o);
                     (k, o, m)

@@ -82,11 +82,10 @@ pub(super) unsafe fn row<const DIM: usize>(
 /// turns at once), their r² joined into one AVX-512 register, `r = √r²` and the quintic's W and
 /// F ([`crate::physics::quintic`]) for all eight, and each entry written whole,
 /// `[x y z r W F]`, so that `geometry::row_kernel` and the scalar blocks have nothing left. The
-/// row's last 1–7 pairs are one more turn whose lanes past the row repeat its last pair and
-/// are neither kept nor written. The skin's pairs get a kernel value too, in lanes that would
+/// row's last turn of eight may reach past its end: those lanes repeat its last pair and are
+/// neither kept nor written. The skin's pairs get a kernel value too, in lanes that would
 /// otherwise idle, and are dropped as in `row`: this replaces `row_kernel`'s shuffles of the
-/// entries' r² in and out of lanes at stride 6. Returns `k1`, the cursor and the cursor again
-/// (the first entry `row_kernel` would do). Same bits: `r² < r2max` as `row`, `√` is exact at
+/// entries' r² in and out of lanes at stride 6. Returns `k1` and the cursor. Same bits: `r² < r2max` as `row`, `√` is exact at
 /// any width, and the quintic's operations are `Kernel::eval`'s lane by lane.
 ///
 /// # Safety
@@ -103,11 +102,11 @@ pub(super) unsafe fn row8(
     ash: &mut [u8],
     g: &mut [f64],
     mut o: usize,
-) -> (usize, usize, usize) {
+) -> (usize, usize) {
     debug_assert!(k1 <= src.js.len() && k1 <= src.shifts.len());
     let xi4 = _mm256_setr_pd(xi[0], xi[1], xi[2], 0.0);
     let lim = _mm256_set1_pd(src.r2max);
-    let (ajp, shp, gp) = (aj.as_mut_ptr(), ash.as_mut_ptr(), g.as_mut_ptr());
+    let out = (aj.as_mut_ptr(), ash.as_mut_ptr(), g.as_mut_ptr());
     let mut k = k0;
     // Sixteen pairs per turn, two √ → kernel → division chains in flight: with one, the
     // turn waits on its chain's latency (perf put a fifth of the samples behind the √ and
@@ -123,47 +122,31 @@ pub(super) unsafe fn row8(
         for h in 0..2 {
             for s in 0..2 {
                 let q = &p[2 * h + s];
-                o = store_entries((q.0, q.1, q.2, q.4), half(kl[h], s), (ajp, shp, gp), o);
+                o = store_first((q.0, q.1, q.2, q.4), half(kl[h], s), out, o, 4);
             }
         }
         k += 16;
     }
-    while k + 8 <= k1 {
-        let (a, b) = (parts3(src, xi4, lim, k), parts3(src, xi4, lim, k + 4));
-        let kl = kernel8(kq, a.3, b.3);
-        o = store_entries((a.0, a.1, a.2, a.4), half(kl, 0), (ajp, shp, gp), o);
-        o = store_entries((b.0, b.1, b.2, b.4), half(kl, 1), (ajp, shp, gp), o);
-        k += 8;
-    }
-    // The row's last 1–7 pairs as one more turn of eight, the lanes past the row reading its
-    // last pair again, kept by none and written to no slot (those may lie past the chunk).
-    if k < k1 {
-        let left = k1 - k;
+    // The rest of the row (1–15 pairs) in turns of eight, the last turn's lanes past the row
+    // reading its last pair again, kept by none and written to no slot (those may lie past
+    // the chunk).
+    while k < k1 {
+        let left = (k1 - k).min(8);
         let (a, b) = (
             parts3_to(src, xi4, lim, k, k1 - 1),
             parts3_to(src, xi4, lim, k + 4, k1 - 1),
         );
         let kl = kernel8(kq, a.3, b.3);
-        let lanes = |n: usize| (1usize << n.min(4)) - 1;
-        let out = (ajp, shp, gp);
-        o = store_first(
-            (a.0, a.1, a.2, a.4 & lanes(left)),
-            half(kl, 0),
-            out,
-            o,
-            left.min(4),
-        );
+        let lanes = |n: usize| (1usize << n) - 1;
+        let n = left.min(4);
+        o = store_first((a.0, a.1, a.2, a.4 & lanes(n)), half(kl, 0), out, o, n);
         if left > 4 {
-            o = store_first(
-                (b.0, b.1, b.2, b.4 & lanes(left - 4)),
-                half(kl, 1),
-                out,
-                o,
-                left - 4,
-            );
+            let n = left - 4;
+            o = store_first((b.0, b.1, b.2, b.4 & lanes(n)), half(kl, 1), out, o, n);
         }
+        k += left;
     }
-    (k1, o, o)
+    (k1, o)
 }
 
 /// `r = √r²`, W and F of eight pairs whose r² are `lo` (pairs 0–3) and `hi` (4–7).
@@ -188,19 +171,9 @@ unsafe fn half(v: [__m512d; 3], s: usize) -> [__m256d; 3] {
     h
 }
 
-/// Writes four pairs' entries `[x y z r W F]` (`d`: `[x y z ·]`, `r`, `w`, `f` in lanes) at the
-/// cursor `o` and returns the cursor moved past those within the support (`keep`), as [`store`].
-#[inline(always)]
-unsafe fn store_entries(
-    pairs: ([u32; 4], [u8; 4], [__m256d; 4], usize),
-    rwf: [__m256d; 3],
-    out: (*mut u32, *mut u8, *mut f64),
-    o: usize,
-) -> usize {
-    store_first(pairs, rwf, out, o, 4)
-}
-
-/// [`store_entries`] of the first `count` of the four pairs (a slot for each).
+/// Writes the first `count` of four pairs' entries `[x y z r W F]` (`d`: `[x y z ·]`, `r`,
+/// `w`, `f` in lanes) at the cursor `o`, a slot each, and returns the cursor moved past those
+/// within the support (`keep`), as [`store`].
 #[inline(always)]
 unsafe fn store_first(
     (js, sc, d, keep): ([u32; 4], [u8; 4], [__m256d; 4], usize),
