@@ -346,6 +346,10 @@ pub fn derived_rows<D: Dim, G: PairGeom<D>>(
             i += 4;
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    if plain_grad_v(inp.need) && lanes_3d::<D>() && lanes8::available() {
+        i = grad_v_lanes8(geo, inp, &mut out, i, end);
+    }
     for i in i..end {
         derived_row(geo, inp, &mut out, i);
     }
@@ -371,6 +375,59 @@ pub fn derived_row<D: Dim, G: PairGeom<D>>(
 /// Whether [`derived_lanes`] computes `need`: δ-SPH's set, with or without a closure's ∇u.
 fn lanes_fit(need: DerivedNeeds) -> bool {
     need.corrected && need.grad_rho && !need.smoothed_v && !need.grad_smoothed_v
+}
+
+/// Whether `need` is a plain ∇u alone (the diagnostics' enstrophy and model dissipation),
+/// which [`grad_v_lanes8`] computes.
+fn plain_grad_v(need: DerivedNeeds) -> bool {
+    need.grad_v && !need.corrected && !need.grad_rho && !need.smoothed_v && !need.grad_smoothed_v
+}
+
+/// [`derived_row`] of the chunk's rows `i..end` eight at a time where [`plain_grad_v`]: their
+/// ∇u sums in AVX-512 lanes ([`lanes8::grad_v8`]), then each row finished by
+/// [`derived_row_with`] (the same bits as one row at a time). Returns the first row left (fewer
+/// than eight); the scalar loop takes all rows of a list the lanes do not read. Scalar, this
+/// pass (each energy.csv row) took 4 % of a 3D default run's samples (`perf`).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn grad_v_lanes8<D: Dim, G: PairGeom<D>>(
+    geo: &G,
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    mut i: usize,
+    end: usize,
+) -> usize {
+    let (st, ix) = (geo.stored(), geo.indexed().and_then(lanes::Indexed3::of));
+    if st.is_none() && ix.is_none() {
+        return i;
+    }
+    let vel: &[f64] = bytemuck::cast_slice(inp.vel);
+    while i + 8 <= end {
+        // Safety: AVX-512F and AVX2 detected (the caller asks `lanes8::available`), D is D3
+        // (3 values per particle in vel), i + 8 ≤ n, and `new` checks the rows in bounds.
+        let sums = unsafe {
+            match (&st, &ix) {
+                (Some(st), _) => lanes8::StoredRows8::new(st, i)
+                    .map(|(g, lens)| lanes8::grad_v8(&g, lens, &inp.vol, vel, i)),
+                (None, Some(ix)) => lanes8::IndexedRows8::new(ix, i)
+                    .map(|(g, lens)| lanes8::grad_v8(&g, lens, &inp.vol, vel, i)),
+                (None, None) => unreachable!("returned above"),
+            }
+        };
+        for q in 0..8 {
+            let Some(gv) = &sums else {
+                // A row is empty: one row at a time.
+                derived_row(geo, inp, out, i + q);
+                continue;
+            };
+            let g = D::M::from_fn(|a, b| gv[b][a][q]);
+            let e = geo.range(i + q).end;
+            let sums = (D::M::ZERO_M, g, D::V::ZERO);
+            derived_row_with::<D, _, false>(geo, inp, out, i + q, e..e, sums);
+        }
+        i += 8;
+    }
+    i
 }
 
 /// [`derived_row`] of the particles `is` of the fused pass's group of rows: four at once in
@@ -928,21 +985,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
         #[cfg(target_arch = "x86_64")]
         let on = {
             let st = geo.stored();
-            let ix = geo.indexed().and_then(|x| {
-                let kq = x.kernel.and_then(|k| k.quintic_consts());
-                // A list without W and F of another kernel than the quintic: the scalar loop
-                // (the lanes evaluate the quintic only).
-                (x.kernel.is_none() || kq.is_some()).then(|| lanes::Indexed3 {
-                    astart: &x.nb.astart,
-                    aend: &x.nb.aend,
-                    aj: &x.nb.aj,
-                    ashift: &x.nb.ashift,
-                    pos: bytemuck::cast_slice(x.pos),
-                    table: crate::neighbours::padded_table::<D>(&x.table),
-                    wf: &x.nb.geom,
-                    kq,
-                })
-            });
+            let ix = geo.indexed().and_then(lanes::Indexed3::of);
             let listed = st.is_some() || ix.is_some();
             let d2 = lanes_2d::<D>() && listed;
             ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {

@@ -293,7 +293,23 @@ pub(super) struct Indexed3<'a> {
     pub kq: Option<[f64; 3]>,
 }
 
-impl Indexed3<'_> {
+impl<'a> Indexed3<'a> {
+    /// The lanes' view of the indexed list `x`; `None` for a list without W and F of another
+    /// kernel than the quintic (the lanes evaluate the quintic only): the scalar loops.
+    pub(super) fn of<D: tsph_sdk::Dim>(x: &'a crate::neighbours::Indexed<'a, D>) -> Option<Self> {
+        let kq = x.kernel.and_then(|k| k.quintic_consts());
+        (x.kernel.is_none() || kq.is_some()).then(|| Indexed3 {
+            astart: &x.nb.astart,
+            aend: &x.nb.aend,
+            aj: &x.nb.aj,
+            ashift: &x.nb.ashift,
+            pos: bytemuck::cast_slice(x.pos),
+            table: crate::neighbours::padded_table::<D>(&x.table),
+            wf: &x.nb.geom,
+            kq,
+        })
+    }
+
     /// Rows `i..i + 4`' first entries and the shortest row's length, every entry of the rows
     /// and the four particles' `dim` position values checked in bounds.
     fn rows(&self, i: usize, dim: usize) -> ([usize; 4], usize) {

@@ -248,19 +248,12 @@ unsafe fn neighbour_data<const PLAIN: bool>(
         rows[q] = _mm512_loadu_pd(pd.add(8 * j[q]));
     }
     let [vx, vy, vz, rho, m, vol, p_r2, _] = transpose8(rows);
-    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
-    let mut g = [[_mm256_setzero_pd(); 4]; 2];
-    if !PLAIN {
-        for h in 0..2 {
-            let mut rg = [_mm256_setzero_pd(); 4];
-            for q in 0..4 {
-                rg[q] = _mm256_maskload_pd(grad.add(3 * j[4 * h + q]), mask3);
-            }
-            g[h] = transpose(rg);
-        }
-    }
-    let [gx, gy, gz, _] = join_all(g[0], g[1]);
-    ([vx, vy, vz, rho, m, vol, p_r2], [gx, gy, gz])
+    let g = if PLAIN {
+        [_mm512_setzero_pd(); 3]
+    } else {
+        three8(grad, j)
+    };
+    ([vx, vy, vz, rho, m, vol, p_r2], g)
 }
 
 /// The sums of rows `i..i + 8` over all their entries (`geo`'s), `m` the longest row's
@@ -355,4 +348,76 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
     _mm512_storeu_pd(dr.as_mut_ptr(), s.dr);
     let v = |x: [[f64; 8]; 3], q: usize| DVec3::new(x[0][q], x[1][q], x[2][q]);
     std::array::from_fn(|q| (v(a, q), v(sh, q), dr[q]))
+}
+
+/// The particles `j`'s three values per particle of `up` (∇ρ, u), one column per component.
+#[inline(always)]
+unsafe fn three8(up: *const f64, j: [usize; 8]) -> [__m512d; 3] {
+    let mask3 = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let mut g = [[_mm256_setzero_pd(); 4]; 2];
+    for h in 0..2 {
+        let mut rg = [_mm256_setzero_pd(); 4];
+        for q in 0..4 {
+            rg[q] = _mm256_maskload_pd(up.add(3 * j[4 * h + q]), mask3);
+        }
+        g[h] = transpose(rg);
+    }
+    let [x, y, z, _] = join_all(g[0], g[1]);
+    [x, y, z]
+}
+
+/// The plain velocity gradient's sums `Σ (u_j − u_i) ⊗ x_ij F V_j` of rows `i..i + 8` over
+/// all their entries (`geo`'s, `m` the longest row's length): the diagnostics' ∇u (enstrophy,
+/// model dissipation), each lane the scalar row's operations in its order
+/// (`physics::derived_row_with`), so the same bits. Column `c`, row `a` of particle `i + q`'s
+/// sum is `[c][a][q]`. Its rows are walked in blocks of [`STAGE`] entries, as [`rows8`]'s.
+///
+/// # Safety
+/// AVX-512F and AVX2 must be present; `geo` must be rows `i..i + 8` of a list over the
+/// particles of `vol` and `vel` (3 values per particle), `lens` the rows' lengths.
+#[target_feature(enable = "avx512f,avx2,avx")]
+pub(super) unsafe fn grad_v8<G: Geo8>(
+    geo: &G,
+    (m, lens): Lens,
+    vol: &[f64],
+    vel: &[f64],
+    i: usize,
+) -> [[[f64; 8]; 3]; 3] {
+    assert!(i + 8 <= vol.len() && 3 * vol.len() <= vel.len());
+    let (vp, up) = (vol.as_ptr(), vel.as_ptr());
+    let vi = three8(up, std::array::from_fn(|q| i + q));
+    let lens = _mm512_loadu_si512(lens.as_ptr() as *const _);
+    let mut gv = [[_mm512_setzero_pd(); 3]; 3];
+    let mut buf = [const { std::mem::MaybeUninit::<Geo8Entry>::uninit() }; STAGE];
+    let mut k0 = 0;
+    while k0 < m {
+        let n = (m - k0).min(STAGE);
+        for (t, b) in buf[..n].iter_mut().enumerate() {
+            b.write(geo.at(k0 + t));
+        }
+        for t in 0..n {
+            let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64((k0 + t) as i64));
+            // Safety: entries 0..n were written above.
+            let (j, [dx, dy, dz, _, _, f]) = buf[t].assume_init_read();
+            let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
+            let s = _mm512_mul_pd(f, join(gather4(vp, a, 0, 1), gather4(vp, b, 0, 1)));
+            let (d, uj) = ([dx, dy, dz], three8(up, j));
+            for c in 0..3 {
+                let vgw = _mm512_mul_pd(d[c], s);
+                for a in 0..3 {
+                    let du = _mm512_sub_pd(uj[a], vi[a]);
+                    let x = _mm512_add_pd(gv[c][a], _mm512_mul_pd(du, vgw));
+                    gv[c][a] = _mm512_mask_mov_pd(gv[c][a], on, x);
+                }
+            }
+        }
+        k0 += n;
+    }
+    let mut out = [[[0.0; 8]; 3]; 3];
+    for c in 0..3 {
+        for a in 0..3 {
+            _mm512_storeu_pd(out[c][a].as_mut_ptr(), gv[c][a]);
+        }
+    }
+    out
 }
