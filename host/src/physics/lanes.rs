@@ -12,7 +12,7 @@
 //!
 //! The terms of one entry live once, for both dimensions and both widths: [`pair_terms`]
 //! (forces; generic over `D` and the vector, four lanes here and eight in `lanes8`) and
-//! [`derived_pair4`] (M, ∇u, ∇ρ), generic over `D` with `[__m256d; D]` components; the loops
+//! [`derived_pair`] (M, ∇u, ∇ρ), generic over `D` and the vector as `pair_terms`; the loops
 //! around them only load and transpose each layout's entries.
 
 use super::vector::Lane;
@@ -503,19 +503,19 @@ unsafe fn sums_of(a: [__m256d; 3], sh: [__m256d; 3], dr: __m256d) -> [Sums<D3>; 
     [0, 1, 2, 3].map(|q| (v(a, q), v(sh, q), dr[q]))
 }
 
-/// The derived sums of four rows: `mm[c][a]` = M_ac (column c), `gv[c][a]` likewise for ∇u,
-/// `gr[a]` = ∇ρ's sum.
-struct Der4<const D: usize> {
-    mm: [[__m256d; D]; D],
-    gv: [[__m256d; D]; D],
-    gr: [__m256d; D],
+/// The derived sums of a vector's rows (one per lane): `mm[c][a]` = M_ac (column c), `gv[c][a]`
+/// likewise for ∇u, `gr[a]` = ∇ρ's sum.
+pub(super) struct Der<V, const D: usize> {
+    pub mm: [[V; D]; D],
+    pub gv: [[V; D]; D],
+    pub gr: [V; D],
 }
 
-impl<const D: usize> Der4<D> {
+impl<V: Lane, const D: usize> Der<V, D> {
     #[inline(always)]
-    unsafe fn zero() -> Self {
-        let z = _mm256_set1_pd(0.0);
-        Der4 {
+    pub unsafe fn zero() -> Self {
+        let z = V::splat(0.0);
+        Der {
             mm: [[z; D]; D],
             gv: [[z; D]; D],
             gr: [z; D],
@@ -523,37 +523,37 @@ impl<const D: usize> Der4<D> {
     }
 }
 
-/// Adds one entry to the derived sums, the scalar row's operations (`physics::derived_row_with`):
-/// `s = F V_j`, `M += (−x_ij) ⊗ x_ij s`, with `GRAD_V` `∇u += du ⊗ x_ij s` (`du = u_j − u_i`),
-/// `∇ρ += x_ij s (ρ_j − ρ_i)` (`t`).
+/// Adds one entry to the derived sums in the lanes of `on`, the scalar row's operations
+/// (`physics::derived_row_with`): `s = F V_j`, with `MM` `M += (−x_ij) ⊗ x_ij s` and
+/// `∇ρ += x_ij s (ρ_j − ρ_i)` (`t`), with `GRAD_V` `∇u += du ⊗ x_ij s` (`du = u_j − u_i`).
 #[inline(always)]
-unsafe fn derived_pair4<const D: usize, const GRAD_V: bool>(
-    d: [__m256d; D],
-    (f, volj, t): (__m256d, __m256d, __m256d),
-    du: [__m256d; D],
-    acc: &mut Der4<D>,
+pub(super) unsafe fn derived_pair<V: Lane, const D: usize, const MM: bool, const GRAD_V: bool>(
+    d: [V; D],
+    (f, volj, t): (V, V, V),
+    du: [V; D],
+    acc: &mut Der<V, D>,
+    on: V::Mask,
 ) {
-    let s = _mm256_mul_pd(f, volj);
-    let neg0 = _mm256_set1_pd(-0.0);
+    let s = f.mul(volj);
     let (mut vgw, mut nd) = (d, d);
     for a in 0..D {
-        vgw[a] = _mm256_mul_pd(d[a], s);
-        nd[a] = _mm256_xor_pd(d[a], neg0);
+        vgw[a] = d[a].mul(s);
+        nd[a] = d[a].neg();
     }
     for c in 0..D {
         for a in 0..D {
-            acc.mm[c][a] = _mm256_add_pd(acc.mm[c][a], _mm256_mul_pd(nd[a], vgw[c]));
-        }
-    }
-    if GRAD_V {
-        for c in 0..D {
-            for a in 0..D {
-                acc.gv[c][a] = _mm256_add_pd(acc.gv[c][a], _mm256_mul_pd(du[a], vgw[c]));
+            if MM {
+                acc.mm[c][a] = acc.mm[c][a].add_in(nd[a].mul(vgw[c]), on);
+            }
+            if GRAD_V {
+                acc.gv[c][a] = acc.gv[c][a].add_in(du[a].mul(vgw[c]), on);
             }
         }
     }
-    for a in 0..D {
-        acc.gr[a] = _mm256_add_pd(acc.gr[a], _mm256_mul_pd(vgw[a], t));
+    if MM {
+        for a in 0..D {
+            acc.gr[a] = acc.gr[a].add_in(vgw[a].mul(t), on);
+        }
     }
 }
 
@@ -594,7 +594,7 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
     let g0 = ks.clone().map(|k| g.as_ptr().add(6 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
-    let mut acc = Der4::zero();
+    let mut acc = Der::<__m256d, _>::zero();
     for k in 0..m {
         let e = g0.map(|p| p.add(6 * k));
         let [dx, dy, dz, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
@@ -608,9 +608,9 @@ pub(super) unsafe fn derived4<const GRAD_V: bool>(
             [zero; 3]
         };
         let t = _mm256_sub_pd(rhoj, rhoi);
-        derived_pair4::<3, GRAD_V>([dx, dy, dz], (f, volj, t), du, &mut acc);
+        derived_pair::<_, 3, true, GRAD_V>([dx, dy, dz], (f, volj, t), du, &mut acc, ());
     }
-    let Der4 { mm, gv, gr } = acc;
+    let Der { mm, gv, gr } = acc;
     let (mm, gv, gr) = (
         mm.map(|c| c.map(|v| out(v))),
         gv.map(|c| c.map(|v| out(v))),
@@ -651,7 +651,7 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
     let g0 = ks.clone().map(|k| g.as_ptr().add(5 * k.start));
     let j0 = ks.map(|k| aj.as_ptr().add(k.start));
     let zero = _mm256_set1_pd(0.0);
-    let mut acc = Der4::zero();
+    let mut acc = Der::<__m256d, _>::zero();
     for k in 0..m {
         let e = g0.map(|p| p.add(5 * k));
         let [dx, dy, _, _] = transpose(e.map(|p| _mm256_loadu_pd(p)));
@@ -666,9 +666,10 @@ pub(super) unsafe fn derived4_2d<const GRAD_V: bool>(
             [zero; 2]
         };
         let t = _mm256_sub_pd(gather4(rp, j, 0, 1), rhoi);
-        derived_pair4::<2, GRAD_V>([dx, dy], (f, gather4(vp, j, 0, 1), t), du, &mut acc);
+        let volj = gather4(vp, j, 0, 1);
+        derived_pair::<_, 2, true, GRAD_V>([dx, dy], (f, volj, t), du, &mut acc, ());
     }
-    let Der4 { mm, gv, gr } = acc;
+    let Der { mm, gv, gr } = acc;
     let (mm, gv, gr) = (
         mm.map(|c| c.map(|v| out(v))),
         gv.map(|c| c.map(|v| out(v))),

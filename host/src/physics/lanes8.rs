@@ -29,7 +29,10 @@
 //! time over the geometry pass's): `rows4` level in the 3D default case and slower with a
 //! stored list (3D eddy viscosity 0.59 → 0.68), the 2D loop slower (0.69 → 0.87).
 
-use super::lanes::{gather4, pair_terms, quintic, transpose, Acc, Indexed3, Own, Pair, StoredRows};
+use super::lanes::{
+    derived_pair, gather4, pair_terms, quintic, transpose, Acc, Der, Indexed3, Own, Pair,
+    StoredRows,
+};
 use super::{Coeffs, PairData, Sums};
 use crate::neighbours::Stored;
 use core::arch::x86_64::*;
@@ -326,11 +329,7 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
                 p_r2,
             };
             let nut_j = if NU_T {
-                let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
-                join(
-                    gather4(nu_t.as_ptr(), a, 0, 1),
-                    gather4(nu_t.as_ptr(), b, 0, 1),
-                )
+                gather8(nu_t.as_ptr(), j)
             } else {
                 zero
             };
@@ -369,8 +368,14 @@ unsafe fn three8(up: *const f64, j: [usize; 8]) -> [__m512d; 3] {
 /// The plain velocity gradient's sums `Σ (u_j − u_i) ⊗ x_ij F V_j` of rows `i..i + 8` over
 /// all their entries (`geo`'s, `m` the longest row's length): the diagnostics' ∇u (enstrophy,
 /// model dissipation), each lane the scalar row's operations in its order
-/// (`physics::derived_row_with`), so the same bits. Column `c`, row `a` of particle `i + q`'s
-/// sum is `[c][a][q]`. Its rows are walked in blocks of [`STAGE`] entries, as [`rows8`]'s.
+/// (`physics::derived_row_with`, [`derived_pair`]), so the same bits. `[c][a][q]` is column
+/// `c`, row `a` of row `q`'s sum. The rows are walked in blocks of [`STAGE`] entries, as
+/// [`rows8`]'s, and to the longest row under a mask: no scalar rest.
+///
+/// The fused geometry pass's derived sums (M, ∇ρ) stay in [`super::lanes::derived4`]'s four
+/// lanes: this loop over groups of eight rows of its geometry made the pass slower (a
+/// development run, `perf` of the 3D default case: 11.9 % of samples in the derived rows
+/// against 10.0 %).
 ///
 /// # Safety
 /// AVX-512F and AVX2 must be present; `geo` must be rows `i..i + 8` of a list over the
@@ -385,9 +390,10 @@ pub(super) unsafe fn grad_v8<G: Geo8>(
 ) -> [[[f64; 8]; 3]; 3] {
     assert!(i + 8 <= vol.len() && 3 * vol.len() <= vel.len());
     let (vp, up) = (vol.as_ptr(), vel.as_ptr());
+    let zero = _mm512_setzero_pd();
     let vi = three8(up, std::array::from_fn(|q| i + q));
     let lens = _mm512_loadu_si512(lens.as_ptr() as *const _);
-    let mut gv = [[_mm512_setzero_pd(); 3]; 3];
+    let mut acc = Der::<__m512d, 3>::zero();
     let mut buf = [const { std::mem::MaybeUninit::<Geo8Entry>::uninit() }; STAGE];
     let mut k0 = 0;
     while k0 < m {
@@ -399,25 +405,28 @@ pub(super) unsafe fn grad_v8<G: Geo8>(
             let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64((k0 + t) as i64));
             // Safety: entries 0..n were written above.
             let (j, [dx, dy, dz, _, _, f]) = buf[t].assume_init_read();
-            let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
-            let s = _mm512_mul_pd(f, join(gather4(vp, a, 0, 1), gather4(vp, b, 0, 1)));
-            let (d, uj) = ([dx, dy, dz], three8(up, j));
-            for c in 0..3 {
-                let vgw = _mm512_mul_pd(d[c], s);
-                for a in 0..3 {
-                    let du = _mm512_sub_pd(uj[a], vi[a]);
-                    let x = _mm512_add_pd(gv[c][a], _mm512_mul_pd(du, vgw));
-                    gv[c][a] = _mm512_mask_mov_pd(gv[c][a], on, x);
-                }
+            let (volj, uj) = (gather8(vp, j), three8(up, j));
+            let mut du = [zero; 3];
+            for a in 0..3 {
+                du[a] = _mm512_sub_pd(uj[a], vi[a]);
             }
+            let d = [dx, dy, dz];
+            derived_pair::<_, 3, false, true>(d, (f, volj, zero), du, &mut acc, on);
         }
         k0 += n;
     }
     let mut out = [[[0.0; 8]; 3]; 3];
     for c in 0..3 {
         for a in 0..3 {
-            _mm512_storeu_pd(out[c][a].as_mut_ptr(), gv[c][a]);
+            _mm512_storeu_pd(out[c][a].as_mut_ptr(), acc.gv[c][a]);
         }
     }
     out
+}
+
+/// One value per particle of the particles `j`, in lanes.
+#[inline(always)]
+unsafe fn gather8(p: *const f64, j: [usize; 8]) -> __m512d {
+    let (a, b) = ([j[0], j[1], j[2], j[3]], [j[4], j[5], j[6], j[7]]);
+    join(gather4(p, a, 0, 1), gather4(p, b, 0, 1))
 }
