@@ -46,7 +46,7 @@ def run(tsph, case, sets, out, env=None):
         energy = f.read()
     ph = s["phase_seconds"]
     return {"wall": s["wall_seconds"], "neighbours": ph["neighbours"], "forces": ph["forces"],
-            "list_build": ph["list_build"], "sps": s["particle_steps_per_second"],
+            "list_build": ph["list_build"], "output": ph.get("output"), "sps": s["particle_steps_per_second"],
             "rss": s.get("peak_rss_bytes"), "simd": s.get("simd"),
             "git_commit": s.get("provenance", {}).get("git_commit")}, energy
 
@@ -54,9 +54,14 @@ def run(tsph, case, sets, out, env=None):
 def write_table(doc, out):
     """OUT/modes.md from the rounds: per case and setting, best / median and the wall time's
     ratio to the first setting's, round by round (runs of one round are taken together)."""
+    # The output phase (energy.csv rows with their diagnostics, spectra, snapshots) where the
+    # rounds recorded it (modes.json files older than its column have none).
+    has_out = any(x.get("output") is not None for c in doc["cases"]
+                  for rs in c["modes"].values() for x in rs)
     lines = ["| case | setting | wall s best / median | geometry pass s | force loop s | "
+             + ("output s | " if has_out else "") +
              "particle-steps/s median | peak RSS MB | wall ÷ first setting, round by round: "
-             "median (range) | same bits |", "|" + "---|" * 9]
+             "median (range) | same bits |", "|" + "---|" * (10 if has_out else 9)]
     simd = commit = None
     for c in doc["cases"]:
         first = next(iter(c["modes"].values()))
@@ -72,8 +77,9 @@ def write_table(doc, out):
             env = doc["modes"][m][0].startswith("TSPH_SIMD=") if doc["modes"][m] else False
             label = f"{m} ({rs[0].get('git_commit')})" if binary else m
             label = f"{m} (simd {simd})" if env else label
+            out = f"{bm('output')} | " if has_out else ""
             lines.append(f"| {c['case']} | {label} | {bm('wall')} | {bm('neighbours')} | "
-                         f"{bm('forces')} | {sps:.3e} | {rss:.0f} | "
+                         f"{bm('forces')} | {out}{sps:.3e} | {rss:.0f} | "
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
                          f"{'yes' if c['same_bits'] else 'NO'} |")
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())

@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -371,6 +371,18 @@ if want bench-turns-194c499 && [ ! -x $WT_194/target/release/tsph ]; then
   (cd $WT_194 && cargo build --release -p tsph)
 fi
 step bench-turns-194c499 env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-194c499 --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_194/target/release/tsph --binary new=$T
+# The diagnostics' ∇u in AVX-512 lanes (lanes8::grad_v8) against 9a0f18a, the head before it,
+# the two builds in turns (9a0f18a built in its own worktree; both load the plugins built
+# beside $T). The steps' code is the same in both: the output phase (energy.csv rows) holds
+# the change.
+WT_9A=target/ab-worktree-9a0f18a
+if want bench-turns-9a0f18a && [ ! -x $WT_9A/target/release/tsph ]; then
+  git worktree remove --force $WT_9A 2>/dev/null || rm -rf $WT_9A
+  git worktree prune
+  git worktree add --detach $WT_9A 9a0f18a
+  (cd $WT_9A && cargo build --release -p tsph)
+fi
+step bench-turns-9a0f18a env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-9a0f18a --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_9A/target/release/tsph --binary new=$T
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD
