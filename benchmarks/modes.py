@@ -77,9 +77,9 @@ def write_table(doc, out):
             env = doc["modes"][m][0].startswith("TSPH_SIMD=") if doc["modes"][m] else False
             label = f"{m} ({rs[0].get('git_commit')})" if binary else m
             label = f"{m} (simd {simd})" if env else label
-            out = f"{bm('output')} | " if has_out else ""
+            ocol = f"{bm('output')} | " if has_out else ""
             lines.append(f"| {c['case']} | {label} | {bm('wall')} | {bm('neighbours')} | "
-                         f"{bm('forces')} | {out}{sps:.3e} | {rss:.0f} | "
+                         f"{bm('forces')} | {ocol}{sps:.3e} | {rss:.0f} | "
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
                          f"{'yes' if c['same_bits'] else 'NO'} |")
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())

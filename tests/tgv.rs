@@ -284,7 +284,8 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
 /// neighbour, a term in another order or fused into an FMA, or a scalar tail not carrying on
 /// from the lanes' sums. Where the CPU has AVX-512F the 3D force loop runs eight lanes to the
 /// end of each row (`physics/lanes8.rs`), so `TSPH_SIMD=avx2` checks the four-lane loop too; a
-/// lane that adds a term past its row's end fails here.
+/// lane that adds a term past its row's end fails here. So does the diagnostics' ∇u, eight rows
+/// at once over the indexed list (`lanes8::grad_v8`): the enstrophy is a column of the table.
 #[test]
 fn simd_lanes_give_the_scalar_bits() {
     for (name, case, extra) in [

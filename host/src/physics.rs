@@ -383,11 +383,16 @@ fn plain_grad_v(need: DerivedNeeds) -> bool {
     need.grad_v && !need.corrected && !need.grad_rho && !need.smoothed_v && !need.grad_smoothed_v
 }
 
-/// [`derived_row`] of the chunk's rows `i..end` eight at a time where [`plain_grad_v`]: their
-/// ∇u sums in AVX-512 lanes ([`lanes8::grad_v8`]), then each row finished by
-/// [`derived_row_with`] (the same bits as one row at a time). Returns the first row left (fewer
-/// than eight); the scalar loop takes all rows of a list the lanes do not read. Scalar, this
-/// pass (each energy.csv row) took 4 % of a 3D default run's samples (`perf`).
+/// [`derived_row`] of the chunk's rows `i..end` eight at a time where [`plain_grad_v`] and the
+/// list is indexed: their ∇u sums in AVX-512 lanes ([`lanes8::grad_v8`], the geometry and
+/// kernel recomputed as `IndexedRows8` does), then each row finished by [`derived_row_with`]
+/// (the same bits as one row at a time). Returns the first row left (fewer than eight, or all
+/// rows of another list). Scalar, this pass (each energy.csv row) took 4 % of a 3D default
+/// run's samples (`perf`); in turns against 9a0f18a (`docs/results/bench/turns-9a0f18a`) the
+/// output phase took 0.06 against 0.13 s by the medians (3D default 32³ to t = 0.5). Over a
+/// stored list (3D eddy viscosity) the lanes were slower than the scalar rows, which read
+/// the stored geometry with no kernel to evaluate: 0.035 against 0.024 s in the same turns,
+/// so a stored list keeps the scalar rows.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn grad_v_lanes8<D: Dim, G: PairGeom<D>>(
@@ -397,22 +402,16 @@ fn grad_v_lanes8<D: Dim, G: PairGeom<D>>(
     mut i: usize,
     end: usize,
 ) -> usize {
-    let (st, ix) = (geo.stored(), geo.indexed().and_then(lanes::Indexed3::of));
-    if st.is_none() && ix.is_none() {
+    let Some(ix) = geo.indexed().and_then(lanes::Indexed3::of) else {
         return i;
-    }
+    };
     let vel: &[f64] = bytemuck::cast_slice(inp.vel);
     while i + 8 <= end {
         // Safety: AVX-512F and AVX2 detected (the caller asks `lanes8::available`), D is D3
         // (3 values per particle in vel), i + 8 ≤ n, and `new` checks the rows in bounds.
         let sums = unsafe {
-            match (&st, &ix) {
-                (Some(st), _) => lanes8::StoredRows8::new(st, i)
-                    .map(|(g, lens)| lanes8::grad_v8(&g, lens, &inp.vol, vel, i)),
-                (None, Some(ix)) => lanes8::IndexedRows8::new(ix, i)
-                    .map(|(g, lens)| lanes8::grad_v8(&g, lens, &inp.vol, vel, i)),
-                (None, None) => unreachable!("returned above"),
-            }
+            lanes8::IndexedRows8::new(&ix, i)
+                .map(|(g, lens)| lanes8::grad_v8(&g, lens, &inp.vol, vel, i))
         };
         for q in 0..8 {
             let Some(gv) = &sums else {
