@@ -389,10 +389,11 @@ fn plain_grad_v(need: DerivedNeeds) -> bool {
 /// (the same bits as one row at a time). Returns the first row left (fewer than eight, or all
 /// rows of another list). Scalar, this pass (each energy.csv row) took 4 % of a 3D default
 /// run's samples (`perf`); in turns against 9a0f18a (`docs/results/bench/turns-9a0f18a`) the
-/// output phase took 0.06 against 0.13 s by the medians (3D default 32³ to t = 0.5). Over a
-/// stored list (3D eddy viscosity) the lanes were slower than the scalar rows, which read
-/// the stored geometry with no kernel to evaluate: 0.035 against 0.024 s in the same turns,
-/// so a stored list keeps the scalar rows.
+/// output phase took less than half as long (3D default 32³ to t = 0.5). Over a stored list
+/// (3D eddy viscosity) the lanes were slower than the scalar rows, which read the stored
+/// geometry with no kernel to evaluate (a first run of the same make.sh step with the lanes
+/// on both lists: the output phase 0.035 against 0.024 s by the medians), so a stored list
+/// keeps the scalar rows.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn grad_v_lanes8<D: Dim, G: PairGeom<D>>(
