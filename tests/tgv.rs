@@ -245,6 +245,13 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"], &[][..]),
         ("cases/tgv2d.toml", ["resolution=24", "t_end=0.2"], plain),
         ("cases/tgv3d.toml", ["resolution=12", "t_end=0.2"], &[][..]),
+        // A closure without a pair phase (SDK ≥ 0.5.1) gets no stored geometry: under auto
+        // its list is indexed too, its ∇u fused into the geometry pass.
+        (
+            "cases/tgv3d-eddy.toml",
+            ["resolution=12", "t_end=0.2"],
+            &[][..],
+        ),
     ] {
         let mut tables = Vec::new();
         for mode in ["auto", "fused", "computed", "stored", "indexed", "indices"] {
@@ -261,8 +268,19 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
                 &geometry,
             ];
             args.extend_from_slice(more);
-            run_case(&root().join(case), &out, &args, None).unwrap();
+            let s = run_case(&root().join(case), &out, &args, None).unwrap();
             tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+            // The layout named is the one that ran: auto in 3D with the lanes is indices,
+            // a set layout is itself (fused: auto's), except that a closure's chunk view
+            // holds an active list: computed is stored there.
+            let layout = s["pair_geometry"].as_str().unwrap().to_string();
+            let want = match mode {
+                "auto" | "fused" if case.contains("3d") && tsph::simd() != "baseline" => "indices",
+                "auto" | "fused" => layout.as_str(),
+                "computed" if case.contains("eddy") => "stored",
+                m => m,
+            };
+            assert_eq!(layout, want, "{case} {mode}: summary's pair_geometry");
         }
         assert!(tables[0].lines().count() > 3, "{case}: too few rows");
         assert_eq!(tables[0], tables[1], "{case}: fused and separate ∇ρ differ");

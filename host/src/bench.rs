@@ -163,13 +163,7 @@ fn measure<D: Dim>(
             },
             bytes_per_particle: sim.array_bytes() as f64 / n as f64,
             stored_geometry: sim.stores_geometry(),
-            geometry: match (sim.indexes_geometry(), sim.stores_geometry()) {
-                (true, _) if sim.recomputes_kernel() => "indices",
-                (true, _) => "indexed",
-                (false, true) => "stored",
-                (false, false) => "computed",
-            }
-            .into(),
+            geometry: sim.pair_geometry_layout().into(),
             fused_derived: sim.fuses_derived(),
             round_rates: Vec::new(),
             rebuilds: sim.rebuilds - rebuilds0,

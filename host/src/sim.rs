@@ -475,8 +475,8 @@ impl<D: Dim> Sim<D> {
     /// Attaches a closure: checks its requirements, allocates its fields and adds its needs.
     pub fn attach(&mut self, inst: Instance) -> Result<(), String> {
         inst.check_requirements(&self.scene)?;
-        // The closure's chunk view carries the stored geometry.
-        self.store_geometry = true;
+        // A closure's pair phase reads the stored geometry (`Instance::reads_pair_geometry`).
+        self.store_geometry |= inst.reads_pair_geometry();
         let n = self.n();
         let spec = &inst.spec;
         if spec.eddy_viscosity {
@@ -730,10 +730,24 @@ impl<D: Dim> Sim<D> {
         }
         let lanes_2d = D::D == 2 && physics::simd_lanes();
         let bytes = self.geometry_bytes();
+        // A closure's chunk view holds the active list (`Particle::neighbours` counts it)
+        // whether or not it reads the geometry: stored where not indexed.
         self.store_geometry
+            || self.closure.is_some()
             || (self.auto_geometry()
                 && bytes <= neighbours::STORE_MAX_BYTES
                 && (!self.one_pass() || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
+    }
+
+    /// The active list's layout, `sph.pair_geometry` resolved: `indices` (indexed without W
+    /// and F), `indexed`, `stored` or `computed` (no active list).
+    pub fn pair_geometry_layout(&self) -> &'static str {
+        match (self.indexes_geometry(), self.stores_geometry()) {
+            (true, _) if self.recomputes_kernel() => "indices",
+            (true, _) => "indexed",
+            (false, true) => "stored",
+            (false, false) => "computed",
+        }
     }
 
     /// Whether a step runs one pair pass (plain WCSPH: no derived fields, no summation).

@@ -77,6 +77,8 @@ pub struct ChunkIn<'a> {
     /// Neighbour indices (self excluded).
     pub nbr_j: RSlice<'a, u32>,
     /// Per pair `dim + 3` values: `x_i − x_j` (minimum image), `r`, `W`, `F = (1/r) dW/dr`.
+    /// Since SDK 0.5.1 empty for a closure without a pair phase (`Closure::HAS_PAIR` false),
+    /// which reads no pair's geometry: the host then need not store it.
     pub nbr_geom: RSlice<'a, f64>,
     /// Velocity gradient, `n·dim²` (empty unless needed).
     pub grad_v: RSlice<'a, f64>,

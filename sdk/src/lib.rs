@@ -241,7 +241,8 @@ impl<'a, D: Dim> View<'a, D> {
             && v.mass.len() == n
             && v.nbr_start.len() == n
             && v.nbr_end.len() == n
-            && v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3)
+            // Empty for a closure without a pair phase (since 0.5.1; `phase::PAIR` checks).
+            && (v.nbr_geom.is_empty() || v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3))
             && inp.end as usize <= n
             && inp.start <= inp.end
             // Only this chunk's rows: the driver reads no other particle's row, and checking
@@ -737,6 +738,9 @@ impl<C: Closure> Adapter<C> {
             return Err("host passed field output arrays of inconsistent length".into());
         }
         let stride = D::D + 3;
+        if phase == phase::PAIR && view.nbr_geom.len() != view.nbr_j.len() * stride {
+            return Err("host passed no pair geometry to the pair phase".into());
+        }
         for l in 0..len {
             let i = start + l;
             let mut o = Out::<D> {

@@ -52,6 +52,11 @@ pub struct Inputs<D: Dim> {
     pub kind: Vec<u8>,
     /// Wall distance and normal, `1 + dim` per particle (empty: none).
     pub wall: Vec<f64>,
+    /// Whether the call carries the pairs' geometry (`nbr_geom`; default true). A closure
+    /// without a pair phase gets an empty one in its phases whatever this says, as the host
+    /// gives it where its list is indexed (SDK 0.5.1); false gives a pair phase none, which
+    /// it must refuse.
+    pub pair_geometry: bool,
 }
 
 impl<D: Dim> Inputs<D> {
@@ -85,6 +90,7 @@ impl<D: Dim> Inputs<D> {
             reductions: Vec::new(),
             kind: Vec::new(),
             wall: Vec::new(),
+            pair_geometry: true,
         }
     }
 }
@@ -188,7 +194,13 @@ fn chunk_call<D: Dim>(
     call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
 ) -> Result<Outputs<D>, String> {
     let (n, len) = (inp.id.len(), hi - lo);
-    let (start, end, nbr_j, geom) = csr(&inp.nbr);
+    let (start, end, nbr_j, mut geom) = csr(&inp.nbr);
+    // As the host: none for a closure without a pair phase (whose pair phase, never called by
+    // the host, `Adapter::check_phases` probes with the geometry).
+    let no_pairs = sp.phases & (1 << crate::phase::PAIR) == 0 && phase != crate::phase::PAIR;
+    if !inp.pair_geometry || no_pairs {
+        geom.clear();
+    }
     // The host passes flat f64 views of its vector and matrix arrays.
     let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
         bytemuck::cast_slice(&inp.pos),

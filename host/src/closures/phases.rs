@@ -158,7 +158,9 @@ impl<D: Dim> Sim<D> {
                 nbr_start: &self.nb.astart,
                 nbr_end: &self.nb.aend,
                 nbr_j: &self.nb.aj,
-                nbr_geom: &self.nb.geom,
+                // Empty unless stored (an indexed list's holds W and F only, or nothing):
+                // a closure that reads it has the list stored (`Sim::attach`).
+                nbr_geom: if self.nb.stored { &self.nb.geom } else { &[] },
                 grad_v: bytemuck::cast_slice(&self.derived.grad_v),
                 smoothed_v: bytemuck::cast_slice(&self.derived.smoothed_v),
                 grad_smoothed_v: bytemuck::cast_slice(&self.derived.grad_smoothed_v),

@@ -278,6 +278,7 @@ impl<D: Dim> Driver<'_, D> {
             pairs_per_step: sim.nb.pairs(),
             pair_passes_per_step: sim.pair_passes,
             neighbour_rebuilds: sim.rebuilds,
+            pair_geometry: sim.pair_geometry_layout().into(),
             peak_rss_bytes: peak,
             peak_rss_bytes_per_particle: peak.map(|b| b as f64 / n),
             phase_seconds: sim.times.clone(),

@@ -82,6 +82,11 @@ pub struct Summary {
     pub pairs_per_step: usize,
     pub pair_passes_per_step: u64,
     pub neighbour_rebuilds: u64,
+    /// The active list's layout as the run ended (`Sim::pair_geometry_layout`: `stored`,
+    /// `indexed`, `indices` or `computed`; `sph.pair_geometry` resolved); empty in summaries
+    /// older than it.
+    #[serde(default)]
+    pub pair_geometry: String,
     /// Peak resident memory of the process (Linux `VmHWM`), and per particle.
     #[serde(default)]
     pub peak_rss_bytes: Option<u64>,

@@ -217,3 +217,16 @@ fn default_diffusion_step_is_inside_the_stability_limit() {
     assert!((lo - 0.159).abs() < 0.002, "limit {lo} h²/ν_δ");
     assert!(0.125 < lo, "the default bound is past the limit {lo}");
 }
+
+/// A pair phase handed no pair geometry (what the host gives a closure without a pair phase,
+/// SDK 0.5.1) refuses with an error naming it, instead of reading an empty array; the same
+/// inputs with the geometry run. Catches a driver that indexes past an empty `nbr_geom` (a
+/// panic caught at the boundary, or worse) or that silently skips the pairs.
+#[test]
+fn pair_phase_without_geometry_is_an_error() {
+    let (o, mut c) = (obj::<D3>("", 7), cloud::<D3>(7));
+    assert!(run_phase(&o, &c, phase::PAIR).is_ok());
+    c.pair_geometry = false;
+    let e = run_phase(&o, &c, phase::PAIR).unwrap_err();
+    assert!(e.contains("no pair geometry"), "{e}");
+}
