@@ -208,6 +208,22 @@ impl Geo8 for IndexedRows8<'_> {
 /// geometry and 2 KiB of indices, in L1).
 const STAGE: usize = 32;
 
+/// Writes `geo`'s entries `k0..` of a block (at most [`STAGE`], none past `m`) into `buf`;
+/// returns how many. The block's geometry comes first, its terms after (see [`rows8`]).
+#[inline(always)]
+unsafe fn stage<G: Geo8>(
+    geo: &G,
+    buf: &mut [std::mem::MaybeUninit<Geo8Entry>; STAGE],
+    k0: usize,
+    m: usize,
+) -> usize {
+    let n = (m - k0).min(STAGE);
+    for (t, b) in buf[..n].iter_mut().enumerate() {
+        b.write(geo.at(k0 + t));
+    }
+    n
+}
+
 /// Transposes eight rows of eight values into the eight columns (unpacks, then 128-bit
 /// blocks from pairs of registers, twice).
 #[inline(always)]
@@ -305,10 +321,7 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
     let mut buf = [const { std::mem::MaybeUninit::<Geo8Entry>::uninit() }; STAGE];
     let mut k0 = 0;
     while k0 < m {
-        let n = (m - k0).min(STAGE);
-        for (t, b) in buf[..n].iter_mut().enumerate() {
-            b.write(geo.at(k0 + t));
-        }
+        let n = stage(geo, &mut buf, k0, m);
         for t in 0..n {
             let k = k0 + t;
             // The lanes whose rows have an entry k.
@@ -397,10 +410,7 @@ pub(super) unsafe fn grad_v8<G: Geo8>(
     let mut buf = [const { std::mem::MaybeUninit::<Geo8Entry>::uninit() }; STAGE];
     let mut k0 = 0;
     while k0 < m {
-        let n = (m - k0).min(STAGE);
-        for (t, b) in buf[..n].iter_mut().enumerate() {
-            b.write(geo.at(k0 + t));
-        }
+        let n = stage(geo, &mut buf, k0, m);
         for t in 0..n {
             let on = _mm512_cmpgt_epi64_mask(lens, _mm512_set1_epi64((k0 + t) as i64));
             // Safety: entries 0..n were written above.
