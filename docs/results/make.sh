@@ -350,38 +350,33 @@ step bench-ab env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.
 step bench-ab-fc66efc env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T OUT=$R/bench/ab-fc66efc WT=target/ab-worktree-fc66efc benchmarks/ab.sh fc66efc
 # This session's 2D geometry and derived lanes and the 2D `auto` rule against f5a2028, in turns.
 step bench-ab-f5a2028 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T OUT=$R/bench/ab-f5a2028 WT=target/ab-worktree-f5a2028 benchmarks/ab.sh f5a2028
+# Builds revision $1 in its own worktree (target/ab-worktree-$1) unless built: the base of an
+# A/B in turns.
+worktree_build() {
+  local wt=target/ab-worktree-$1
+  [ -x $wt/target/release/tsph ] && return 0
+  git worktree remove --force $wt 2>/dev/null || rm -rf $wt
+  git worktree prune
+  git worktree add --detach $wt $1
+  (cd $wt && cargo build --release -p tsph)
+}
 # This session's geometry-pass changes (kernel blocks of 16/8/4, non-temporal W/F stores, two
 # blocks per turn in the lanes) against b5a641e: `tsph run` of the default cases, the two
 # builds in turns (benchmarks/modes.py --binary; b5a641e built in its own worktree).
 WT_B5=target/ab-worktree-b5a641e
-if want bench-turns-b5a641e && [ ! -x $WT_B5/target/release/tsph ]; then
-  git worktree remove --force $WT_B5 2>/dev/null || rm -rf $WT_B5
-  git worktree prune
-  git worktree add --detach $WT_B5 b5a641e
-  (cd $WT_B5 && cargo build --release -p tsph)
-fi
+want bench-turns-b5a641e && worktree_build b5a641e
 step bench-turns-b5a641e python3 benchmarks/modes.py --out $R/bench/turns-b5a641e --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_B5/target/release/tsph --binary new=$T
 # This session's geometry pass (row8) and force-loop blocks against 194c499, the two builds
 # in turns (194c499 built in its own worktree; both load the plugins built beside $T: the same SDK).
 WT_194=target/ab-worktree-194c499
-if want bench-turns-194c499 && [ ! -x $WT_194/target/release/tsph ]; then
-  git worktree remove --force $WT_194 2>/dev/null || rm -rf $WT_194
-  git worktree prune
-  git worktree add --detach $WT_194 194c499
-  (cd $WT_194 && cargo build --release -p tsph)
-fi
+want bench-turns-194c499 && worktree_build 194c499
 step bench-turns-194c499 env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-194c499 --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_194/target/release/tsph --binary new=$T
 # The diagnostics' ∇u in AVX-512 lanes (lanes8::grad_v8) against 9a0f18a, the head before it,
 # the two builds in turns (9a0f18a built in its own worktree; both load the plugins built
 # beside $T). The steps' code is the same in both: the output phase (energy.csv rows) holds
 # the change.
 WT_9A=target/ab-worktree-9a0f18a
-if want bench-turns-9a0f18a && [ ! -x $WT_9A/target/release/tsph ]; then
-  git worktree remove --force $WT_9A 2>/dev/null || rm -rf $WT_9A
-  git worktree prune
-  git worktree add --detach $WT_9A 9a0f18a
-  (cd $WT_9A && cargo build --release -p tsph)
-fi
+want bench-turns-9a0f18a && worktree_build 9a0f18a
 step bench-turns-9a0f18a env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-9a0f18a --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_9A/target/release/tsph --binary new=$T
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
