@@ -185,6 +185,48 @@ fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec
     (start, end, nbr_j, geom)
 }
 
+/// The neighbour arrays of `inp` ([`csr`]) for `phase`, the geometry left empty as the host
+/// leaves it for a closure without a pair phase (whose pair phase, never called by the host,
+/// `Adapter::check_phases` probes with the geometry), or where `inp.pair_geometry` is false.
+fn neighbour_arrays<D: Dim>(
+    inp: &Inputs<D>,
+    sp: &Spec,
+    phase: u32,
+) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<f64>) {
+    let (start, end, nbr_j, mut geom) = csr(&inp.nbr);
+    let no_pairs = sp.phases & (1 << crate::phase::PAIR) == 0 && phase != crate::phase::PAIR;
+    if !inp.pair_geometry || no_pairs {
+        geom.clear();
+    }
+    (start, end, nbr_j, geom)
+}
+
+/// The closure's fields' components, their values (`inp.fields`, or 0) and the declared
+/// reductions (`inp.reductions`, or computed from the values as the host does).
+fn fields_of<D: Dim>(inp: &Inputs<D>, sp: &Spec) -> (Vec<usize>, Vec<Vec<f64>>, Vec<f64>) {
+    let n = inp.id.len();
+    let ncomp: Vec<usize> = sp.fields.iter().map(|f| f.kind.components(D::D)).collect();
+    let fields_in: Vec<Vec<f64>> = ncomp
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            inp.fields
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| vec![0.0; n * c])
+        })
+        .collect();
+    let reductions: Vec<f64> = if inp.reductions.is_empty() {
+        sp.reductions
+            .iter()
+            .map(|r| reduce(r.op, &fields_in[r.field]))
+            .collect()
+    } else {
+        inp.reductions.clone()
+    };
+    (ncomp, fields_in, reductions)
+}
+
 /// Builds the chunk arrays of `inp` as the host lays them out and hands them to `call`.
 fn chunk_call<D: Dim>(
     inp: &Inputs<D>,
@@ -194,13 +236,7 @@ fn chunk_call<D: Dim>(
     call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
 ) -> Result<Outputs<D>, String> {
     let (n, len) = (inp.id.len(), hi - lo);
-    let (start, end, nbr_j, mut geom) = csr(&inp.nbr);
-    // As the host: none for a closure without a pair phase (whose pair phase, never called by
-    // the host, `Adapter::check_phases` probes with the geometry).
-    let no_pairs = sp.phases & (1 << crate::phase::PAIR) == 0 && phase != crate::phase::PAIR;
-    if !inp.pair_geometry || no_pairs {
-        geom.clear();
-    }
+    let (start, end, nbr_j, geom) = neighbour_arrays(inp, sp, phase);
     // The host passes flat f64 views of its vector and matrix arrays.
     let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
         bytemuck::cast_slice(&inp.pos),
@@ -213,26 +249,8 @@ fn chunk_call<D: Dim>(
         bytemuck::cast_slice(&inp.grad_smoothed_v),
         bytemuck::cast_slice(&inp.grad_rho),
     );
-    let ncomp: Vec<usize> = sp.fields.iter().map(|f| f.kind.components(D::D)).collect();
-    let fields_in: Vec<Vec<f64>> = ncomp
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            inp.fields
-                .get(k)
-                .cloned()
-                .unwrap_or_else(|| vec![0.0; n * c])
-        })
-        .collect();
+    let (ncomp, fields_in, reductions) = fields_of(inp, sp);
     let fin: Vec<RSlice<'_, f64>> = fields_in.iter().map(|f| RSlice::from_slice(f)).collect();
-    let reductions: Vec<f64> = if inp.reductions.is_empty() {
-        sp.reductions
-            .iter()
-            .map(|r| reduce(r.op, &fields_in[r.field]))
-            .collect()
-    } else {
-        inp.reductions.clone()
-    };
     let ci = ChunkIn {
         info: StepInfo {
             phase,
