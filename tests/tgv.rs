@@ -252,7 +252,15 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
             ["resolution=12", "t_end=0.2"],
             &[][..],
         ),
+        // A closure with a pair phase (the SPS model): stored under auto at this size, and
+        // over an indexed list each chunk's geometry written into a window (SDK 0.6).
+        (
+            "cases/tgv3d.toml",
+            ["resolution=12", "t_end=0.2"],
+            &["closure.name=\"sps\""][..],
+        ),
     ] {
+        let pair_closure = !more.is_empty() && more[0].starts_with("closure");
         let mut tables = Vec::new();
         for mode in ["auto", "fused", "computed", "stored", "indexed", "indices"] {
             let out = tmp(&format!("geometry-{mode}-{}-{}", &case[6..11], more.len()));
@@ -270,14 +278,16 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
             args.extend_from_slice(more);
             let s = run_case(&root().join(case), &out, &args, None).unwrap();
             tables.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
-            // The layout named is the one that ran: auto in 3D with the lanes is indices,
-            // a set layout is itself (fused: auto's), except that a closure's chunk view
-            // holds an active list: computed is stored there.
+            // The layout named is the one that ran: auto in 3D with the lanes is indices
+            // (stored for a pair phase while it fits `STORE_MAX_BYTES`), a set layout is
+            // itself (fused: auto's), except that a closure's chunk view holds an active
+            // list: computed is stored there.
             let layout = s["pair_geometry"].as_str().unwrap().to_string();
             let want = match mode {
+                "auto" | "fused" if pair_closure => "stored",
                 "auto" | "fused" if case.contains("3d") && tsph::simd() != "baseline" => "indices",
                 "auto" | "fused" => layout.as_str(),
-                "computed" if case.contains("eddy") => "stored",
+                "computed" if case.contains("eddy") || pair_closure => "stored",
                 m => m,
             };
             assert_eq!(layout, want, "{case} {mode}: summary's pair_geometry");

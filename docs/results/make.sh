@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -351,14 +351,15 @@ step bench-ab-fc66efc env ROUNDS=6 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:
 # This session's 2D geometry and derived lanes and the 2D `auto` rule against f5a2028, in turns.
 step bench-ab-f5a2028 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" TSPH_BIN=$T OUT=$R/bench/ab-f5a2028 WT=target/ab-worktree-f5a2028 benchmarks/ab.sh f5a2028
 # Builds revision $1 in its own worktree (target/ab-worktree-$1) unless built: the base of an
-# A/B in turns.
+# A/B in turns, with its plugins beside its tsph (each binary loads its own: tsph-sdk 0.6
+# refuses the plugins of 0.5 and 0.5 hosts refuse 0.6's).
 worktree_build() {
   local wt=target/ab-worktree-$1
-  [ -x $wt/target/release/tsph ] && return 0
+  [ -x $wt/target/release/tsph ] && [ -e $wt/target/release/libeddy_viscosity.so ] && return 0
   git worktree remove --force $wt 2>/dev/null || rm -rf $wt
   git worktree prune
   git worktree add --detach $wt $1
-  (cd $wt && cargo build --release -p tsph)
+  (cd $wt && cargo build --release --workspace)
 }
 # This session's geometry-pass changes (kernel blocks of 16/8/4, non-temporal W/F stores, two
 # blocks per turn in the lanes) against b5a641e: `tsph run` of the default cases, the two
@@ -367,17 +368,26 @@ WT_B5=target/ab-worktree-b5a641e
 want bench-turns-b5a641e && worktree_build b5a641e
 step bench-turns-b5a641e python3 benchmarks/modes.py --out $R/bench/turns-b5a641e --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_B5/target/release/tsph --binary new=$T
 # This session's geometry pass (row8) and force-loop blocks against 194c499, the two builds
-# in turns (194c499 built in its own worktree; both load the plugins built beside $T: the same SDK).
+# in turns (194c499 built in its own worktree; each loads the plugins built beside it).
 WT_194=target/ab-worktree-194c499
 want bench-turns-194c499 && worktree_build 194c499
-step bench-turns-194c499 env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-194c499 --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_194/target/release/tsph --binary new=$T
+step bench-turns-194c499 python3 benchmarks/modes.py --out $R/bench/turns-194c499 --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_194/target/release/tsph --binary new=$T
 # The diagnostics' ∇u in AVX-512 lanes (lanes8::grad_v8) against 9a0f18a, the head before it,
-# the two builds in turns (9a0f18a built in its own worktree; both load the plugins built
-# beside $T). The steps' code is the same in both: the output phase (energy.csv rows) holds
+# the two builds in turns (9a0f18a built in its own worktree; each loads the plugins built
+# beside it). The steps' code is the same in both: the output phase (energy.csv rows) holds
 # the change.
 WT_9A=target/ab-worktree-9a0f18a
 want bench-turns-9a0f18a && worktree_build 9a0f18a
-step bench-turns-9a0f18a env TSPH_PLUGIN_PATH="$(dirname "$T")" python3 benchmarks/modes.py --out $R/bench/turns-9a0f18a --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_9A/target/release/tsph --binary new=$T
+step bench-turns-9a0f18a python3 benchmarks/modes.py --out $R/bench/turns-9a0f18a --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_9A/target/release/tsph --binary new=$T
+# SDK 0.6's pair-phase windows: a closure with a pair phase (δ-LES) over each pair-geometry
+# layout, one binary in turns: the stored list (auto's choice while it fits 4 GiB), the indexed
+# one (W and F kept) and indices (the kernel recomputed), whose pair phase gets each chunk's
+# geometry written into a scratch window. At 100³ (10⁶ particles) auto is indices.
+step bench-pair-window python3 benchmarks/modes.py --tsph $T --out $R/bench/pair-window --rounds 3 \
+  --case "3D δ-LES 32³=cases/tgv3d.toml:closure.name=delta_les,t_end=0.2" \
+  --case "3D δ-LES 100³=cases/tgv3d.toml:closure.name=delta_les,resolution=100,t_end=0.01,output.snapshots=false" \
+  --mode stored=sph.pair_geometry=stored --mode indexed=sph.pair_geometry=indexed \
+  --mode indices=sph.pair_geometry=indices --mode auto=sph.pair_geometry=auto
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD

@@ -97,8 +97,8 @@ pub struct Sim<D: Dim> {
     pub rates: Vec<Vec<f64>>,
     /// Neighbour list of the current positions.
     pub nb: Neighbours,
-    /// Store the pair geometry once per step (a closure reads it through its chunk view, and
-    /// the wall condition reads it) rather than computing it in each host pass
+    /// Store the pair geometry once per step (the wall condition reads it, and
+    /// `sph.pair_geometry = "stored"` asks for it) rather than computing it in each host pass
     /// ([`neighbours::PairGeom`]).
     pub store_geometry: bool,
     /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
@@ -475,8 +475,9 @@ impl<D: Dim> Sim<D> {
     /// Attaches a closure: checks its requirements, allocates its fields and adds its needs.
     pub fn attach(&mut self, inst: Instance) -> Result<(), String> {
         inst.check_requirements(&self.scene)?;
-        // A closure's pair phase reads the stored geometry (`Instance::reads_pair_geometry`).
-        self.store_geometry |= inst.reads_pair_geometry();
+        // A closure's pair phase reads the stored geometry, or over an indexed list each
+        // chunk's, written into a scratch window as the chunk runs (`closures::phases`): a
+        // closure forces no stored list (SDK 0.6).
         let n = self.n();
         let spec = &inst.spec;
         if spec.eddy_viscosity {
@@ -795,12 +796,13 @@ impl<D: Dim> Sim<D> {
     /// 2D force lanes, measured 0.84× the stored list's wall at 316² (four rounds in turns; the
     /// force loop 0.47 against 0.61 s by the medians); at 100², in cache, 1.10×, and with the
     /// default scheme's derived pass, which reads a stored list in lanes, 1.58× at 50²
-    /// (issue 13's note). Never where a closure or the walls read the stored geometry
-    /// (`store_geometry`).
+    /// (issue 13's note). Never where the walls read the stored geometry (`store_geometry`);
+    /// a closure's pair phase gets each chunk's geometry written as it runs (SDK 0.6).
     pub fn indexes_geometry(&self) -> bool {
         let fits = self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
         let lanes = physics::simd_lanes() && fits;
         let auto = self.auto_geometry()
+            && !self.closure_pairs_store()
             && match D::D {
                 3 => lanes,
                 _ => {
@@ -810,6 +812,21 @@ impl<D: Dim> Sim<D> {
                 }
             };
         (self.case.sph.pair_geometry.is_indexed() || auto) && !self.store_geometry
+    }
+
+    /// Under `auto`, whether a closure's pair phase keeps the list stored: while the stored
+    /// list fits [`neighbours::STORE_MAX_BYTES`]. Over an indexed list that phase writes each
+    /// chunk's geometry as it runs (the kernel evaluated per pair, pair stage by pair stage),
+    /// and such closures turn host terms off, so the force loop runs without its lanes: δ-LES
+    /// 24³ took 1.6× the stored list's wall (`closure_pair` 4.4 against 2.2 s, the force loop
+    /// 1.4 against 0.6 s; two rounds in turns, a development run) at 0.41× its peak memory
+    /// (5.1 against 12.4 kB per particle). Beyond the limit memory decides, and the indexed
+    /// list lets a 3D LES closure run 10⁷ particles.
+    fn closure_pairs_store(&self) -> bool {
+        self.closure
+            .as_ref()
+            .is_some_and(|c| c.has_phase(tsph_sdk::phase::PAIR))
+            && self.geometry_bytes() <= neighbours::STORE_MAX_BYTES
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).

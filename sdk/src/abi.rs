@@ -76,10 +76,17 @@ pub struct ChunkIn<'a> {
     pub nbr_end: RSlice<'a, u32>,
     /// Neighbour indices (self excluded).
     pub nbr_j: RSlice<'a, u32>,
-    /// Per pair `dim + 3` values: `x_i − x_j` (minimum image), `r`, `W`, `F = (1/r) dW/dr`.
-    /// Since SDK 0.5.1 empty for a closure without a pair phase (`Closure::HAS_PAIR` false),
-    /// which reads no pair's geometry: the host then need not store it.
+    /// Per pair `dim + 3` values: `x_i − x_j` (minimum image), `r`, `W`, `F = (1/r) dW/dr`,
+    /// for the entries `nbr_geom_first..` of `nbr_j` (`nbr_geom.len() / (dim + 3)` of them).
+    /// Since SDK 0.6 a window that covers at least the chunk's rows: the host may keep no
+    /// stored geometry and write each chunk's into a scratch buffer (entries in the window's
+    /// gaps between rows are unspecified). Empty for a closure without a pair phase
+    /// (`Closure::HAS_PAIR` false, since 0.5.1), and may be empty outside the pair phase
+    /// (since 0.6).
     pub nbr_geom: RSlice<'a, f64>,
+    /// The entry of `nbr_j` whose geometry `nbr_geom` begins with (since SDK 0.6; 0 when
+    /// `nbr_geom` holds the whole list's).
+    pub nbr_geom_first: u64,
     /// Velocity gradient, `n·dim²` (empty unless needed).
     pub grad_v: RSlice<'a, f64>,
     /// Kernel-smoothed velocity, `n·dim` (empty unless needed).

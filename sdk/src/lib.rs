@@ -187,6 +187,7 @@ pub struct View<'a, D: Dim> {
     nbr_end: &'a [u32],
     nbr_j: &'a [u32],
     nbr_geom: &'a [f64],
+    nbr_geom_first: usize,
     grad_v: &'a [D::M],
     smoothed_v: &'a [D::V],
     grad_smoothed_v: &'a [D::M],
@@ -218,6 +219,7 @@ impl<'a, D: Dim> View<'a, D> {
             nbr_end: inp.nbr_end.as_slice(),
             nbr_j: inp.nbr_j.as_slice(),
             nbr_geom: inp.nbr_geom.as_slice(),
+            nbr_geom_first: inp.nbr_geom_first as usize,
             grad_v: cast(inp.grad_v.as_slice(), "grad_v")?,
             smoothed_v: cast(inp.smoothed_v.as_slice(), "smoothed_v")?,
             grad_smoothed_v: cast(inp.grad_smoothed_v.as_slice(), "grad_smoothed_v")?,
@@ -241,8 +243,10 @@ impl<'a, D: Dim> View<'a, D> {
             && v.mass.len() == n
             && v.nbr_start.len() == n
             && v.nbr_end.len() == n
-            // Empty for a closure without a pair phase (since 0.5.1; `phase::PAIR` checks).
-            && (v.nbr_geom.is_empty() || v.nbr_geom.len() == v.nbr_j.len() * (D::D + 3))
+            // A window of whole entries inside the list, or empty (since 0.5.1 outside the
+            // pair phase, whose driver checks that the window covers the chunk's rows).
+            && v.nbr_geom.len() % (D::D + 3) == 0
+            && v.nbr_geom_first + v.nbr_geom.len() / (D::D + 3) <= v.nbr_j.len()
             && inp.end as usize <= n
             && inp.start <= inp.end
             // Only this chunk's rows: the driver reads no other particle's row, and checking
@@ -263,6 +267,28 @@ impl<'a, D: Dim> View<'a, D> {
             Ok(v)
         } else {
             Err("host passed arrays of inconsistent length (host/SDK mismatch?)".into())
+        }
+    }
+
+    /// The pair phase's check: `nbr_geom` covers rows `start..end` of the chunk (entries
+    /// `nbr_geom_first..` of `nbr_j`), so the driver reads no entry outside it.
+    fn check_geometry_window(&self, start: usize, end: usize) -> Result<(), String> {
+        let (lo, hi) = (
+            self.nbr_geom_first,
+            self.nbr_geom_first + self.nbr_geom.len() / (D::D + 3),
+        );
+        let inside = (start..end).all(|i| {
+            let (a, b) = (self.nbr_start[i] as usize, self.nbr_end[i] as usize);
+            a == b || (lo <= a && b <= hi)
+        });
+        if inside {
+            Ok(())
+        } else if self.nbr_geom.is_empty() {
+            Err("host passed no pair geometry to the pair phase".into())
+        } else {
+            Err(format!(
+                "host passed pair geometry for entries {lo}..{hi}, which misses a row of the chunk {start}..{end}"
+            ))
         }
     }
 }
@@ -738,8 +764,8 @@ impl<C: Closure> Adapter<C> {
             return Err("host passed field output arrays of inconsistent length".into());
         }
         let stride = D::D + 3;
-        if phase == phase::PAIR && view.nbr_geom.len() != view.nbr_j.len() * stride {
-            return Err("host passed no pair geometry to the pair phase".into());
+        if phase == phase::PAIR {
+            view.check_geometry_window(start, end)?;
         }
         for l in 0..len {
             let i = start + l;
@@ -762,9 +788,10 @@ impl<C: Closure> Adapter<C> {
                 phase::PAIR => {
                     let (a, b) = (view.nbr_start[i] as usize, view.nbr_end[i] as usize);
                     let vi = view.vel[i];
+                    let (geom, first) = (view.nbr_geom, view.nbr_geom_first);
                     for k in a..b {
                         let j = view.nbr_j[k] as usize;
-                        let g = &view.nbr_geom[k * stride..(k + 1) * stride];
+                        let g = &geom[(k - first) * stride..(k - first + 1) * stride];
                         let pair = Pair::<D> {
                             dx: D::V::from_slice_(g),
                             dv: vi - view.vel[j],
@@ -1081,57 +1108,100 @@ pub mod testkit;
 mod tests {
     use super::*;
 
-    /// The driver checks the neighbour rows of its own chunk, and only those: a malformed row
-    /// inside the chunk is an error, rows elsewhere are not read (checking all n rows per
-    /// chunk made each phase cost O(n²/chunk); at 256² it was most of a closure's time).
-    #[test]
-    fn a_chunk_checks_its_own_neighbour_rows_only() {
+    /// A chunk view over 8 particles of 2D with the neighbour rows `start`/`end` (into a list
+    /// of 4 entries), the chunk `lo..hi` and the pair geometry `geom` of the entries from
+    /// `first`; with `pair`, the pair phase's window check too.
+    fn chunk_view(
+        (start, end): (&[u32], &[u32]),
+        (lo, hi): (u64, u64),
+        (geom, first): (&[f64], u64),
+        pair: bool,
+    ) -> Result<(), String> {
         use abi_stable::std_types::RSlice;
         let n = 8;
         let (pos, vel) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
         let (scal, id) = (vec![1.0; n], (0..n as u64).collect::<Vec<_>>());
         let nbr_j = vec![0u32; 4];
-        let geom = vec![0.0; 4 * 5];
-        let view = |start: &[u32], end: &[u32], lo: u64, hi: u64| {
-            let ci = ChunkIn {
-                info: StepInfo {
-                    n: n as u64,
-                    dim: 2,
-                    ..StepInfo::default()
-                },
-                start: lo,
-                end: hi,
-                id: RSlice::from_slice(&id),
-                pos: RSlice::from_slice(&pos),
-                vel: RSlice::from_slice(&vel),
-                rho: RSlice::from_slice(&scal),
-                p: RSlice::from_slice(&scal),
-                mass: RSlice::from_slice(&scal),
-                nu_t: RSlice::from_slice(&[]),
-                acc: RSlice::from_slice(&[]),
-                nbr_start: RSlice::from_slice(start),
-                nbr_end: RSlice::from_slice(end),
-                nbr_j: RSlice::from_slice(&nbr_j),
-                nbr_geom: RSlice::from_slice(&geom),
-                grad_v: RSlice::from_slice(&[]),
-                smoothed_v: RSlice::from_slice(&[]),
-                grad_smoothed_v: RSlice::from_slice(&[]),
-                grad_rho: RSlice::from_slice(&[]),
-                fields: RSlice::from_slice(&[]),
-                reductions: RSlice::from_slice(&[]),
-                kind: RSlice::from_slice(&[]),
-                wall: RSlice::from_slice(&[]),
-            };
-            View::<D2>::new(&ci, &[]).map(|_| ())
+        let ci = ChunkIn {
+            info: StepInfo {
+                n: n as u64,
+                dim: 2,
+                ..StepInfo::default()
+            },
+            start: lo,
+            end: hi,
+            id: RSlice::from_slice(&id),
+            pos: RSlice::from_slice(&pos),
+            vel: RSlice::from_slice(&vel),
+            rho: RSlice::from_slice(&scal),
+            p: RSlice::from_slice(&scal),
+            mass: RSlice::from_slice(&scal),
+            nu_t: RSlice::from_slice(&[]),
+            acc: RSlice::from_slice(&[]),
+            nbr_start: RSlice::from_slice(start),
+            nbr_end: RSlice::from_slice(end),
+            nbr_j: RSlice::from_slice(&nbr_j),
+            nbr_geom: RSlice::from_slice(geom),
+            nbr_geom_first: first,
+            grad_v: RSlice::from_slice(&[]),
+            smoothed_v: RSlice::from_slice(&[]),
+            grad_smoothed_v: RSlice::from_slice(&[]),
+            grad_rho: RSlice::from_slice(&[]),
+            fields: RSlice::from_slice(&[]),
+            reductions: RSlice::from_slice(&[]),
+            kind: RSlice::from_slice(&[]),
+            wall: RSlice::from_slice(&[]),
         };
+        let v = View::<D2>::new(&ci, &[])?;
+        if pair {
+            v.check_geometry_window(lo as usize, hi as usize)?;
+        }
+        Ok(())
+    }
+
+    /// The driver checks the neighbour rows of its own chunk, and only those: a malformed row
+    /// inside the chunk is an error, rows elsewhere are not read (checking all n rows per
+    /// chunk made each phase cost O(n²/chunk); at 256² it was most of a closure's time).
+    #[test]
+    fn a_chunk_checks_its_own_neighbour_rows_only() {
+        let geom = vec![0.0; 4 * 5];
         // Rows 0–3 valid (one neighbour each); row 4 ends before it starts, row 6 points past
         // the list (rows 5 and 7 are valid and empty).
         let start = [0, 1, 2, 3, 3, 2, 9, 0];
         let end = [1, 2, 3, 4, 2, 2, 9, 0];
-        assert!(view(&start, &end, 0, 4).is_ok());
+        let view = |lo, hi| chunk_view((&start, &end), (lo, hi), (&geom, 0), false);
+        assert!(view(0, 4).is_ok());
         for (lo, hi) in [(4, 8), (3, 5), (6, 7)] {
-            let e = view(&start, &end, lo, hi).unwrap_err();
+            let e = view(lo, hi).unwrap_err();
             assert!(e.contains("inconsistent"), "{lo}..{hi}: {e}");
+        }
+    }
+
+    /// The pair phase's geometry may be a window of the list (SDK 0.6): it must cover every
+    /// non-empty row of the chunk and lie inside the list; the driver reads no entry outside
+    /// it, and a window that misses a row, or none at all, is an error naming it.
+    #[test]
+    fn a_pair_phase_window_must_cover_the_chunk() {
+        // Rows 0–3 hold entries 0, 1, 2 and 3; rows 4–7 are empty.
+        let (start, end) = ([0, 1, 2, 3, 4, 4, 4, 4], [1, 2, 3, 4, 4, 4, 4, 4]);
+        let rows = (&start[..], &end[..]);
+        let g = |entries: usize| vec![0.0; entries * 5];
+        // Entries 1..3 cover rows 1 and 2, and empty rows need none.
+        assert!(chunk_view(rows, (1, 3), (&g(2), 1), true).is_ok());
+        assert!(chunk_view(rows, (4, 8), (&[], 0), true).is_ok());
+        assert!(chunk_view(rows, (0, 4), (&g(4), 0), true).is_ok());
+        for (chunk, (n, first)) in [((0, 3), (2, 1)), ((1, 4), (2, 1)), ((2, 3), (1, 1))] {
+            let e = chunk_view(rows, chunk, (&g(n), first), true).unwrap_err();
+            assert!(e.contains("misses a row"), "{chunk:?}: {e}");
+        }
+        let e = chunk_view(rows, (0, 2), (&[], 0), true).unwrap_err();
+        assert!(e.contains("no pair geometry"), "{e}");
+        // A window reaching past the list, or of part of an entry, is malformed.
+        for (n, first, extra) in [(2, 3, 0), (1, 0, 2)] {
+            let mut w = g(n);
+            w.extend(std::iter::repeat_n(0.0, extra));
+            let e = chunk_view(rows, (0, 1), (&w, first), true).unwrap_err();
+            assert!(e.contains("inconsistent"), "{n} {first} {extra}: {e}");
         }
     }
 

@@ -52,10 +52,9 @@ pub struct Inputs<D: Dim> {
     pub kind: Vec<u8>,
     /// Wall distance and normal, `1 + dim` per particle (empty: none).
     pub wall: Vec<f64>,
-    /// Whether the call carries the pairs' geometry (`nbr_geom`; default true). A closure
-    /// without a pair phase gets an empty one in its phases whatever this says, as the host
-    /// gives it where its list is indexed (SDK 0.5.1); false gives a pair phase none, which
-    /// it must refuse.
+    /// Whether the pair phase's call carries the pairs' geometry (`nbr_geom`; default true),
+    /// for the chunk's rows only, as the host may pass it (SDK 0.6). Every other phase gets
+    /// none whatever this says; false gives a pair phase none, which it must refuse.
     pub pair_geometry: bool,
 }
 
@@ -185,20 +184,24 @@ fn csr<V: Vector>(nbr: &[Vec<(usize, V, f64, f64)>]) -> (Vec<u32>, Vec<u32>, Vec
     (start, end, nbr_j, geom)
 }
 
-/// The neighbour arrays of `inp` ([`csr`]) for `phase`, the geometry left empty as the host
-/// leaves it for a closure without a pair phase (whose pair phase, never called by the host,
-/// `Adapter::check_phases` probes with the geometry), or where `inp.pair_geometry` is false.
+/// The neighbour arrays of `inp` ([`csr`]) for `phase` and the chunk `lo..hi`, the geometry
+/// as narrow as the host may pass it (SDK 0.6): in the pair phase only (where
+/// `inp.pair_geometry` holds) and for the chunk's rows only, a window beginning at the entry
+/// returned last; outside it every phase gets none.
 fn neighbour_arrays<D: Dim>(
     inp: &Inputs<D>,
-    sp: &Spec,
     phase: u32,
-) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<f64>) {
+    (lo, hi): (usize, usize),
+) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<f64>, u64) {
     let (start, end, nbr_j, mut geom) = csr(&inp.nbr);
-    let no_pairs = sp.phases & (1 << crate::phase::PAIR) == 0 && phase != crate::phase::PAIR;
-    if !inp.pair_geometry || no_pairs {
+    if !inp.pair_geometry || phase != crate::phase::PAIR || lo == hi {
         geom.clear();
+        return (start, end, nbr_j, geom, 0);
     }
-    (start, end, nbr_j, geom)
+    let stride = D::D + 3;
+    let (a, b) = (start[lo] as usize, end[hi - 1] as usize);
+    let window = geom[a * stride..b * stride].to_vec();
+    (start, end, nbr_j, window, a as u64)
 }
 
 /// The closure's fields' components, their values (`inp.fields`, or 0) and the declared
@@ -236,7 +239,7 @@ fn chunk_call<D: Dim>(
     call: impl FnOnce(&ChunkIn<'_>, &mut ChunkOut<'_>) -> Result<f64, String>,
 ) -> Result<Outputs<D>, String> {
     let (n, len) = (inp.id.len(), hi - lo);
-    let (start, end, nbr_j, geom) = neighbour_arrays(inp, sp, phase);
+    let (start, end, nbr_j, geom, geom_first) = neighbour_arrays(inp, phase, (lo, hi));
     // The host passes flat f64 views of its vector and matrix arrays.
     let (pos, vel, acc_in): (&[f64], &[f64], &[f64]) = (
         bytemuck::cast_slice(&inp.pos),
@@ -272,6 +275,7 @@ fn chunk_call<D: Dim>(
         nbr_end: RSlice::from_slice(&end),
         nbr_j: RSlice::from_slice(&nbr_j),
         nbr_geom: RSlice::from_slice(&geom),
+        nbr_geom_first: geom_first,
         grad_v: RSlice::from_slice(gv),
         smoothed_v: RSlice::from_slice(sv),
         grad_smoothed_v: RSlice::from_slice(gsv),

@@ -343,7 +343,8 @@ pub enum PairGeometry {
     /// `stored` unless plain WCSPH's one pass reads it and it exceeds
     /// `neighbours::STORE_LIMIT_BYTES` (not in 2D with the AVX2 lanes), or it exceeds
     /// `neighbours::STORE_MAX_BYTES`; in 3D with the lanes `indices` with the quintic spline,
-    /// else `indexed`; stored whenever a closure or the walls read it.
+    /// else `indexed`; stored whenever the walls read it (a closure's pair phase gets each
+    /// chunk's geometry from an indexed list as it runs).
     Auto,
     /// Computed once per step for the pairs within the support and stored (`dim + 3` f64 and
     /// an index per listed pair).
@@ -352,7 +353,7 @@ pub enum PairGeometry {
     Computed,
     /// The pairs within the support listed once per step (an index and a shift code per
     /// pair), each pass recomputing their geometry: the stored list's pairs at a tenth of its
-    /// memory traffic. Stored instead where a closure or the walls read the geometry.
+    /// memory traffic. Stored instead where the walls read the geometry.
     Indexed,
     /// As `indexed`, without W and F either (an index and a shift code per pair): each pass
     /// recomputes the kernel too (the 3D force lanes in AVX2 for the quintic spline).

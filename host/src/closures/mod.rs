@@ -237,15 +237,6 @@ impl Instance {
         self.spec.phases & (1 << p) != 0
     }
 
-    /// Whether the closure reads the pairs' stored geometry (`nbr_geom`): in its pair phase,
-    /// or, built against tsph-sdk 0.5.0, whose chunk view wants the array whatever the phase.
-    /// A closure without a pair phase built against 0.5.1 or later gets an empty `nbr_geom`,
-    /// so the host may keep an indexed list instead (3D), recomputing the geometry in its own
-    /// passes.
-    pub fn reads_pair_geometry(&self) -> bool {
-        self.has_phase(tsph_sdk::phase::PAIR) || !geometry_optional(&self.info.sdk_version)
-    }
-
     /// Checks the closure's requirements against the scene; the error names the key to change.
     pub fn check_requirements(&self, scene: &Scene) -> Result<(), String> {
         let name = &self.info.name;
@@ -330,8 +321,6 @@ pub struct PhaseIn<'a> {
     pub nbr_end: &'a [u32],
     /// Neighbour indices.
     pub nbr_j: &'a [u32],
-    /// Pair geometry.
-    pub nbr_geom: &'a [f64],
     /// Derived: velocity gradient.
     pub grad_v: &'a [f64],
     /// Derived: smoothed velocity.
@@ -373,6 +362,7 @@ impl Instance {
         inp: &PhaseIn<'_>,
         fields_in: &[RSlice<'_, f64>],
         buf: ChunkBufs<'_>,
+        (geom, geom_first): (&[f64], u64),
     ) -> Result<f64, String> {
         let dim = inp.info.dim as usize;
         let len = buf.drho.len();
@@ -391,7 +381,8 @@ impl Instance {
             nbr_start: RSlice::from_slice(inp.nbr_start),
             nbr_end: RSlice::from_slice(inp.nbr_end),
             nbr_j: RSlice::from_slice(inp.nbr_j),
-            nbr_geom: RSlice::from_slice(inp.nbr_geom),
+            nbr_geom: RSlice::from_slice(geom),
+            nbr_geom_first: geom_first,
             grad_v: RSlice::from_slice(inp.grad_v),
             smoothed_v: RSlice::from_slice(inp.smoothed_v),
             grad_smoothed_v: RSlice::from_slice(inp.grad_smoothed_v),
@@ -421,19 +412,6 @@ impl Instance {
     }
 }
 
-/// Whether a plugin built against tsph-sdk `version` accepts an empty `nbr_geom` outside its
-/// pair phase: 0.5.1 and later (the loader accepts 0.5.x only; anything unreadable counts as
-/// 0.5.0, which wants the array).
-fn geometry_optional(version: &str) -> bool {
-    let num = |s: Option<&str>| {
-        let digits = s.map(|s| s.split(|c: char| !c.is_ascii_digit()).next().unwrap_or(""));
-        digits.and_then(|d| d.parse::<u64>().ok())
-    };
-    let mut it = version.split('.');
-    let (major, minor, patch) = (num(it.next()), num(it.next()), num(it.next()));
-    matches!((major, minor, patch), (Some(a), Some(b), Some(c)) if (a, b, c) >= (0, 5, 1))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -446,23 +424,5 @@ mod tests {
             assert_eq!(platform_library(given), here, "{given}");
         }
         assert_eq!(platform_library("./x/libglm.so"), "./x/libglm.so");
-    }
-
-    /// The SDK versions whose chunk view takes an empty `nbr_geom` outside the pair phase.
-    #[test]
-    fn pair_geometry_optional_from_sdk_0_5_1() {
-        for (v, want) in [
-            ("0.5.0", false),
-            ("0.5.1", true),
-            ("0.5.12", true),
-            ("0.5.1-rc1", true),
-            ("0.4.9", false),
-            ("0.6.0", true),
-            ("", false),
-            ("0.5", false),
-            ("garbage", false),
-        ] {
-            assert_eq!(geometry_optional(v), want, "{v}");
-        }
     }
 }

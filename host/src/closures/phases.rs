@@ -4,10 +4,11 @@
 //! chunks of [`CHUNK`] particles on the host's pool, one boundary crossing per chunk.
 
 use super::{ChunkBufs, Instance, PhaseIn};
-use crate::neighbours::CHUNK;
+use crate::neighbours::{Indexed, CHUNK};
 use crate::sim::{phase_name, Sim};
 use abi_stable::std_types::RSlice;
 use rayon::prelude::*;
+use std::cell::RefCell;
 use std::time::Instant;
 use tsph_sdk::abi::StepInfo;
 use tsph_sdk::{phase, Dim, Vector};
@@ -158,9 +159,6 @@ impl<D: Dim> Sim<D> {
                 nbr_start: &self.nb.astart,
                 nbr_end: &self.nb.aend,
                 nbr_j: &self.nb.aj,
-                // Empty unless stored (an indexed list's holds W and F only, or nothing):
-                // a closure that reads it has the list stored (`Sim::attach`).
-                nbr_geom: if self.nb.stored { &self.nb.geom } else { &[] },
                 grad_v: bytemuck::cast_slice(&self.derived.grad_v),
                 smoothed_v: bytemuck::cast_slice(&self.derived.smoothed_v),
                 grad_smoothed_v: bytemuck::cast_slice(&self.derived.grad_smoothed_v),
@@ -172,43 +170,37 @@ impl<D: Dim> Sim<D> {
             };
             let fields_in: Vec<RSlice<'_, f64>> =
                 inp.fields.iter().map(|f| RSlice::from_slice(f)).collect();
-            let nchunks = n.div_ceil(CHUNK);
-            let mut acc_it =
-                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.acc).chunks_mut(CHUNK * dim);
-            let mut drho_it = self.drho.chunks_mut(CHUNK);
-            let mut shift_it =
-                bytemuck::cast_slice_mut::<D::V, f64>(&mut self.shift).chunks_mut(CHUNK * dim);
-            let mut nut_it = nu_t_out.chunks_mut(CHUNK);
-            let mut field_its: Vec<_> = computed_out
-                .iter_mut()
-                .zip(self.rates.iter_mut())
-                .zip(&nc)
-                .zip(&computed)
-                .map(|(((co, rate), &c), &on)| {
-                    if on {
-                        co.chunks_mut(CHUNK * c)
-                    } else {
-                        rate.chunks_mut(CHUNK * c)
-                    }
-                })
-                .collect();
-            let mut work = Vec::with_capacity(nchunks);
-            for c in 0..nchunks {
-                work.push(ChunkBufs {
-                    start: c * CHUNK,
-                    acc: acc_it.next().unwrap(),
-                    drho: drho_it.next().unwrap(),
-                    shift: shift_it.next().unwrap(),
-                    nu_t: nut_it.next().unwrap_or(&mut []),
-                    fields: field_its
-                        .iter_mut()
-                        .map(|it| it.next().unwrap_or(&mut []))
-                        .collect(),
-                });
-            }
+            let work = chunk_work::<D>(
+                n,
+                [&mut self.acc, &mut self.shift],
+                &mut self.drho,
+                nu_t_out,
+                computed_out
+                    .iter_mut()
+                    .zip(&mut self.rates)
+                    .zip(&nc)
+                    .zip(&computed),
+            );
+            // The pair phase reads the pairs' geometry: the stored list's, or an indexed
+            // list's written chunk by chunk into a scratch window (SDK 0.6); no other phase
+            // reads it.
+            let pair = info.phase == phase::PAIR;
+            let stored: &[f64] = if pair && self.nb.stored {
+                &self.nb.geom
+            } else {
+                &[]
+            };
+            let ix = (pair && self.nb.indexed)
+                .then(|| Indexed::<D>::new(&self.nb, &self.grid, &self.kernel, &self.pos));
             let results: Vec<Result<f64, String>> = work
                 .into_par_iter()
-                .map(|b| inst.call(&inp, &fields_in, b))
+                .map(|b| match &ix {
+                    Some(ix) => {
+                        let rows = b.start..b.start + b.drho.len();
+                        with_window(ix, rows, |g| inst.call(&inp, &fields_in, b, g))
+                    }
+                    None => inst.call(&inp, &fields_in, b, (stored, 0)),
+                })
                 .collect();
             let mut m = f64::INFINITY;
             for r in results {
@@ -306,6 +298,70 @@ impl<D: Dim> Sim<D> {
             .collect();
         (e, mon)
     }
+}
+
+/// One phase's chunk-local output slices, chunk by chunk: the acceleration and shift, the
+/// density rate, ν_t, and each field's values (computed) or rates (integrated).
+fn chunk_work<'a, D: Dim>(
+    n: usize,
+    [acc, shift]: [&'a mut Vec<D::V>; 2],
+    drho: &'a mut [f64],
+    nu_t: &'a mut [f64],
+    fields: impl Iterator<Item = (((&'a mut Vec<f64>, &'a mut Vec<f64>), &'a usize), &'a bool)>,
+) -> Vec<ChunkBufs<'a>> {
+    let dim = D::D;
+    let mut acc_it = bytemuck::cast_slice_mut::<D::V, f64>(acc).chunks_mut(CHUNK * dim);
+    let mut shift_it = bytemuck::cast_slice_mut::<D::V, f64>(shift).chunks_mut(CHUNK * dim);
+    let mut drho_it = drho.chunks_mut(CHUNK);
+    let mut nut_it = nu_t.chunks_mut(CHUNK);
+    let mut field_its: Vec<_> = fields
+        .map(|(((value, rate), &c), &computed)| {
+            if computed {
+                value.chunks_mut(CHUNK * c)
+            } else {
+                rate.chunks_mut(CHUNK * c)
+            }
+        })
+        .collect();
+    (0..n.div_ceil(CHUNK))
+        .map(|c| ChunkBufs {
+            start: c * CHUNK,
+            acc: acc_it.next().unwrap(),
+            drho: drho_it.next().unwrap(),
+            shift: shift_it.next().unwrap(),
+            nu_t: nut_it.next().unwrap_or(&mut []),
+            fields: field_its
+                .iter_mut()
+                .map(|it| it.next().unwrap_or(&mut []))
+                .collect(),
+        })
+        .collect()
+}
+
+thread_local! {
+    /// Each pool thread's scratch window of pair geometry (`with_window`), kept between calls.
+    static WINDOW: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `call` with the geometry of the rows `rows` of the indexed list `ix` written into this
+/// thread's scratch window, as `(window, first entry)`: the entries from the rows' first to
+/// their last, `dim + 3` values each (`x_ij`, r, W, F; `Indexed::write_rows`, the stored
+/// list's bits). The gaps between rows are left as they were (no pass reads them).
+fn with_window<D: Dim, R>(
+    ix: &Indexed<'_, D>,
+    rows: std::ops::Range<usize>,
+    call: impl FnOnce((&[f64], u64)) -> R,
+) -> R {
+    let stride = D::D + 3;
+    let nb = ix.nb;
+    let lo = rows.clone().map(|i| nb.astart[i]).min().unwrap_or(0) as usize;
+    let hi = rows.clone().map(|i| nb.aend[i]).max().unwrap_or(0) as usize;
+    WINDOW.with(|w| {
+        let mut w = w.borrow_mut();
+        w.resize(hi.saturating_sub(lo) * stride, 0.0);
+        ix.write_rows(rows, lo, &mut w);
+        call((&w, lo as u64))
+    })
 }
 
 /// What a closure phase copies (the host's acceleration for `post` and `dt`, the computed

@@ -234,6 +234,55 @@ impl<'a, D: Dim> Indexed<'a, D> {
     }
 }
 
+impl<D: Dim> Indexed<'_, D> {
+    /// Writes the geometry of rows `rows` into `out` as a stored list holds it, `dim + 3`
+    /// values per entry (`x_ij`, r, W, F), entry `k` at `(k - first) · (dim + 3)`: a closure's
+    /// pair-phase window (`closures::phases`). [`PairGeom::pair`]'s operations, the kernel
+    /// evaluated eight entries of a row at a time ([`Kernel::eval_lanes`], lane by lane the
+    /// scalar operations), so the same bits.
+    pub fn write_rows(&self, rows: std::ops::Range<usize>, first: usize, out: &mut [f64]) {
+        const L: usize = 8;
+        let s = D::D + 3;
+        let nb = self.nb;
+        for i in rows {
+            let (xi, end) = (self.pos[i], nb.aend[i] as usize);
+            let mut k = nb.astart[i] as usize;
+            while k < end {
+                let m = (end - k).min(L);
+                // Unused lanes at half the support: a finite W and F nobody reads.
+                let mut r = [self.kernel.map_or(0.0, |kn| 0.5 * kn.support); L];
+                for l in 0..m {
+                    let e = k + l;
+                    let j = nb.aj[e] as usize;
+                    let d = xi - self.pos[j] - self.table[nb.ashift[e] as usize];
+                    r[l] = d.norm2().sqrt();
+                    let g = &mut out[(e - first) * s..(e - first) * s + D::D + 1];
+                    for c in 0..D::D {
+                        g[c] = d.get(c);
+                    }
+                    g[D::D] = r[l];
+                }
+                let (w, f) = match &self.kernel {
+                    Some(kn) => kn.eval_lanes(r),
+                    None => {
+                        let wf = |l: usize, c: usize| nb.geom.get(2 * (k + l) + c).copied();
+                        let (mut w, mut f) = ([0.0; L], [0.0; L]);
+                        for l in 0..m {
+                            (w[l], f[l]) = (wf(l, 0).unwrap(), wf(l, 1).unwrap());
+                        }
+                        (w, f)
+                    }
+                };
+                for l in 0..m {
+                    let o = (k + l - first) * s + D::D + 1;
+                    (out[o], out[o + 1]) = (w[l], f[l]);
+                }
+                k += m;
+            }
+        }
+    }
+}
+
 impl<D: Dim> PairGeom<D> for Indexed<'_, D> {
     #[inline(always)]
     fn range(&self, i: usize) -> std::ops::Range<usize> {
@@ -427,6 +476,22 @@ mod tests {
             assert!(ix.indexed && !ix.stored && ix.bare == bare);
             assert_eq!(ix.geom.len(), per * ix.j.len());
             same_bits::<D>(&nb, &ix, &grid, &kernel, &sorted);
+            // A closure's window of rows 100..300, written eight entries at a time: the
+            // stored list's geometry, bit for bit.
+            let view = Indexed::<D>::new(&ix, &grid, &kernel, &sorted);
+            let (first, last) = (ix.astart[100] as usize, ix.aend[299] as usize);
+            let s = dim + 3;
+            let mut w = vec![f64::NAN; (last - first) * s];
+            view.write_rows(100..300, first, &mut w);
+            for i in 100..300 {
+                let (a, b) = (nb.astart[i] as usize, ix.astart[i] as usize);
+                for m in 0..(nb.aend[i] - nb.astart[i]) as usize {
+                    let got = &w[(b + m - first) * s..(b + m - first + 1) * s];
+                    let want = &nb.geom[(a + m) * s..(a + m + 1) * s];
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(got), bits(want), "bare {bare}: row {i} entry {m}");
+                }
+            }
         }
     }
 
