@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -286,17 +286,23 @@ step kernels $T sweep $WC2 --set sph.c0=20 --out $R/kernels/wc2/c0 --force
 step kernels $T sweep $WC2 --set eos.background_pressure=1.0 --out $R/kernels/wc2/background_pressure --force
 step kernels $T sweep $WC2 --set sph.density=summation --out $R/kernels/wc2/summation --force
 # bench/ holds the bench step's files and bench-closures' closure-*.json: each step clears its own.
-if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.* $R/bench/scaling-*.* $R/bench/boundary.json; fi
+if want bench; then mkdir -p $R/bench; rm -f $R/bench/bench.* $R/bench/scaling.json $R/bench/scaling.txt $R/bench/boundary.json; fi
 bench() {
   $T bench --repeat 5 --scale 2 --json $R/bench/bench.json | tee $R/bench/bench.txt
   $T bench --scaling --repeat 3 --json $R/bench/scaling.json | tee $R/bench/scaling.txt
-  # … and with a closure (δ-LES-SPH, four pair-and-particle phases per step): a cost that grows
-  # with N here is the chunk driver's (until 2026-12-18 it checked all n rows per chunk).
-  $T bench --scaling --repeat 3 --closure delta_les --json $R/bench/scaling-delta_les.json | tee $R/bench/scaling-delta_les.txt
   # The plugin boundary: eddy_viscosity from its .so against the same crate linked in-process.
   cargo bench -p tsph-tests --bench boundary
 }
 step bench bench
+# … and with a closure (δ-LES-SPH, four pair-and-particle phases per step): a cost that grows
+# with N here is the chunk driver's (until 2026-12-18 it checked all n rows per chunk). Its
+# own step (run by `bench` too), so that a closure-side change reruns it alone.
+bench_scaling_closure() {
+  mkdir -p $R/bench
+  rm -f $R/bench/scaling-delta_les.*
+  $T bench --scaling --repeat 3 --closure delta_les --json $R/bench/scaling-delta_les.json | tee $R/bench/scaling-delta_les.txt
+}
+if [ "${ONLY:-}" = bench ]; then step bench bench_scaling_closure; else step bench-scaling-delta_les bench_scaling_closure; fi
 # The closures' cost against the same plain case (scale 1, median of 3), in one run.
 bench_closures() {
   $T bench --repeat 3 --json $R/bench/closure-none.json | tee $R/bench/closure-none.txt

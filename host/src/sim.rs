@@ -797,18 +797,24 @@ impl<D: Dim> Sim<D> {
     /// force loop 0.47 against 0.61 s by the medians); at 100², in cache, 1.10×, and with the
     /// default scheme's derived pass, which reads a stored list in lanes, 1.58× at 50²
     /// (issue 13's note). Never where the walls read the stored geometry (`store_geometry`);
-    /// a closure's pair phase gets each chunk's geometry written as it runs (SDK 0.6).
+    /// a closure's pair phase gets each chunk's geometry written as it runs (SDK 0.6). With a
+    /// closure the passes cannot compute the geometry (its view needs an active list), so past
+    /// `STORE_MAX_BYTES` the indexed list, a tenth of the stored one, is the leanest layout
+    /// left, in 2D too (not measured at that size).
     pub fn indexes_geometry(&self) -> bool {
+        let closure = self.closure.is_some();
         let fits = self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
-        let lanes = physics::simd_lanes() && fits;
+        let lanes = physics::simd_lanes() && (fits || closure);
+        let lean = closure && self.geometry_bytes() > neighbours::STORE_MAX_BYTES;
         let auto = self.auto_geometry()
             && !self.closure_pairs_store()
             && match D::D {
                 3 => lanes,
                 _ => {
                     lanes
-                        && self.one_pass()
-                        && self.geometry_bytes() > neighbours::STORE_LIMIT_BYTES
+                        && (lean
+                            || self.one_pass()
+                                && self.geometry_bytes() > neighbours::STORE_LIMIT_BYTES)
                 }
             };
         (self.case.sph.pair_geometry.is_indexed() || auto) && !self.store_geometry
