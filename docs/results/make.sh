@@ -386,9 +386,10 @@ WT_9A=target/ab-worktree-9a0f18a
 want bench-turns-9a0f18a && worktree_build 9a0f18a
 step bench-turns-9a0f18a python3 benchmarks/modes.py --out $R/bench/turns-9a0f18a --rounds 8 --case "3D default 32³=cases/tgv3d.toml:t_end=0.5" --case "3D eddy viscosity 32³=cases/tgv3d-eddy.toml:t_end=0.3" --case "2D default 50²=cases/tgv2d.toml:t_end=1" --binary base=$WT_9A/target/release/tsph --binary new=$T
 # SDK 0.6's pair-phase windows: a closure with a pair phase (δ-LES) over each pair-geometry
-# layout, one binary in turns: the stored list (auto's choice while it fits 4 GiB), the indexed
-# one (W and F kept) and indices (the kernel recomputed), whose pair phase gets each chunk's
-# geometry written into a scratch window. At 100³ (10⁶ particles) auto is indices.
+# layout, one binary in turns: the stored list (auto's choice while it fits half the machine's
+# memory), the indexed one (W and F kept) and indices (the kernel recomputed), whose pair
+# phase gets each chunk's geometry written into a scratch window. 8 steps at 100³ (10⁶
+# particles) time the start as much as the steps; bench-scaling-delta_les times steps.
 step bench-pair-window python3 benchmarks/modes.py --tsph $T --out $R/bench/pair-window --rounds 3 \
   --case "3D δ-LES 32³=cases/tgv3d.toml:closure.name=delta_les,t_end=0.2" \
   --case "3D δ-LES 100³=cases/tgv3d.toml:closure.name=delta_les,resolution=100,t_end=0.01,output.snapshots=false" \

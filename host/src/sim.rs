@@ -821,18 +821,19 @@ impl<D: Dim> Sim<D> {
     }
 
     /// Under `auto`, whether a closure's pair phase keeps the list stored: while the stored
-    /// list fits [`neighbours::STORE_MAX_BYTES`]. Over an indexed list that phase writes each
-    /// chunk's geometry as it runs (the kernel evaluated per pair, pair stage by pair stage),
-    /// and such closures turn host terms off, so the force loop runs without its lanes: δ-LES
-    /// 24³ took 1.6× the stored list's wall (`closure_pair` 4.4 against 2.2 s, the force loop
-    /// 1.4 against 0.6 s; two rounds in turns, a development run) at 0.41× its peak memory
-    /// (5.1 against 12.4 kB per particle). Beyond the limit memory decides, and the indexed
-    /// list lets a 3D LES closure run 10⁷ particles.
+    /// list fits [`closure_store_bytes`] (half this machine's memory, at least
+    /// [`neighbours::STORE_MAX_BYTES`]). Over an indexed list that phase writes each chunk's
+    /// geometry as it runs (pair stage by pair stage), and such closures turn host terms off,
+    /// so the force loop runs without its lanes: in `bench --scaling --closure delta_les`
+    /// the 3D steps at 10⁶ cost 1.32× those at 10⁴ with indices (2.0 kB per particle; the
+    /// file of a7e14a0, under a 4 GiB bound), where the stored list keeps them level (0.95×,
+    /// 9.3 kB; `bench/scaling-delta_les.json`). Beyond the limit memory decides: indices
+    /// take 3.0 against 10.4 GB of peak RSS for 3D δ-LES at 10⁶ (`bench/pair-window`).
     fn closure_pairs_store(&self) -> bool {
         self.closure
             .as_ref()
             .is_some_and(|c| c.has_phase(tsph_sdk::phase::PAIR))
-            && self.geometry_bytes() <= neighbours::STORE_MAX_BYTES
+            && self.geometry_bytes() <= closure_store_bytes()
     }
 
     /// Evaluates all rates at the current state (positions, predicted velocity and density).
@@ -1078,6 +1079,17 @@ impl<D: Dim> Sim<D> {
     pub fn box_volume(&self) -> f64 {
         self.layout.fluid_box[..D::D].iter().product()
     }
+}
+
+/// The largest stored list a closure's pair phase keeps under `auto` (bytes): half this
+/// machine's physical memory, at least [`neighbours::STORE_MAX_BYTES`] (that bound where the
+/// platform does not say). A speed choice only: every layout gives the same bits.
+pub fn closure_store_bytes() -> usize {
+    static LIMIT: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *LIMIT.get_or_init(|| {
+        let half = crate::io::machine_memory().map_or(0, |m| (m / 2) as usize);
+        half.max(neighbours::STORE_MAX_BYTES)
+    })
 }
 
 /// Human name of a phase.

@@ -33,7 +33,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
 /// A memory figure of this process from `/proc/self/status` in bytes (`VmHWM`: peak resident
 /// set; `VmRSS`: current), where the platform has it.
 pub fn process_memory(key: &str) -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    proc_kib("/proc/self/status", key)
+}
+
+/// This machine's physical memory in bytes (`MemTotal` of `/proc/meminfo`), where the
+/// platform has it.
+pub fn machine_memory() -> Option<u64> {
+    proc_kib("/proc/meminfo", "MemTotal:")
+}
+
+/// The `key` line's figure of a `/proc` file written in kB, in bytes.
+fn proc_kib(file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(file).ok()?;
     let line = text.lines().find(|l| l.starts_with(key))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
