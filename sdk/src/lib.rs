@@ -246,7 +246,7 @@ impl<'a, D: Dim> View<'a, D> {
             // A window of whole entries inside the list, or empty (since 0.5.1 outside the
             // pair phase, whose driver checks that the window covers the chunk's rows).
             && v.nbr_geom.len() % (D::D + 3) == 0
-            && v.nbr_geom_first + v.nbr_geom.len() / (D::D + 3) <= v.nbr_j.len()
+            && v.nbr_geom_first.saturating_add(v.nbr_geom.len() / (D::D + 3)) <= v.nbr_j.len()
             && inp.end as usize <= n
             && inp.start <= inp.end
             // Only this chunk's rows: the driver reads no other particle's row, and checking
@@ -275,7 +275,8 @@ impl<'a, D: Dim> View<'a, D> {
     fn check_geometry_window(&self, start: usize, end: usize) -> Result<(), String> {
         let (lo, hi) = (
             self.nbr_geom_first,
-            self.nbr_geom_first + self.nbr_geom.len() / (D::D + 3),
+            self.nbr_geom_first
+                .saturating_add(self.nbr_geom.len() / (D::D + 3)),
         );
         let inside = (start..end).all(|i| {
             let (a, b) = (self.nbr_start[i] as usize, self.nbr_end[i] as usize);
@@ -1197,7 +1198,7 @@ mod tests {
         let e = chunk_view(rows, (0, 2), (&[], 0), true).unwrap_err();
         assert!(e.contains("no pair geometry"), "{e}");
         // A window reaching past the list, or of part of an entry, is malformed.
-        for (n, first, extra) in [(2, 3, 0), (1, 0, 2)] {
+        for (n, first, extra) in [(2, 3, 0), (1, 0, 2), (1, u64::MAX, 0)] {
             let mut w = g(n);
             w.extend(std::iter::repeat_n(0.0, extra));
             let e = chunk_view(rows, (0, 1), (&w, first), true).unwrap_err();
