@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -303,6 +303,14 @@ bench_scaling_closure() {
   $T bench --scaling --repeat 3 --closure delta_les --json $R/bench/scaling-delta_les.json | tee $R/bench/scaling-delta_les.txt
 }
 if [ "${ONLY:-}" = bench ]; then step bench bench_scaling_closure; else step bench-scaling-delta_les bench_scaling_closure; fi
+# The same with the indices-only list at every size (`auto` stores a pair phase's list while it
+# fits half the machine's memory): what the lean list costs per step against N.
+bench_scaling_closure_indices() {
+  mkdir -p $R/bench
+  rm -f $R/bench/scaling-delta_les-indices.*
+  $T bench --scaling --repeat 3 --closure delta_les --set sph.pair_geometry=indices --json $R/bench/scaling-delta_les-indices.json | tee $R/bench/scaling-delta_les-indices.txt
+}
+step bench-scaling-delta_les-indices bench_scaling_closure_indices
 # The closures' cost against the same plain case (scale 1, median of 3), in one run.
 bench_closures() {
   $T bench --repeat 3 --json $R/bench/closure-none.json | tee $R/bench/closure-none.txt

@@ -92,16 +92,25 @@ fn case_text(dim: u32, res: u64, closure: Option<&str>, default_scheme: bool) ->
     s
 }
 
-/// Loads the bench case and applies the closure's declared requirements (as `compare` does),
-/// so that e.g. `msph` runs with the summation density it needs.
-fn load_with_requirements(text: &str, plugin: Option<&Plugin>) -> Result<case::LoadedCase, String> {
-    let lc = case::load_str(text, Path::new("bench.toml"), &[])?;
+/// Loads the bench case with the user's `sets` (`tsph bench --set`, e.g. a pair-geometry
+/// layout) and applies the closure's declared requirements (as `compare` does), so that e.g.
+/// `msph` runs with the summation density it needs.
+fn load_with_requirements(
+    text: &str,
+    plugin: Option<&Plugin>,
+    sets: &[String],
+) -> Result<case::LoadedCase, String> {
+    let lc = case::load_str(text, Path::new("bench.toml"), sets)?;
     let Some(p) = plugin else {
         return Ok(lc);
     };
     let inst = p.create(&toml::Table::new(), &crate::sim::scene_of(&lc.case))?;
-    let sets = crate::report::compare::requirements_as_sets(&lc.case, &inst.spec.requires);
-    case::load_str(text, Path::new("bench.toml"), &sets)
+    let mut all = sets.to_vec();
+    all.extend(crate::report::compare::requirements_as_sets(
+        &lc.case,
+        &inst.spec.requires,
+    ));
+    case::load_str(text, Path::new("bench.toml"), &all)
 }
 
 fn measure<D: Dim>(
@@ -109,9 +118,9 @@ fn measure<D: Dim>(
     text: &str,
     steps: u64,
     threads: usize,
-    plugin: Option<&Plugin>,
+    (plugin, sets): (Option<&Plugin>, &[String]),
 ) -> Result<BenchRow, String> {
-    let lc = load_with_requirements(text, plugin)?;
+    let lc = load_with_requirements(text, plugin, sets)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -268,7 +277,7 @@ fn cache_kib() -> String {
 pub fn run(
     scale: f64,
     repeat: usize,
-    plugin: Option<&Plugin>,
+    (plugin, sets): (Option<&Plugin>, &[String]),
     scaling: bool,
     mut report: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, String> {
@@ -312,9 +321,9 @@ pub fn run(
     for _ in 0..repeat.max(1) {
         for (&(label, dim, ref text, steps, threads), out) in jobs.iter().zip(&mut runs) {
             out.push(if dim == 2 {
-                measure::<D2>(label, text, steps, threads, plugin)?
+                measure::<D2>(label, text, steps, threads, (plugin, sets))?
             } else {
-                measure::<D3>(label, text, steps, threads, plugin)?
+                measure::<D3>(label, text, steps, threads, (plugin, sets))?
             });
         }
     }
@@ -363,7 +372,7 @@ mod tests {
     /// the steps per rebuild inside it are the run's own interval.
     #[test]
     fn window_ends_on_a_rebuild() {
-        let lc = load_with_requirements(&case_text(2, 20, None, false), None).unwrap();
+        let lc = load_with_requirements(&case_text(2, 20, None, false), None, &[]).unwrap();
         let mut sim = Sim::<D2>::new(&lc.case).unwrap();
         sim.evaluate(0.0).unwrap();
         // To the first rebuild after the start, then one interval alone (min 1 step).

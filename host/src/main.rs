@@ -173,6 +173,9 @@ enum Cmd {
         /// the cost per particle-step against N.
         #[arg(long)]
         scaling: bool,
+        /// Override a key of every bench case: --set sph.pair_geometry=indices
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
     },
 }
 
@@ -290,7 +293,8 @@ fn main() -> ExitCode {
             json,
             plugin_dirs,
             scaling,
-        } => cmd_bench(scale, closure, repeat, json, plugin_dirs, scaling),
+            sets,
+        } => cmd_bench(scale, closure, repeat, json, plugin_dirs, (scaling, sets)),
     }
 }
 
@@ -391,10 +395,11 @@ fn cmd_bench(
     repeat: usize,
     json: Option<PathBuf>,
     plugin_dirs: Vec<PathBuf>,
-    scaling: bool,
+    (scaling, sets): (bool, Vec<String>),
 ) -> ExitCode {
     let machine = tsph::bench::machine();
-    println!("machine: {machine}; median of {repeat} timings each, in rounds");
+    let set_note: String = sets.iter().map(|s| format!("; --set {s}")).collect();
+    println!("machine: {machine}; median of {repeat} timings each, in rounds{set_note}");
     let plugin = match &closure {
         Some(name) => {
             let search = SearchPath::new(None, &plugin_dirs);
@@ -424,7 +429,7 @@ fn cmd_bench(
         "ns/pair: nbrs derived force cl.",
         "B/part"
     );
-    let r = tsph::bench::run(scale, repeat, plugin.as_ref(), scaling, |r| {
+    let r = tsph::bench::run(scale, repeat, (plugin.as_ref(), &sets), scaling, |r| {
         let c = &r.ns_per_pair;
         println!(
             "{:<26} {:>3} {:>9} {:>16} {:>8.3} {:>14.3e} {:>19} {:>14.3e} {:>7.1} {:>6} {:>5.0}%  {:>10.2} {:>6.2} {:>6.2} {:>6.2} {:>7.0}{}",
