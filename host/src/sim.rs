@@ -825,10 +825,11 @@ impl<D: Dim> Sim<D> {
     /// [`neighbours::STORE_MAX_BYTES`]). Over an indexed list that phase writes each chunk's
     /// geometry as it runs (pair stage by pair stage), and such closures turn host terms off,
     /// so the force loop runs without its lanes: in `bench --scaling --closure delta_les`
-    /// the 3D steps at 10⁶ cost 1.32× those at 10⁴ with indices (2.0 kB per particle; the
-    /// file of a7e14a0, under a 4 GiB bound), where the stored list keeps them level (1.05×,
-    /// 9.3 kB; `bench/scaling-delta_les.json`). Beyond the limit memory decides: indices
-    /// take 3.0 against 10.4 GB of peak RSS for 3D δ-LES at 10⁶ (`bench/pair-window`).
+    /// the 3D steps at 10⁶ made 3.11×10⁵ particle-steps/s with indices (2.0 kB per particle,
+    /// `bench/scaling-delta_les-indices.json`) against 3.64×10⁵ stored (9.3 kB,
+    /// `bench/scaling-delta_les.json`), in 2D 0.99 against 1.48×10⁶. Beyond the limit
+    /// memory decides: indices take 3.0 against 10.4 GB of peak RSS for 3D δ-LES at 10⁶
+    /// (`bench/pair-window`).
     fn closure_pairs_store(&self) -> bool {
         self.closure
             .as_ref()

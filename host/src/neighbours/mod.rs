@@ -265,10 +265,10 @@ impl<D: Dim> Indexed<'_, D> {
                 let (w, f) = match &self.kernel {
                     Some(kn) => kn.eval_lanes(r),
                     None => {
-                        let wf = |l: usize, c: usize| nb.geom.get(2 * (k + l) + c).copied();
+                        // W and F kept in the list, two values per entry.
                         let (mut w, mut f) = ([0.0; L], [0.0; L]);
                         for l in 0..m {
-                            (w[l], f[l]) = (wf(l, 0).unwrap(), wf(l, 1).unwrap());
+                            (w[l], f[l]) = (nb.geom[2 * (k + l)], nb.geom[2 * (k + l) + 1]);
                         }
                         (w, f)
                     }
