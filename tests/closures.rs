@@ -106,6 +106,11 @@ fn msph_conserves_momentum() {
     let dir = tmp("msph-momentum");
     let case = write_case(&dir, "m.toml", &msph_case("perturbation = 0.1"));
     run_case(&case, &dir.join("out"), &[], None).unwrap();
+    // mSPH replaces every host term, so the host's force loop visits no pair.
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["force_terms"], "none");
     for c in ["momentum_x", "momentum_y"] {
         // Drift from P(0): with masses solving Σ m_j W_ij = ρ_exact on a perturbed lattice,
         // Σ m u(0) is not exactly 0 (3.7e-4 here), but it must not change.

@@ -308,7 +308,8 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
 /// derived pass, four particles at once; `neighbours::lanes`: the 3D and 2D geometry and the 3D
 /// list build, four pairs at once) do the scalar loops' operations lane by lane: with `TSPH_SIMD=off` (the
 /// scalar loops) the energy tables must be the same bytes, in 3D and 2D, for the default term
-/// set (δ-SPH, shifting), the plain one and the eddy-viscosity closure's (ν_t). Catches a lane reading another particle's row or
+/// set (δ-SPH, shifting), the plain one, the eddy-viscosity closure's (ν_t), δ-LES's (no viscous
+/// operator) and SPH-ε's (no continuity term). Catches a lane reading another particle's row or
 /// neighbour, a term in another order or fused into an FMA, or a scalar tail not carrying on
 /// from the lanes' sums. Where the CPU has AVX-512F the 3D force loop runs eight lanes to the
 /// end of each row (`physics/lanes8.rs`), so `TSPH_SIMD=avx2` checks the four-lane loop too; a
@@ -316,21 +317,23 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
 /// at once over the indexed list (`lanes8::grad_v8`): the enstrophy is a column of the table.
 #[test]
 fn simd_lanes_give_the_scalar_bits() {
-    for (name, case, extra) in [
-        ("default", "cases/tgv3d.toml", ""),
+    let plain = "--set=sph.delta_sph=0 --set=sph.shifting=0";
+    let les = "--set=closure.name=delta_les";
+    for (name, case, extra, set) in [
+        ("default", "cases/tgv3d.toml", "", "default"),
+        ("plain", "cases/tgv3d.toml", plain, "plain"),
+        ("eddy", "cases/tgv3d-eddy.toml", "", "eddy"),
+        ("δ-LES", "cases/tgv3d.toml", les, "inviscid"),
         (
-            "plain",
+            "SPH-ε",
             "cases/tgv3d.toml",
-            "--set=sph.delta_sph=0 --set=sph.shifting=0",
+            "--set=closure.name=sph_epsilon",
+            "own_continuity",
         ),
-        ("eddy", "cases/tgv3d-eddy.toml", ""),
-        ("2D default", "cases/tgv2d.toml", ""),
-        (
-            "2D plain",
-            "cases/tgv2d.toml",
-            "--set=sph.delta_sph=0 --set=sph.shifting=0",
-        ),
-        ("2D eddy", "cases/tgv2d-eddy.toml", ""),
+        ("2D default", "cases/tgv2d.toml", "", "default"),
+        ("2D plain", "cases/tgv2d.toml", plain, "plain"),
+        ("2D eddy", "cases/tgv2d-eddy.toml", "", "eddy"),
+        ("2D δ-LES", "cases/tgv2d.toml", les, "inviscid"),
     ] {
         let mut tables = Vec::new();
         // `avx2`: the four-lane force loop where the CPU would run eight (the same as `on`
@@ -352,6 +355,9 @@ fn simd_lanes_give_the_scalar_bits() {
             let o = tsph_run(&args, &[("TSPH_SIMD", simd)]);
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
             let s = summary(&out);
+            // The set the loop ran: one with lanes, else this test would compare the scalar
+            // loop with itself.
+            assert_eq!(s["force_terms"], set, "{name}: the force loop's term set");
             // On: the lanes, in their AVX-512 copy where this CPU has AVX-512F/VL, with eight
             // lanes in 3D's force loop (`+lanes8`) where it has AVX-512F.
             let want = match simd {

@@ -899,6 +899,28 @@ impl Terms {
         nu_t: true,
         ..Terms::DEFAULT
     };
+    /// δ-LES's set (`plugins/delta_les`: its own diffusion and viscous terms, no shifting):
+    /// [`Terms::PLAIN`] without the viscous operator, so continuity and pressure only.
+    const INVISCID: Terms = Terms {
+        viscosity: None,
+        ..Terms::PLAIN
+    };
+    /// The SPH-ε and SPH-α closures' set (`plugins/sph_epsilon`, `plugins/sph_alpha`: they
+    /// write the continuity term themselves): [`Terms::DEFAULT`] without continuity.
+    const OWN_CONTINUITY: Terms = Terms {
+        continuity: false,
+        ..Terms::DEFAULT
+    };
+    /// No term at all (`plugins/msph` replaces every one): the loop adds only the body force.
+    const NONE: Terms = Terms {
+        continuity: false,
+        diffusion: false,
+        grad_rho: false,
+        pressure: false,
+        viscosity: None,
+        shifting: false,
+        ..Terms::DEFAULT
+    };
 
     fn of<D: Dim>(pr: &Params, inp: &ForceIn<'_, D>) -> Terms {
         Terms {
@@ -906,7 +928,9 @@ impl Terms {
             walls: !inp.kind.is_empty(),
             wall_continuity: inp.wall_continuity.is_some(),
             diffusion: delta_hc(pr) != 0.0,
-            grad_rho: !inp.grad_rho.is_empty(),
+            // ∇ρ enters only δ-SPH's term: a closure that asks for it (δ-LES) without the
+            // host's diffusion leaves the loop in a set without it.
+            grad_rho: delta_hc(pr) != 0.0 && !inp.grad_rho.is_empty(),
             pressure: pr.pressure_on,
             artificial: pr.alpha * pr.h * pr.c0 != 0.0,
             viscosity: pr.viscosity_on.then_some(pr.viscosity),
@@ -933,6 +957,9 @@ fn zeta_of(pr: &Params) -> f64 {
 
 /// The fused pair loop; adds to `acc`, `drho` and (with shifting) `shift`. The common term
 /// sets run a copy of the loop compiled for them (the same operations, so the same bits).
+/// Returns the set's name (`summary.json`'s `force_terms`): `default`, `plain`, `eddy`,
+/// `inviscid`, `own_continuity` (each with lanes where the CPU has them), `none` (no pair
+/// visited) or `general` (the scalar loop, testing each term per pair).
 pub fn forces<D: Dim, G: PairGeom<D>>(
     pr: &Params,
     geo: &G,
@@ -940,21 +967,47 @@ pub fn forces<D: Dim, G: PairGeom<D>>(
     acc: &mut [D::V],
     drho: &mut [f64],
     shift: &mut [D::V],
-) {
+) -> &'static str {
     let t = Terms::of(pr, inp);
-    if t == Terms::DEFAULT {
-        forces_with::<D, G, 1>(pr, geo, inp, acc, drho, shift, t)
-    } else if t == Terms::PLAIN {
-        forces_with::<D, G, 2>(pr, geo, inp, acc, drho, shift, t)
-    } else if t == Terms::EDDY {
-        forces_with::<D, G, 3>(pr, geo, inp, acc, drho, shift, t)
-    } else {
-        forces_with::<D, G, 0>(pr, geo, inp, acc, drho, shift, t)
+    let (set, name) = [
+        (Terms::DEFAULT, 1, "default"),
+        (Terms::PLAIN, 2, "plain"),
+        (Terms::EDDY, 3, "eddy"),
+        (Terms::INVISCID, 4, "inviscid"),
+        (Terms::OWN_CONTINUITY, 5, "own_continuity"),
+        (Terms::NONE, 6, "none"),
+    ]
+    .into_iter()
+    .find(|s| s.0 == t)
+    .map_or((0, "general"), |s| (s.1, s.2));
+    match set {
+        1 => forces_with::<D, G, 1>(pr, geo, inp, acc, drho, shift, t),
+        2 => forces_with::<D, G, 2>(pr, geo, inp, acc, drho, shift, t),
+        3 => forces_with::<D, G, 3>(pr, geo, inp, acc, drho, shift, t),
+        4 => forces_with::<D, G, 4>(pr, geo, inp, acc, drho, shift, t),
+        5 => forces_with::<D, G, 5>(pr, geo, inp, acc, drho, shift, t),
+        6 => body_force_only(inp, acc, drho),
+        _ => forces_with::<D, G, 0>(pr, geo, inp, acc, drho, shift, t),
     }
+    name
+}
+
+/// [`forces`] without a term: what the pair loop would add, row by row (`0 + f` and `+ 0.0`,
+/// so the same bits, signed zeros included), without visiting a pair.
+fn body_force_only<D: Dim>(inp: &ForceIn<'_, D>, acc: &mut [D::V], drho: &mut [f64]) {
+    let fluid = |i: usize| inp.kind.is_empty() || inp.kind[i] == crate::walls::FLUID;
+    acc.par_iter_mut()
+        .zip(drho.par_iter_mut())
+        .enumerate()
+        .filter(|(i, _)| fluid(*i))
+        .for_each(|(_, (a, dr))| {
+            *a += D::V::ZERO + inp.body_force;
+            *dr += 0.0;
+        });
 }
 
 /// The force loop's SIMD lanes where they apply ([`lanes`]): 3D (stored or indexed list) or 2D
-/// (stored list), the default, plain or eddy term set, AVX2 (and `TSPH_SIMD` not `off`);
+/// (stored list), a term set 1 to 5 of [`forces_with`], AVX2 (and `TSPH_SIMD` not `off`);
 /// elsewhere `rows4` is `None`.
 struct Lanes<'a, D: Dim> {
     #[cfg(target_arch = "x86_64")]
@@ -988,7 +1041,7 @@ impl<'a, D: Dim> Lanes<'a, D> {
             let ix = geo.indexed().and_then(lanes::Indexed3::of);
             let listed = st.is_some() || ix.is_some();
             let d2 = lanes_2d::<D>() && listed;
-            ((lanes_3d::<D>() && listed || d2) && (1..=3).contains(&set)).then(|| {
+            ((lanes_3d::<D>() && listed || d2) && (1..=5).contains(&set)).then(|| {
                 // D is D3 (D::V is DVec3, the particles PairData<DVec3>) or D2 (DVec2).
                 let n = inp.particles.len();
                 let (n3, n2) = if d2 { (0, n) } else { (n, 0) };
@@ -1048,8 +1101,8 @@ impl<'a, D: Dim> Lanes<'a, D> {
         #[cfg(target_arch = "x86_64")]
         if let Some(o) = &self.on {
             // Safety: AVX2 was detected, the list is the particles' own, i + 4 ≤ n (the
-            // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1
-            // and 3) and nu_t one (set 3).
+            // caller's chunk holds rows i..i + 4), grad holds 3 values per particle (sets 1,
+            // 3 and 5: `grad_rho` in their terms) and nu_t one (set 3).
             if !o.parts2.is_empty() {
                 // Safety: as below, with grad 2 values per particle.
                 let (sums, m) = unsafe {
@@ -1098,9 +1151,11 @@ impl LanesOn<'_> {
     unsafe fn rows4<G: lanes::Geo4>(&self, geo: &G, m: usize, i: usize) -> [Sums<tsph_sdk::D3>; 4] {
         let (p, g, nt, k) = (self.parts, self.grad, self.nu_t, &self.consts);
         match self.set {
-            1 => lanes::rows4::<false, false, G>(geo, m, p, g, nt, k, i),
-            2 => lanes::rows4::<true, false, G>(geo, m, p, g, nt, k, i),
-            _ => lanes::rows4::<false, true, G>(geo, m, p, g, nt, k, i),
+            1 => lanes::rows4::<false, false, true, true, G>(geo, m, p, g, nt, k, i),
+            2 => lanes::rows4::<true, false, true, true, G>(geo, m, p, g, nt, k, i),
+            3 => lanes::rows4::<false, true, true, true, G>(geo, m, p, g, nt, k, i),
+            4 => lanes::rows4::<true, false, false, true, G>(geo, m, p, g, nt, k, i),
+            _ => lanes::rows4::<false, false, true, false, G>(geo, m, p, g, nt, k, i),
         }
     }
 
@@ -1117,9 +1172,11 @@ impl LanesOn<'_> {
     ) -> [Sums<tsph_sdk::D3>; 8] {
         let (p, g, nt, k) = (self.parts, self.grad, self.nu_t, &self.consts);
         match self.set {
-            1 => lanes8::rows8::<false, false, G>(geo, lens, p, g, nt, k, i),
-            2 => lanes8::rows8::<true, false, G>(geo, lens, p, g, nt, k, i),
-            _ => lanes8::rows8::<false, true, G>(geo, lens, p, g, nt, k, i),
+            1 => lanes8::rows8::<false, false, true, true, G>(geo, lens, p, g, nt, k, i),
+            2 => lanes8::rows8::<true, false, true, true, G>(geo, lens, p, g, nt, k, i),
+            3 => lanes8::rows8::<false, true, true, true, G>(geo, lens, p, g, nt, k, i),
+            4 => lanes8::rows8::<true, false, false, true, G>(geo, lens, p, g, nt, k, i),
+            _ => lanes8::rows8::<false, false, true, false, G>(geo, lens, p, g, nt, k, i),
         }
     }
 
@@ -1136,9 +1193,11 @@ impl LanesOn<'_> {
     ) -> [Sums<tsph_sdk::D2>; 4] {
         let (p, g, nt, k) = (self.parts2, self.grad, self.nu_t, &self.consts);
         match self.set {
-            1 => lanes::rows4_2d::<false, false, G>(geo, m, p, g, nt, k, i),
-            2 => lanes::rows4_2d::<true, false, G>(geo, m, p, g, nt, k, i),
-            _ => lanes::rows4_2d::<false, true, G>(geo, m, p, g, nt, k, i),
+            1 => lanes::rows4_2d::<false, false, true, true, G>(geo, m, p, g, nt, k, i),
+            2 => lanes::rows4_2d::<true, false, true, true, G>(geo, m, p, g, nt, k, i),
+            3 => lanes::rows4_2d::<false, true, true, true, G>(geo, m, p, g, nt, k, i),
+            4 => lanes::rows4_2d::<true, false, false, true, G>(geo, m, p, g, nt, k, i),
+            _ => lanes::rows4_2d::<false, false, true, false, G>(geo, m, p, g, nt, k, i),
         }
     }
 }
@@ -1259,7 +1318,8 @@ fn row<D: Dim, G: PairGeom<D>>(
 }
 
 /// [`forces`] with the term set `t`, a constant when `SET` names one (1: [`Terms::DEFAULT`],
-/// 2: [`Terms::PLAIN`], 3: [`Terms::EDDY`]; 0: `t` as given).
+/// 2: [`Terms::PLAIN`], 3: [`Terms::EDDY`], 4: [`Terms::INVISCID`], 5: [`Terms::OWN_CONTINUITY`];
+/// 0: `t` as given).
 #[allow(clippy::too_many_arguments)]
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
@@ -1278,6 +1338,8 @@ fn forces_with<D: Dim, G: PairGeom<D>, const SET: u8>(
         1 => Terms::DEFAULT,
         2 => Terms::PLAIN,
         3 => Terms::EDDY,
+        4 => Terms::INVISCID,
+        5 => Terms::OWN_CONTINUITY,
         _ => t,
     };
     let k = Coeffs::of(pr);

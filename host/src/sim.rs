@@ -127,6 +127,8 @@ pub struct Sim<D: Dim> {
     pub pair_interactions: u64,
     /// Number of pair passes per evaluation (for reporting).
     pub pair_passes: u64,
+    /// The force loop's term set at the last evaluation (`physics::forces`'s name).
+    pub force_terms: &'static str,
     /// The closure's init phase has run (it runs once, before the first evaluation of a run
     /// that starts at step 0; a restart never runs it).
     pub initialised: bool,
@@ -376,6 +378,7 @@ impl<D: Dim> Sim<D> {
             times: PhaseTimes::default(),
             pair_interactions: 0,
             pair_passes: 0,
+            force_terms: "",
             initialised: false,
             scheme: crate::scheme::of::<D>(case),
             step_scratch: Default::default(),
@@ -914,7 +917,7 @@ impl<D: Dim> Sim<D> {
                 wall_continuity: self.wall_continuity(),
                 wall_vel: &self.wall_vel,
             };
-            with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
+            self.force_terms = with_geom!(&self.nb, &self.grid, &self.kernel, &self.pos, |g| {
                 physics::forces::<D, _>(
                     &self.pr,
                     g,

@@ -279,6 +279,7 @@ impl<D: Dim> Driver<'_, D> {
             pair_passes_per_step: sim.pair_passes,
             neighbour_rebuilds: sim.rebuilds,
             pair_geometry: sim.pair_geometry_layout().into(),
+            force_terms: sim.force_terms.into(),
             peak_rss_bytes: peak,
             peak_rss_bytes_per_particle: peak.map(|b| b as f64 / n),
             phase_seconds: sim.times.clone(),

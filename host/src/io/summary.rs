@@ -87,6 +87,11 @@ pub struct Summary {
     /// older than it.
     #[serde(default)]
     pub pair_geometry: String,
+    /// The force loop's term set as the run ended (`physics::forces`: `default`, `plain`,
+    /// `eddy`, `inviscid`, `own_continuity`, `none`, or `general`, the scalar loop that tests
+    /// each term per pair); empty in summaries older than it.
+    #[serde(default)]
+    pub force_terms: String,
     /// Peak resident memory of the process (Linux `VmHWM`), and per particle.
     #[serde(default)]
     pub peak_rss_bytes: Option<u64>,

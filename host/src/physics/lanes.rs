@@ -149,11 +149,19 @@ impl<V: Lane, const D: usize> Acc<V, D> {
 }
 
 /// Adds one entry's terms to the sums of the lanes in `m`, the scalar loop's operations in its
-/// order (`row` in `physics.rs`): continuity, δ-SPH (unless `PLAIN`; `gj` the neighbours' ∇ρ),
-/// pressure, Morris viscosity (with `nut_j`, the neighbours' ν_t, if `NU_T`), shifting (unless
-/// `PLAIN`).
+/// order (`row` in `physics.rs`): continuity (if `CONT`), δ-SPH (unless `PLAIN`; `gj` the
+/// neighbours' ∇ρ),
+/// pressure, Morris viscosity (if `VISC`; with `nut_j`, the neighbours' ν_t, if `NU_T`),
+/// shifting (unless `PLAIN`).
 #[inline(always)]
-pub(super) unsafe fn pair_terms<V: Lane, const D: usize, const PLAIN: bool, const NU_T: bool>(
+pub(super) unsafe fn pair_terms<
+    V: Lane,
+    const D: usize,
+    const PLAIN: bool,
+    const NU_T: bool,
+    const VISC: bool,
+    const CONT: bool,
+>(
     o: &Own<V, D>,
     p: &Pair<V, D>,
     gj: [V; D],
@@ -168,8 +176,10 @@ pub(super) unsafe fn pair_terms<V: Lane, const D: usize, const PLAIN: bool, cons
         gw[c] = p.dx[c].mul(p.f);
     }
     let r2 = p.r.mul(p.r);
-    // Continuity: m_j dv·gw.
-    s.dr = s.dr.add_in(p.m.mul(dot(dv, gw)), m);
+    if CONT {
+        // Continuity: m_j dv·gw.
+        s.dr = s.dr.add_in(p.m.mul(dot(dv, gw)), m);
+    }
     if !PLAIN {
         // δ-SPH: δhc0 V_j (−2F) [(ρ_j − ρ_i) + ½(∇ρ_i + ∇ρ_j)·x_ij].
         let mut sum = gj;
@@ -183,10 +193,14 @@ pub(super) unsafe fn pair_terms<V: Lane, const D: usize, const PLAIN: bool, cons
         s.dr = s.dr.add_in(k.mul(diff), m);
     }
     let coef = pressure(p.m, o.p_r2, p.p_r2);
-    let nuj = if NU_T { o.nu0.add(nut_j) } else { o.nui };
-    let visc = morris(o.nui, nuj, p.vol, p.m, o.inv_rho, r2, p.f, o.eta2);
+    if VISC {
+        let nuj = if NU_T { o.nu0.add(nut_j) } else { o.nui };
+        let visc = morris(o.nui, nuj, p.vol, p.m, o.inv_rho, r2, p.f, o.eta2);
+        for c in 0..D {
+            s.a[c] = s.a[c].add_in(dv[c].mul(visc), m);
+        }
+    }
     for c in 0..D {
-        s.a[c] = s.a[c].add_in(dv[c].mul(visc), m);
         s.a[c] = s.a[c].add_in(gw[c].mul(coef), m);
     }
     if !PLAIN {
@@ -431,7 +445,9 @@ impl Indexed3<'_> {
 
 /// The sums of rows `i..i + 4` over their first `m` entries (`geo`'s), `m` the shortest
 /// row's length. `PLAIN`: the plain set (no δ-SPH, no shifting), else the default;
-/// `NU_T`: with the eddy viscosity `nu_t` (one value per particle) in ν_i and ν_j.
+/// `NU_T`: with the eddy viscosity `nu_t` (one value per particle) in ν_i and ν_j; `VISC`:
+/// with Morris's viscous operator (without it, the inviscid set of δ-LES); `CONT`: with the
+/// continuity term (without it, the SPH-ε and SPH-α closures' set: they write their own).
 ///
 /// # Safety
 /// AVX2 must be present; `geo` must be rows `i..i + 4` of the particles `parts`' active list,
@@ -440,7 +456,13 @@ impl Indexed3<'_> {
 // registers instead of 16: the loop's sums, constants and row pointers spilled to the stack
 // with 16); the same operations either way.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
-pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
+pub(super) unsafe fn rows4<
+    const PLAIN: bool,
+    const NU_T: bool,
+    const VISC: bool,
+    const CONT: bool,
+    G: Geo4,
+>(
     geo: &G,
     m: usize,
     parts: &[PairData<DVec3>],
@@ -490,7 +512,7 @@ pub(super) unsafe fn rows4<const PLAIN: bool, const NU_T: bool, G: Geo4>(
         } else {
             zero
         };
-        pair_terms::<_, 3, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, ());
+        pair_terms::<_, 3, PLAIN, NU_T, VISC, CONT>(&o, &p, gj, nut_j, &mut s, ());
     }
     sums_of(s.a, s.sh, s.dr)
 }
@@ -800,7 +822,13 @@ unsafe fn data2d(j: [usize; 4], pd: *const f64, per: usize) -> [__m256d; 6] {
 /// `i + 4 ≤ n`, `grad` 2 values per particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
 // Compiled for AVX-512's register file too where the CPU has it, as rows4.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+avx512f+avx512vl", "x86_64+avx+avx2"))]
-pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
+pub(super) unsafe fn rows4_2d<
+    const PLAIN: bool,
+    const NU_T: bool,
+    const VISC: bool,
+    const CONT: bool,
+    G: Geo2,
+>(
     geo: &G,
     m: usize,
     parts: &[PairData<glam::DVec2>],
@@ -853,7 +881,7 @@ pub(super) unsafe fn rows4_2d<const PLAIN: bool, const NU_T: bool, G: Geo2>(
         } else {
             zero
         };
-        pair_terms::<_, 2, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, ());
+        pair_terms::<_, 2, PLAIN, NU_T, VISC, CONT>(&o, &p, gj, nut_j, &mut s, ());
     }
     let ([ax, ay], [shx, shy], dr) = (s.a, s.sh, s.dr);
     let (ax, ay, shx, shy, dr) = (out(ax), out(ay), out(shx), out(shy), out(dr));

@@ -276,7 +276,7 @@ unsafe fn neighbour_data<const PLAIN: bool>(
 }
 
 /// The sums of rows `i..i + 8` over all their entries (`geo`'s), `m` the longest row's
-/// length; the term sets as [`super::lanes::rows4`]'s (`PLAIN`, `NU_T`).
+/// length; the term sets as [`super::lanes::rows4`]'s (`PLAIN`, `NU_T`, `VISC`, `CONT`).
 ///
 /// # Safety
 /// AVX-512F and AVX2 must be present; `geo` must be rows `i..i + 8` of the particles
@@ -284,7 +284,13 @@ unsafe fn neighbour_data<const PLAIN: bool>(
 /// particle (unless `PLAIN`), `nu_t` one (if `NU_T`).
 #[target_feature(enable = "avx512f,avx2,avx")]
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
+pub(super) unsafe fn rows8<
+    const PLAIN: bool,
+    const NU_T: bool,
+    const VISC: bool,
+    const CONT: bool,
+    G: Geo8,
+>(
     geo: &G,
     (m, lens): Lens,
     parts: &[PairData<DVec3>],
@@ -347,7 +353,7 @@ pub(super) unsafe fn rows8<const PLAIN: bool, const NU_T: bool, G: Geo8>(
                 zero
             };
             let gj = if PLAIN { [zero; 3] } else { gj };
-            pair_terms::<_, 3, PLAIN, NU_T>(&o, &p, gj, nut_j, &mut s, on);
+            pair_terms::<_, 3, PLAIN, NU_T, VISC, CONT>(&o, &p, gj, nut_j, &mut s, on);
         }
         k0 += n;
     }
