@@ -826,13 +826,12 @@ impl<D: Dim> Sim<D> {
     /// Under `auto`, whether a closure's pair phase keeps the list stored: while the stored
     /// list fits [`closure_store_bytes`] (half this machine's memory, at least
     /// [`neighbours::STORE_MAX_BYTES`]). Over an indexed list that phase writes each chunk's
-    /// geometry as it runs (pair stage by pair stage), and such closures turn host terms off,
-    /// so the force loop runs without its lanes: in `bench --scaling --closure delta_les`
-    /// the 3D steps at 10⁶ made 3.11×10⁵ particle-steps/s with indices (2.0 kB per particle,
-    /// `bench/scaling-delta_les-indices.json`) against 3.64×10⁵ stored (9.3 kB,
-    /// `bench/scaling-delta_les.json`), in 2D 0.99 against 1.48×10⁶. Beyond the limit
-    /// memory decides: indices take 3.0 against 10.4 GB of peak RSS for 3D δ-LES at 10⁶
-    /// (`bench/pair-window`).
+    /// geometry as it runs (pair stage by pair stage): in `bench --scaling --closure
+    /// delta_les` the 3D steps at 10⁶ made 2.96×10⁵ particle-steps/s with indices (2.0 kB
+    /// per particle, `bench/scaling-delta_les-indices.json`) against 4.07×10⁵ stored (9.3 kB,
+    /// `bench/scaling-delta_les.json`), in 2D 1.07 against 1.57×10⁶; the closure's pair phase
+    /// took 14.5 against 8.2 ns per listed pair in 3D. Beyond the limit memory decides:
+    /// indices take 3.0 against 10.4 GB of peak RSS for 3D δ-LES at 10⁶ (`bench/pair-window`).
     fn closure_pairs_store(&self) -> bool {
         self.closure
             .as_ref()
