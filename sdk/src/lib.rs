@@ -246,7 +246,7 @@ impl<'a, D: Dim> View<'a, D> {
             // A window of whole entries inside the list, or empty (since 0.5.1 outside the
             // pair phase, whose driver checks that the window covers the chunk's rows).
             && v.nbr_geom.len() % (D::D + 3) == 0
-            && v.nbr_geom_first.saturating_add(v.nbr_geom.len() / (D::D + 3)) <= v.nbr_j.len()
+            && v.geometry_window().1 <= v.nbr_j.len()
             && inp.end as usize <= n
             && inp.start <= inp.end
             // Only this chunk's rows: the driver reads no other particle's row, and checking
@@ -270,14 +270,17 @@ impl<'a, D: Dim> View<'a, D> {
         }
     }
 
+    /// The entries of `nbr_j` whose geometry `nbr_geom` holds, `first..first + len/(dim + 3)`
+    /// (the end saturating, so that a huge `nbr_geom_first` fails the bounds check).
+    fn geometry_window(&self) -> (usize, usize) {
+        let n = self.nbr_geom.len() / (D::D + 3);
+        (self.nbr_geom_first, self.nbr_geom_first.saturating_add(n))
+    }
+
     /// The pair phase's check: `nbr_geom` covers rows `start..end` of the chunk (entries
     /// `nbr_geom_first..` of `nbr_j`), so the driver reads no entry outside it.
     fn check_geometry_window(&self, start: usize, end: usize) -> Result<(), String> {
-        let (lo, hi) = (
-            self.nbr_geom_first,
-            self.nbr_geom_first
-                .saturating_add(self.nbr_geom.len() / (D::D + 3)),
-        );
+        let (lo, hi) = self.geometry_window();
         let inside = (start..end).all(|i| {
             let (a, b) = (self.nbr_start[i] as usize, self.nbr_end[i] as usize);
             a == b || (lo <= a && b <= hi)
