@@ -51,6 +51,19 @@ def run(tsph, case, sets, out, env=None):
             "git_commit": s.get("provenance", {}).get("git_commit")}, energy
 
 
+def energy_gap(a, b):
+    """The largest relative difference of E(t) (energy.csv's kinetic_energy) between two runs'
+    files, row by row; infinite if their rows differ in number or time."""
+    def rows(text):
+        lines = text.decode().splitlines()
+        k = lines[0].split(",").index("kinetic_energy")
+        return [(l.split(",")[0], float(l.split(",")[k])) for l in lines[1:]]
+    ra, rb = rows(a), rows(b)
+    if len(ra) != len(rb) or any(x[0] != y[0] for x, y in zip(ra, rb)):
+        return float("inf")
+    return max((abs(y[1] / x[1] - 1.0) for x, y in zip(ra, rb) if x[1] != 0.0), default=0.0)
+
+
 def write_table(doc, out):
     """OUT/modes.md from the rounds: per case and setting, best / median and the wall time's
     ratio to the first setting's, round by round (runs of one round are taken together)."""
@@ -81,7 +94,8 @@ def write_table(doc, out):
             lines.append(f"| {c['case']} | {label} | {bm('wall')} | {bm('neighbours')} | "
                          f"{bm('forces')} | {ocol}{sps:.3e} | {rss:.0f} | "
                          f"{statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
-                         f"{'yes' if c['same_bits'] else 'NO'} |")
+                         f"{same_bits(c)} |")
+    gaps = any(not c["same_bits"] and "energy_gap" in c for c in doc["cases"])
     settings = "; ".join(f"{m}: `{', '.join(s)}`" for m, s in doc["modes"].items())
     builds = any(s and s[0].startswith("binary ") for s in doc["modes"].values())
     envs = any(s and s[0].startswith("TSPH_SIMD=") for s in doc["modes"].values())
@@ -90,10 +104,20 @@ def write_table(doc, out):
     which = "each build's commit in its row" if builds else f"tsph {commit}"
     md = (f"# {title}\n\n`benchmarks/modes.py`, {doc['rounds']} "
           f"rounds, 2 threads, simd {simd}, {which}. Settings: {settings}. Same bits: every "
-          "setting's energy.csv equal to the first's, byte for byte.\n\n" + "\n".join(lines) + "\n")
+          "setting's energy.csv equal to the first's, byte for byte"
+          + ("; where not, the largest relative difference of E(t) from the first's, row by row"
+             if gaps else "") + ".\n\n" + "\n".join(lines) + "\n")
     with open(os.path.join(out, "modes.md"), "w") as f:
         f.write(md)
     return md
+
+
+def same_bits(case):
+    """The table's last column: yes, or NO with the E(t) gap where modes.json records it."""
+    if case["same_bits"]:
+        return "yes"
+    gap = case.get("energy_gap")
+    return "NO" if gap is None else f"NO (E(t) within {gap:.1e})"
 
 
 def main():
@@ -128,12 +152,14 @@ def main():
             for mode, msets, tsph, env in modes:
                 res, energy = run(tsph, path, sets + msets, os.path.join(tmp, "run"), env)
                 rounds.setdefault(label, {}).setdefault(mode, []).append(res)
-                first = same.setdefault(label, {"energy": energy, "same": True})
+                first = same.setdefault(label, {"energy": energy, "same": True, "de": 0.0})
                 first["same"] &= first["energy"] == energy
+                first["de"] = max(first["de"], energy_gap(first["energy"], energy))
                 print(f"round {r + 1} {label} {mode}: {res['wall']:.2f} s", file=sys.stderr)
     shutil.rmtree(tmp, ignore_errors=True)
     doc = {"tsph": a.tsph, "rounds": a.rounds,
            "cases": [{"case": l, "file": p, "sets": s, "same_bits": same[l]["same"],
+                      "energy_gap": same[l]["de"],
                       "modes": {m: rounds[l][m] for m, _, _, _ in modes}} for l, p, s in cases],
            "modes": {m: s or [f"TSPH_SIMD={e['TSPH_SIMD']}"] if e else s or [f"binary {t}"]
                      for m, s, t, e in modes}}

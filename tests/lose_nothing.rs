@@ -555,3 +555,89 @@ fn extreme_values_are_refused_with_their_key() {
     .unwrap_err();
     assert!(e.contains("1.000e9") && e.contains("GiB"), "{e}");
 }
+
+/// A checkpoint whose particles are not in this build's cell order (one written by a build that
+/// ordered the cells otherwise: here the state reversed) restarts with the state sorted, and
+/// continues the same run to round-off: E(t) within 1e-12 of the run straight through.
+#[test]
+fn restart_from_another_particle_order_continues_the_run() {
+    let dir = tmp("restart-order");
+    let (a, b, s) = (dir.join("a"), dir.join("b"), dir.join("straight"));
+    let run = |out: &Path, t: &str| {
+        let o = bin_run(&[
+            "run",
+            "cases/tgv3d-re400.toml",
+            "--set",
+            "resolution=10",
+            "--set",
+            &format!("t_end={t}"),
+            "--set",
+            "output.snapshots=false",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&a, "0.1");
+    run(&s, "0.2");
+    let (header, arrays) = checkpoint::read(&a).unwrap();
+    let n = match &arrays.iter().find(|x| x.0 == "id").unwrap().1 {
+        checkpoint::Array::U64(v) => v.len(),
+        _ => unreachable!(),
+    };
+    let reversed: Vec<(String, checkpoint::Array)> = arrays
+        .into_iter()
+        .map(|(name, a)| {
+            let rev = |len: usize| {
+                (0..n)
+                    .rev()
+                    .flat_map(move |i| i * (len / n)..(i + 1) * (len / n))
+            };
+            let a = match a {
+                checkpoint::Array::F64(v) if v.len() % n == 0 && !v.is_empty() => {
+                    checkpoint::Array::F64(rev(v.len()).map(|k| v[k]).collect())
+                }
+                checkpoint::Array::U64(v) if v.len() % n == 0 && !v.is_empty() => {
+                    checkpoint::Array::U64(rev(v.len()).map(|k| v[k]).collect())
+                }
+                other => other,
+            };
+            (name, a)
+        })
+        .collect();
+    let refs: Vec<(&str, checkpoint::Array)> = reversed
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.clone()))
+        .collect();
+    checkpoint::write(&a, &header, &refs).unwrap();
+    let o = bin_run(&[
+        "run",
+        "--restart",
+        a.to_str().unwrap(),
+        "--set",
+        "t_end=0.2",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let energy = |d: &Path| -> Vec<(f64, f64)> {
+        let text = std::fs::read_to_string(d.join("energy.csv")).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<f64> = l.split(',').take(2).map(|x| x.parse().unwrap()).collect();
+                (f[0], f[1])
+            })
+            .collect()
+    };
+    let (eb, es) = (energy(&b), energy(&s));
+    assert_eq!(eb.len(), es.len());
+    assert_eq!(eb.last().unwrap().0, 0.2);
+    for ((tb, e1), (ts, e2)) in eb.iter().zip(&es) {
+        assert_eq!(tb, ts);
+        assert!(
+            (e1 / e2 - 1.0).abs() < 1e-12,
+            "t = {tb}: E {e1} against {e2}"
+        );
+    }
+}

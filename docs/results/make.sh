@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -416,6 +416,18 @@ step bench-turns-18c3cce python3 benchmarks/modes.py --out $R/bench/turns-18c3cc
   --case "3D mSPH 32³=cases/tgv3d-msph.toml:t_end=0.2,spectrum.times=[]" \
   --case "2D mSPH 100²=cases/tgv2d-msph.toml:resolution=100,t_end=0.2" \
   --binary base=$WT_18/target/release/tsph --binary new=$T
+# The 3D cell order (rows of cells along x in a Hilbert curve over (y, z)) against 64ab617,
+# the head before it, the two builds in turns (64ab617 built in its own worktree). Not the same
+# bits in 3D (the neighbours' summation order follows the particle order): the table gives the
+# largest relative difference of E(t); 2D's order is unchanged, the same bits.
+WT_64=target/ab-worktree-64ab617
+want bench-turns-64ab617 && worktree_build 64ab617
+step bench-turns-64ab617 python3 benchmarks/modes.py --out $R/bench/turns-64ab617 --rounds 4 \
+  --case "3D default 32³=cases/tgv3d.toml:t_end=0.3,spectrum.times=[]" \
+  --case "3D default 64³=cases/tgv3d.toml:resolution=64,t_end=0.1,spectrum.times=[]" \
+  --case "3D default 100³=cases/tgv3d.toml:resolution=100,t_end=0.03,spectrum.times=[]" \
+  --case "2D default 100²=cases/tgv2d.toml:resolution=100,t_end=0.5" \
+  --binary base=$WT_64/target/release/tsph --binary new=$T
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD

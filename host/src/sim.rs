@@ -528,7 +528,7 @@ impl<D: Dim> Sim<D> {
         Ok(())
     }
 
-    fn permute_all(&mut self, perm: &[u32]) {
+    pub(crate) fn permute_all(&mut self, perm: &[u32]) {
         fn p<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
             if v.is_empty() {
                 return;

@@ -39,7 +39,7 @@ impl<D: Dim> Sim<D> {
 
     /// Restores the arrays of [`Sim::save_arrays`] (lengths checked) and rebuilds the neighbour
     /// list exactly as it was: from the reference positions of its last build, which are already
-    /// sorted by cell.
+    /// sorted by cell (or, from a build with another cell order, are sorted here with the state).
     pub fn load_arrays(&mut self, arrays: &[(String, Array)]) -> Result<(), String> {
         let n = self.n();
         let get = |name: &str| {
@@ -99,14 +99,27 @@ impl<D: Dim> Sim<D> {
         self.fields_half = self.fields.clone();
         self.vel_half = self.vel.clone();
         self.rho_half = self.rho.clone();
-        let pr = &self.pr;
-        self.p = self.rho.iter().map(|&r| pr.pressure(r)).collect();
         let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos_ref);
         if perm.iter().enumerate().any(|(i, &p)| p as usize != i) {
-            return Err(
-                "checkpoint's reference positions are not in cell order (corrupted state)".into(),
-            );
+            // Written by a build that ordered the cells otherwise (3D, before the rows of cells
+            // were Z-ordered): the same state, put in this build's order.
+            // `permute_all` leaves what the next evaluation recomputes; the first kick of a
+            // restart reads the density and field rates first.
+            self.pos_ref = perm.iter().map(|&k| self.pos_ref[k as usize]).collect();
+            self.permute_all(&perm);
+            self.drho = perm.iter().map(|&k| self.drho[k as usize]).collect();
+            for r in &mut self.rates {
+                let c = r.len() / n.max(1);
+                let sorted: Vec<f64> = perm
+                    .iter()
+                    .flat_map(|&k| r[k as usize * c..(k as usize + 1) * c].iter().copied())
+                    .collect();
+                *r = sorted;
+            }
+            self.wall_index = crate::walls::index(&self.kind);
         }
+        let pr = &self.pr;
+        self.p = self.rho.iter().map(|&r| pr.pressure(r)).collect();
         neighbours::build::<D>(
             &self.grid,
             &self.stencil,

@@ -17,6 +17,8 @@ pub struct Grid {
     pub dim: usize,
     /// Stencil reach in cells: cells are at least support/reach wide.
     pub reach: i64,
+    /// Each cell's place in the particle order ([`cell_order`]), by linear cell index.
+    pub rank: Vec<u32>,
 }
 
 impl Grid {
@@ -45,6 +47,7 @@ impl Grid {
             cell_size,
             dim,
             reach,
+            rank: cell_order(dim, cells),
         })
     }
 
@@ -53,7 +56,8 @@ impl Grid {
         self.cells[..self.dim].iter().product()
     }
 
-    /// Cell of a (wrapped) position.
+    /// Linear index of the cell of a (wrapped) position (x fastest); [`Grid::rank`] gives its
+    /// place in the particle order.
     #[inline]
     pub fn cell_of<V: Vector>(&self, x: V) -> usize {
         let mut c = 0;
@@ -97,11 +101,62 @@ impl Grid {
     }
 }
 
-/// Computes the permutation that sorts particles by cell (stable, so deterministic), and the
-/// cell offsets of the sorted order.
+/// The order of the cells in memory: rows of cells along x kept whole, so that a stencil's
+/// cells along a row stay one run of particles, and in 3D the rows in the order of a Hilbert
+/// curve over (y, z), so that the rows a particle's neighbours lie in are near its own in
+/// memory. In (y, z) order the stencil's outer layers are a whole slab of rows away (at 64³,
+/// ~38 cells a side, five slabs hold ~34 000 particles); along the curve the rows around a row
+/// are mostly among the last few dozen. Measured at 64³ and 100³ (docs/results/bench): the force
+/// loop ~10 % faster, the geometry pass unchanged. In 2D the rows are in y order, the linear
+/// order. Returns each cell's rank, by linear index.
+fn cell_order(dim: usize, cells: [usize; 3]) -> Vec<u32> {
+    let (nx, ny, nz) = (cells[0], cells[1], if dim == 3 { cells[2] } else { 1 });
+    let side = ny.max(nz).next_power_of_two() as u64;
+    let mut rows: Vec<(u64, usize)> = (0..ny * nz)
+        .map(|r| match dim {
+            3 => (hilbert(side, (r % ny) as u64, (r / ny) as u64), r),
+            _ => (r as u64, r),
+        })
+        .collect();
+    rows.sort_unstable();
+    let mut rank = vec![0u32; nx * ny * nz];
+    for (place, &(_, r)) in rows.iter().enumerate() {
+        for x in 0..nx {
+            rank[r * nx + x] = (place * nx + x) as u32;
+        }
+    }
+    rank
+}
+
+/// Distance of (x, y) along the Hilbert curve that fills a `side`² square (`side` a power of 2).
+fn hilbert(side: u64, mut x: u64, mut y: u64) -> u64 {
+    let mut d = 0;
+    let mut s = side / 2;
+    while s > 0 {
+        let rx = u64::from(x & s > 0);
+        let ry = u64::from(y & s > 0);
+        d += s * s * ((3 * rx) ^ ry);
+        // Rotate the quadrant so that the curve inside it starts where the last one ended.
+        if ry == 0 {
+            if rx == 1 {
+                x = side - 1 - x;
+                y = side - 1 - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s /= 2;
+    }
+    d
+}
+
+/// Computes the permutation that sorts particles by cell in [`Grid::rank`]'s order (stable, so
+/// deterministic), and the cell offsets of the sorted order, by rank.
 pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> (Vec<u32>, Vec<u32>) {
     let nc = grid.ncells();
-    let cell: Vec<u32> = pos.par_iter().map(|x| grid.cell_of(*x) as u32).collect();
+    let cell: Vec<u32> = pos
+        .par_iter()
+        .map(|x| grid.rank[grid.cell_of(*x)])
+        .collect();
     let mut count = vec![0u32; nc + 1];
     for &c in &cell {
         count[c as usize + 1] += 1;
@@ -119,13 +174,13 @@ pub fn sort_by_cell<D: Dim>(grid: &Grid, pos: &[D::V]) -> (Vec<u32>, Vec<u32>) {
     (perm, cell_start)
 }
 
-/// A run of consecutive neighbouring cells `[first, last)` and the periodic image shift of their
-/// particles relative to the centre cell.
+/// A run of neighbouring cells consecutive in rank, `[first, last)`, and the periodic image shift
+/// of their particles relative to the centre cell.
 pub type StencilCell = (u32, u32, [f64; 3], u8);
 
-/// Periodic stencil of every cell: the 3^d cells around it, sorted by index (so the neighbour
-/// order depends only on positions), each with its image shift so no minimum-image test is
-/// needed per candidate pair.
+/// Periodic stencil of every cell (by linear index): the (2 reach + 1)^d cells around it, sorted
+/// by rank (so the neighbour order depends only on positions), each with its image shift so no
+/// minimum-image test is needed per candidate pair.
 pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
     let dim = grid.dim;
     let cells = grid.cells;
@@ -156,12 +211,12 @@ pub fn stencils(grid: &Grid) -> Vec<Vec<StencilCell>> {
                             code = code * 3 + (sgn + 1) as u8;
                             cc = cc * cells[d] + k;
                         }
-                        st.push((cc as u32, shift, code));
+                        st.push((grid.rank[cc], shift, code));
                     }
                 }
             }
             st.sort_unstable_by_key(|c| c.0);
-            // Cells adjacent in index with the same shift hold adjacent particles: merge them.
+            // Cells adjacent in rank with the same shift hold adjacent particles: merge them.
             let mut runs: Vec<StencilCell> = Vec::new();
             for (c, sh, code) in st {
                 match runs.last_mut() {
@@ -187,4 +242,47 @@ pub(super) fn shift_of<D: Dim>(grid: &Grid, mut code: u8) -> D::V {
         v.set(d, v.get(d) * grid.size[d]);
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cell order is a permutation that keeps each row along x consecutive; 2D's is the
+    /// linear order; in 3D, on a power-of-two grid of rows, each row follows one of its four
+    /// neighbours (the Hilbert curve's steps are unit steps), so a row's stencil rows lie near it.
+    #[test]
+    fn cell_order_keeps_rows_and_steps_between_neighbouring_rows() {
+        let rank = cell_order(2, [7, 5, 1]);
+        assert!(rank.iter().enumerate().all(|(c, &r)| r as usize == c));
+        for (cells, unit_steps) in [([5, 16, 16], true), ([9, 7, 12], false)] {
+            let rank = cell_order(3, cells);
+            let mut seen = rank.clone();
+            seen.sort_unstable();
+            assert!(seen.iter().enumerate().all(|(k, &r)| r as usize == k));
+            let nx = cells[0];
+            let mut row_at = vec![0usize; cells[1] * cells[2]];
+            for row in 0..cells[1] * cells[2] {
+                let first = rank[row * nx] as usize;
+                assert_eq!(first % nx, 0);
+                assert!((0..nx).all(|x| rank[row * nx + x] as usize == first + x));
+                row_at[first / nx] = row;
+            }
+            let (ny, mut far) = (cells[1], 0);
+            for w in row_at.windows(2) {
+                let dy = (w[0] % ny).abs_diff(w[1] % ny);
+                let dz = (w[0] / ny).abs_diff(w[1] / ny);
+                far += usize::from(dy + dz != 1);
+            }
+            // Off a power of two the curve skips the rows outside the grid.
+            assert!(
+                if unit_steps {
+                    far == 0
+                } else {
+                    far * 20 < row_at.len()
+                },
+                "{far}"
+            );
+        }
+    }
 }
