@@ -27,6 +27,10 @@ compares the two builds):
         --case "3D default 32³=cases/tgv3d.toml:t_end=0.3" \\
         --binary base=target/ab-worktree-b5a641e/target/release/tsph --binary new=target/release/tsph
 
+`--bits-may-differ`: for a change that reorders floating-point sums (a particle order), the
+table gives the largest relative difference of E(t) where the bits differ, and the run does not
+fail on it.
+
 Writes OUT/modes.json (every round) and OUT/modes.md (the table); `--retable` writes the
 table again from OUT/modes.json.
 """
@@ -130,6 +134,8 @@ def main():
     ap.add_argument("--binary", action="append", default=[], help="LABEL=PATH (another tsph)")
     ap.add_argument("--simd", action="append", default=[], help="LABEL=VALUE (TSPH_SIMD)")
     ap.add_argument("--retable", action="store_true", help="only write OUT/modes.md again")
+    ap.add_argument("--bits-may-differ", action="store_true",
+                    help="a change that reorders sums: report E(t)'s gap instead of failing")
     a = ap.parse_args()
     if a.retable:
         with open(os.path.join(a.out, "modes.json")) as f:
@@ -166,7 +172,7 @@ def main():
     with open(os.path.join(a.out, "modes.json"), "w") as f:
         json.dump(doc, f, indent=1)
     print(write_table(doc, a.out))
-    if not all(c["same_bits"] for c in doc["cases"]):
+    if not a.bits_may_differ and not all(c["same_bits"] for c in doc["cases"]):
         sys.exit("settings gave different bits")
 
 

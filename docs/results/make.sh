@@ -422,7 +422,7 @@ step bench-turns-18c3cce python3 benchmarks/modes.py --out $R/bench/turns-18c3cc
 # largest relative difference of E(t); 2D's order is unchanged, the same bits.
 WT_64=target/ab-worktree-64ab617
 want bench-turns-64ab617 && worktree_build 64ab617
-step bench-turns-64ab617 python3 benchmarks/modes.py --out $R/bench/turns-64ab617 --rounds 4 \
+step bench-turns-64ab617 python3 benchmarks/modes.py --out $R/bench/turns-64ab617 --rounds 4 --bits-may-differ \
   --case "3D default 32³=cases/tgv3d.toml:t_end=0.3,spectrum.times=[]" \
   --case "3D default 64³=cases/tgv3d.toml:resolution=64,t_end=0.1,spectrum.times=[]" \
   --case "3D default 100³=cases/tgv3d.toml:resolution=100,t_end=0.03,spectrum.times=[]" \
