@@ -15,6 +15,22 @@ fn arrays(dir: &Path) -> Vec<(String, checkpoint::Array)> {
     a
 }
 
+/// The shipped 3D Re 400 case at 10³ particles to `t_end`, without snapshots, into `out`.
+fn small_re400(out: &Path, t_end: &str) -> std::process::Output {
+    bin_run(&[
+        "run",
+        "cases/tgv3d-re400.toml",
+        "--set",
+        "resolution=10",
+        "--set",
+        &format!("t_end={t_end}"),
+        "--set",
+        "output.snapshots=false",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// A run of a shipped case (its reference file named relative to the case) restarts from
 /// another working directory: the case folder resolves through the directory the run started
 /// in, and the continuation still reads the reference (its ε(t) error is reported).
@@ -22,18 +38,7 @@ fn arrays(dir: &Path) -> Vec<(String, checkpoint::Array)> {
 fn restart_from_another_working_directory_finds_the_reference() {
     let dir = tmp("restart-elsewhere");
     let (a, b) = (dir.join("a"), dir.join("b"));
-    let o = bin_run(&[
-        "run",
-        "cases/tgv3d-re400.toml",
-        "--set",
-        "resolution=10",
-        "--set",
-        "t_end=0.2",
-        "--set",
-        "output.snapshots=false",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
+    let o = small_re400(&a, "0.2");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = Command::new(tsph())
         .current_dir(&dir)
@@ -564,18 +569,7 @@ fn restart_from_another_particle_order_continues_the_run() {
     let dir = tmp("restart-order");
     let (a, b, s) = (dir.join("a"), dir.join("b"), dir.join("straight"));
     let run = |out: &Path, t: &str| {
-        let o = bin_run(&[
-            "run",
-            "cases/tgv3d-re400.toml",
-            "--set",
-            "resolution=10",
-            "--set",
-            &format!("t_end={t}"),
-            "--set",
-            "output.snapshots=false",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = small_re400(out, t);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     run(&a, "0.1");
@@ -620,15 +614,10 @@ fn restart_from_another_particle_order_continues_the_run() {
         b.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let energy = |d: &Path| -> Vec<(f64, f64)> {
-        let text = std::fs::read_to_string(d.join("energy.csv")).unwrap();
-        text.lines()
-            .skip(1)
-            .map(|l| {
-                let f: Vec<f64> = l.split(',').take(2).map(|x| x.parse().unwrap()).collect();
-                (f[0], f[1])
-            })
-            .collect()
+    let energy = |d: &Path| {
+        let f = d.join("energy.csv");
+        let (t, e) = (column(&f, "t"), column(&f, "kinetic_energy"));
+        t.into_iter().zip(e).collect::<Vec<_>>()
     };
     let (eb, es) = (energy(&b), energy(&s));
     assert_eq!(eb.len(), es.len());

@@ -102,7 +102,7 @@ impl<D: Dim> Sim<D> {
         let (perm, cell_start) = neighbours::sort_by_cell::<D>(&self.grid, &self.pos_ref);
         if perm.iter().enumerate().any(|(i, &p)| p as usize != i) {
             // Written by a build that ordered the cells otherwise (3D, before the rows of cells
-            // were Z-ordered): the same state, put in this build's order.
+            // were put on a Hilbert curve): the same state, put in this build's order.
             // `permute_all` leaves what the next evaluation recomputes; the first kick of a
             // restart reads the density and field rates first.
             self.pos_ref = perm.iter().map(|&k| self.pos_ref[k as usize]).collect();

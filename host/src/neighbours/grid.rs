@@ -106,9 +106,9 @@ impl Grid {
 /// curve over (y, z), so that the rows a particle's neighbours lie in are near its own in
 /// memory. In (y, z) order the stencil's outer layers are a whole slab of rows away (at 64³,
 /// ~38 cells a side, five slabs hold ~34 000 particles); along the curve the rows around a row
-/// are mostly among the last few dozen. Measured at 64³ and 100³ (docs/results/bench): the force
-/// loop ~10 % faster, the geometry pass unchanged. In 2D the rows are in y order, the linear
-/// order. Returns each cell's rank, by linear index.
+/// are mostly among the last few dozen. Measured in turns (docs/results/bench/turns-64ab617):
+/// at 64³ 0.94× the wall, the force loop 0.86×; no gain shown at 32³ or 100³. In 2D the rows
+/// are in y order, the linear order. Returns each cell's rank, by linear index.
 fn cell_order(dim: usize, cells: [usize; 3]) -> Vec<u32> {
     let (nx, ny, nz) = (cells[0], cells[1], if dim == 3 { cells[2] } else { 1 });
     let side = ny.max(nz).next_power_of_two() as u64;
