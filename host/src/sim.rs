@@ -528,40 +528,37 @@ impl<D: Dim> Sim<D> {
         Ok(())
     }
 
+    /// Puts the state in the order `perm` (new index → old) at a list rebuild: all but what the
+    /// next evaluation recomputes before reading it (ρ̇, field rates: [`Sim::permute_rates`]).
     pub(crate) fn permute_all(&mut self, perm: &[u32]) {
-        fn p<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
-            if v.is_empty() {
-                return;
-            }
-            *v = perm.par_iter().map(|&k| v[k as usize]).collect();
-        }
-        fn pc(v: &mut Vec<f64>, perm: &[u32], c: usize) {
-            if v.is_empty() {
-                return;
-            }
-            let mut out = vec![0.0; v.len()];
-            out.par_chunks_mut(c)
-                .zip(perm.par_iter())
-                .for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
-            *v = out;
-        }
-        p(&mut self.id, perm);
-        p(&mut self.pos, perm);
-        p(&mut self.vel, perm);
-        p(&mut self.vel_half, perm);
-        p(&mut self.rho, perm);
-        p(&mut self.rho_half, perm);
-        p(&mut self.mass, perm);
-        p(&mut self.acc, perm);
-        p(&mut self.shift, perm);
-        p(&mut self.nu_t, perm);
-        p(&mut self.kind, perm);
-        p(&mut self.wall_vel, perm);
+        reorder(&mut self.id, perm);
+        reorder(&mut self.pos, perm);
+        reorder(&mut self.vel, perm);
+        reorder(&mut self.vel_half, perm);
+        reorder(&mut self.rho, perm);
+        reorder(&mut self.rho_half, perm);
+        reorder(&mut self.mass, perm);
+        reorder(&mut self.acc, perm);
+        reorder(&mut self.shift, perm);
+        reorder(&mut self.nu_t, perm);
+        reorder(&mut self.kind, perm);
+        reorder(&mut self.wall_vel, perm);
         let n = self.pos.len();
         for k in 0..self.fields.len() {
             let c = self.fields[k].len() / n.max(1);
-            pc(&mut self.fields[k], perm, c);
-            pc(&mut self.fields_half[k], perm, c);
+            reorder_rows(&mut self.fields[k], perm, c);
+            reorder_rows(&mut self.fields_half[k], perm, c);
+        }
+    }
+
+    /// Puts ρ̇ and the closure field rates in the order `perm` too: a restored state, whose first
+    /// kick reads them before any evaluation.
+    pub(crate) fn permute_rates(&mut self, perm: &[u32]) {
+        reorder(&mut self.drho, perm);
+        let n = self.pos.len();
+        for r in &mut self.rates {
+            let c = r.len() / n.max(1);
+            reorder_rows(r, perm, c);
         }
     }
 
@@ -1106,4 +1103,24 @@ pub fn phase_name(p: u32) -> &'static str {
         phase::INIT => "init",
         _ => "?",
     }
+}
+
+/// `v` in the order `perm` (new index → old), unless empty.
+fn reorder<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32]) {
+    if v.is_empty() {
+        return;
+    }
+    *v = perm.par_iter().map(|&k| v[k as usize]).collect();
+}
+
+/// `v`, `c` values per particle, in the order `perm`, unless empty.
+fn reorder_rows(v: &mut Vec<f64>, perm: &[u32], c: usize) {
+    if v.is_empty() {
+        return;
+    }
+    let mut out = vec![0.0; v.len()];
+    out.par_chunks_mut(c)
+        .zip(perm.par_iter())
+        .for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
+    *v = out;
 }

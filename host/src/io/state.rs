@@ -103,19 +103,9 @@ impl<D: Dim> Sim<D> {
         if perm.iter().enumerate().any(|(i, &p)| p as usize != i) {
             // Written by a build that ordered the cells otherwise (3D, before the rows of cells
             // were put on a Hilbert curve): the same state, put in this build's order.
-            // `permute_all` leaves what the next evaluation recomputes; the first kick of a
-            // restart reads the density and field rates first.
             self.pos_ref = perm.iter().map(|&k| self.pos_ref[k as usize]).collect();
             self.permute_all(&perm);
-            self.drho = perm.iter().map(|&k| self.drho[k as usize]).collect();
-            for r in &mut self.rates {
-                let c = r.len() / n.max(1);
-                let sorted: Vec<f64> = perm
-                    .iter()
-                    .flat_map(|&k| r[k as usize * c..(k as usize + 1) * c].iter().copied())
-                    .collect();
-                *r = sorted;
-            }
+            self.permute_rates(&perm);
             self.wall_index = crate::walls::index(&self.kind);
         }
         let pr = &self.pr;

@@ -110,7 +110,8 @@ impl Grid {
 /// at 64³ 0.94× the wall, the force loop 0.86×; no gain shown at 32³ or 100³. In 2D the rows
 /// are in y order, the linear order. Returns each cell's rank, by linear index.
 fn cell_order(dim: usize, cells: [usize; 3]) -> Vec<u32> {
-    let (nx, ny, nz) = (cells[0], cells[1], if dim == 3 { cells[2] } else { 1 });
+    // In 2D `cells[2]` is 1.
+    let (nx, ny, nz) = (cells[0], cells[1], cells[2]);
     let side = ny.max(nz).next_power_of_two() as u64;
     let mut rows: Vec<(u64, usize)> = (0..ny * nz)
         .map(|r| match dim {
