@@ -103,6 +103,10 @@ pub struct Sim<D: Dim> {
     pub store_geometry: bool,
     /// `sph.fuse_derived` (see [`Sim::fuses_derived`]).
     fuse: crate::case::FuseDerived,
+    /// Under `auto`, the largest pair list kept whatever the passes (bytes):
+    /// [`neighbours::STORE_MAX_BYTES`]; a field so that a test can reach the bound at a small
+    /// size.
+    list_limit: usize,
     /// Positions at the last list build (Verlet reference).
     pub pos_ref: Vec<D::V>,
     /// Verlet skin (m).
@@ -365,6 +369,7 @@ impl<D: Dim> Sim<D> {
             store_geometry: lay.walls.is_some()
                 || case.sph.pair_geometry == crate::case::PairGeometry::Stored,
             fuse: case.sph.fuse_derived,
+            list_limit: neighbours::STORE_MAX_BYTES,
             pos_ref: Vec::new(),
             skin,
             rebuilds: 0,
@@ -595,8 +600,12 @@ impl<D: Dim> Sim<D> {
         self.nb.pairs() * ((D::D + 3) * 8 + 4)
     }
 
-    /// [`Sim::neighbours`], with the derived fields fused into the geometry pass if `fuse`.
-    fn neighbours_fusing(&mut self, fuse: bool) {
+    /// [`Sim::neighbours`], with the derived fields fused into the geometry pass if `may_fuse`
+    /// and [`Sim::fuses_derived`]; returns whether they were. The layout is chosen after the
+    /// rebuild, from the list this step uses: chosen from the list before it (empty at the
+    /// first step, so every layout "fitted") the first step of a 10⁷-particle 3D case fused
+    /// into a stored list of 74 GB, which aborted the run.
+    fn neighbours_fusing(&mut self, may_fuse: bool) -> bool {
         let t0 = Instant::now();
         let half_skin2 = 0.25 * self.skin * self.skin;
         let stale = self.pos_ref.len() != self.pos.len()
@@ -627,6 +636,7 @@ impl<D: Dim> Sim<D> {
         }
         self.nb.index_only = self.indexes_geometry();
         self.nb.recompute_kernel = self.recomputes_kernel();
+        let fuse = may_fuse && self.fuses_derived();
         if fuse {
             physics::derived_fused::<D>(
                 &self.pr,
@@ -646,6 +656,7 @@ impl<D: Dim> Sim<D> {
             self.nb.forget_geometry();
         }
         self.times.neighbours += t0.elapsed().as_secs_f64();
+        fuse
     }
 
     /// Bytes the state's arrays use (lengths: particles, fields, the list and its geometry,
@@ -736,7 +747,7 @@ impl<D: Dim> Sim<D> {
         self.store_geometry
             || self.closure.is_some()
             || (self.auto_geometry()
-                && bytes <= neighbours::STORE_MAX_BYTES
+                && bytes <= self.list_limit
                 && (!self.one_pass() || lanes_2d || bytes <= neighbours::STORE_LIMIT_BYTES))
     }
 
@@ -803,9 +814,9 @@ impl<D: Dim> Sim<D> {
     /// left, in 2D too (not measured at that size).
     pub fn indexes_geometry(&self) -> bool {
         let closure = self.closure.is_some();
-        let fits = self.nb.pairs() * self.indexed_pair_bytes() <= neighbours::STORE_MAX_BYTES;
+        let fits = self.nb.pairs() * self.indexed_pair_bytes() <= self.list_limit;
         let lanes = physics::simd_lanes() && (fits || closure);
-        let lean = closure && self.geometry_bytes() > neighbours::STORE_MAX_BYTES;
+        let lean = closure && self.geometry_bytes() > self.list_limit;
         let auto = self.auto_geometry()
             && !self.closure_pairs_store()
             && match D::D {
@@ -841,8 +852,7 @@ impl<D: Dim> Sim<D> {
         if self.step == 0 && !self.initialised && self.case.flow.relax > 0 {
             self.relaxed = Some(self.relax_positions());
         }
-        let fused = self.fuses_derived();
-        self.neighbours_fusing(fused);
+        let fused = self.neighbours_fusing(true);
         let t0 = Instant::now();
         if self.pr.density == DensityMode::Summation {
             if self.step == 0 && !self.initialised {
@@ -1123,4 +1133,31 @@ fn reorder_rows(v: &mut Vec<f64>, perm: &[u32], c: usize) {
         .zip(perm.par_iter())
         .for_each(|(o, &k)| o.copy_from_slice(&v[k as usize * c..(k as usize + 1) * c]));
     *v = out;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first evaluation chooses the pair layout from the list it has just built, not from
+    /// the empty one before it: with a list bound no list fits, the 3D default case's geometry
+    /// is computed and no stored or indexed list is ever allocated (before the fix the first
+    /// step fused ∇ρ into a stored list, which at 10⁷ particles was a 74 GB allocation).
+    #[test]
+    fn first_step_chooses_the_layout_from_its_own_list() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/tgv3d.toml");
+        let sets = ["resolution=12".to_string()];
+        let lc = crate::case::load(&path, &sets).unwrap();
+        let mut sim = Sim::<tsph_sdk::D3>::new(&lc.case).unwrap();
+        sim.list_limit = 1;
+        sim.evaluate(0.0).unwrap();
+        assert!(sim.nb.pairs() > 0, "no list built");
+        assert_eq!(sim.pair_geometry_layout(), "computed");
+        let nb = &sim.nb;
+        let held = [nb.geom.capacity(), nb.aj.capacity(), nb.ashift.capacity()];
+        assert_eq!(
+            held, [0; 3],
+            "active-list arrays allocated (geom, aj, ashift)"
+        );
+    }
 }

@@ -121,11 +121,12 @@ impl Neighbours {
     pub fn forget_geometry(&mut self) {
         self.stored = false;
         self.indexed = false;
-        self.geom.clear();
-        self.aj.clear();
-        self.ashift.clear();
-        self.astart.clear();
-        self.aend.clear();
+        // Freed, not only emptied: a list that outgrew its stored layout gives its memory back.
+        self.geom = Vec::new();
+        self.aj = Vec::new();
+        self.ashift = Vec::new();
+        self.astart = Vec::new();
+        self.aend = Vec::new();
     }
 }
 
