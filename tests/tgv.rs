@@ -235,8 +235,10 @@ fn inviscid_wcsph_conserves_kinetic_plus_compressional_energy() {
 #[test]
 fn stored_and_computed_pair_geometry_give_the_same_bits() {
     // auto: stored at these sizes in 2D, ∇ρ in its own pass; indexed in 3D where the lanes run
-    // (else stored), ∇ρ fused; fused: ∇ρ inside the geometry pass; computed: each pass
-    // evaluates the kernel over the whole Verlet list; stored and indexed: as named (indexed:
+    // (else stored), ∇ρ fused; fused: ∇ρ inside the geometry pass; unfused: auto's list, ∇ρ
+    // in its own pass (over an indexed list, each four rows' geometry written to a scratch
+    // for the derived lanes); computed: each pass evaluates the kernel over the whole Verlet
+    // list (with the SIMD lanes, read as an indexed list whose skin gets W = F = 0); stored and indexed: as named (indexed:
     // x_ij and r recomputed by each pass from the positions, W and F stored; indices: W and F
     // recomputed too, by the force lanes' AVX2 quintic; auto in 3D is indices). Plain 2D:
     // the force lanes' plain set over the indexed rows, alone in its step.
@@ -262,10 +264,13 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
     ] {
         let pair_closure = !more.is_empty() && more[0].starts_with("closure");
         let mut tables = Vec::new();
-        for mode in ["auto", "fused", "computed", "stored", "indexed", "indices"] {
+        for mode in [
+            "auto", "fused", "unfused", "computed", "stored", "indexed", "indices",
+        ] {
             let out = tmp(&format!("geometry-{mode}-{}-{}", &case[6..11], more.len()));
             let geometry = match mode {
                 "fused" => "sph.fuse_derived=\"on\"".to_string(),
+                "unfused" => "sph.fuse_derived=\"off\"".to_string(),
                 _ => format!("sph.pair_geometry=\"{mode}\""),
             };
             let mut args = vec![
@@ -284,9 +289,13 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
             // list: computed is stored there.
             let layout = s["pair_geometry"].as_str().unwrap().to_string();
             let want = match mode {
-                "auto" | "fused" if pair_closure => "stored",
-                "auto" | "fused" if case.contains("3d") && tsph::simd() != "baseline" => "indices",
-                "auto" | "fused" => layout.as_str(),
+                "auto" | "fused" | "unfused" if pair_closure => "stored",
+                "auto" | "fused" | "unfused"
+                    if case.contains("3d") && tsph::simd() != "baseline" =>
+                {
+                    "indices"
+                }
+                "auto" | "fused" | "unfused" => layout.as_str(),
                 "computed" if case.contains("eddy") || pair_closure => "stored",
                 m => m,
             };
@@ -294,13 +303,14 @@ fn stored_and_computed_pair_geometry_give_the_same_bits() {
         }
         assert!(tables[0].lines().count() > 3, "{case}: too few rows");
         assert_eq!(tables[0], tables[1], "{case}: fused and separate ∇ρ differ");
+        assert_eq!(tables[1], tables[2], "{case}: fused and unfused ∇ρ differ");
         assert_eq!(
-            tables[1], tables[2],
-            "{case}: stored and computed geometry differ"
+            tables[2], tables[3],
+            "{case}: auto and computed geometry differ"
         );
-        assert_eq!(tables[2], tables[3], "{case}: computed and stored differ");
-        assert_eq!(tables[3], tables[4], "{case}: stored and indexed differ");
-        assert_eq!(tables[4], tables[5], "{case}: indexed and indices differ");
+        assert_eq!(tables[3], tables[4], "{case}: computed and stored differ");
+        assert_eq!(tables[4], tables[5], "{case}: stored and indexed differ");
+        assert_eq!(tables[5], tables[6], "{case}: indexed and indices differ");
     }
 }
 

@@ -342,9 +342,16 @@ pub fn derived_rows<D: Dim, G: PairGeom<D>>(
     if let Some(st) = geo.stored().filter(|_| lanes_fit(inp.need) && simd_lanes()) {
         while i + 4 <= end {
             let ks = [0, 1, 2, 3].map(|q| st.astart[i + q] as usize..st.aend[i + q] as usize);
-            derived_lanes(geo, (st.aj, st.geom), ks, inp, &mut out, i);
+            derived_lanes(geo, (st.aj, st.geom, 0), ks, inp, &mut out, i);
             i += 4;
         }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if let Some(ix) = geo
+        .indexed()
+        .filter(|_| lanes_fit(inp.need) && simd_lanes())
+    {
+        i = derived_indexed(ix, geo, inp, &mut out, i, end);
     }
     #[cfg(target_arch = "x86_64")]
     if plain_grad_v(inp.need) && lanes_3d::<D>() && lanes8::available() {
@@ -443,7 +450,8 @@ fn derived_group<D: Dim>(
     #[cfg(target_arch = "x86_64")]
     if lanes_on && lanes_fit(inp.need) && is.len() == 4 {
         let ks = [0, 1, 2, 3].map(|q| PairGeom::<D>::range(rows, is.start + q));
-        derived_lanes(rows, rows.arrays(), ks, inp, out, is.start);
+        let (aj, g) = rows.arrays();
+        derived_lanes(rows, (aj, g, 0), ks, inp, out, is.start);
         return;
     }
     let _ = lanes_on;
@@ -452,15 +460,53 @@ fn derived_group<D: Dim>(
     }
 }
 
+thread_local! {
+    /// Each pool thread's scratch of four rows' geometry for [`derived_indexed`].
+    static ROWS4: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// [`derived_row`] of the chunk's rows `i..end` four at a time over an indexed list, or over
+/// the Verlet list where the geometry is computed (`Indexed::verlet`): each group's geometry
+/// written into this thread's scratch (`Indexed::write_rows`, the stored list's bits, the
+/// skin's pairs with W = F = 0), then [`derived_lanes`] over it as over a stored list.
+/// Returns the first row left (fewer than four). Scalar, this pass took 10.4 of a 10⁶-particle
+/// 3D default run's 33 s with the geometry computed.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn derived_indexed<D: Dim, G: PairGeom<D>>(
+    ix: &crate::neighbours::Indexed<'_, D>,
+    geo: &G,
+    inp: &DerivedIn<'_, D>,
+    out: &mut DerivedChunk<'_, D>,
+    mut i: usize,
+    end: usize,
+) -> usize {
+    let stride = D::D + 3;
+    ROWS4.with(|w| {
+        let mut w = w.borrow_mut();
+        while i + 4 <= end {
+            let ks = [0, 1, 2, 3].map(|q| ix.astart[i + q] as usize..ix.aend[i + q] as usize);
+            let lo = ks.iter().map(|k| k.start).min().unwrap();
+            let hi = ks.iter().map(|k| k.end).max().unwrap().max(lo);
+            w.resize((hi - lo) * stride, 0.0);
+            ix.write_rows(i..i + 4, lo, &mut w);
+            derived_lanes(geo, (&ix.aj[lo..hi], &w, lo), ks, inp, out, i);
+            i += 4;
+        }
+    });
+    i
+}
+
 /// [`derived_row`] of the particles `i0..i0 + 4` whose rows are the entries `ks` of the list
-/// `(aj, g)` (`dim + 3` values per entry): M, ∇u and ∇ρ over the entries below the shortest
-/// row in AVX2 lanes ([`lanes::derived4`], [`lanes::derived4_2d`]), the rest of each row by
-/// [`derived_row_with`] from the lanes' sums, the same bits as one row at a time.
+/// `(aj, g)` (`dim + 3` values per entry; `aj` and `g` start at the list's entry `lo`): M, ∇u
+/// and ∇ρ over the entries below the shortest row in AVX2 lanes ([`lanes::derived4`],
+/// [`lanes::derived4_2d`]), the rest of each row by [`derived_row_with`] from the lanes' sums
+/// (`geo`'s entries), the same bits as one row at a time.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn derived_lanes<D: Dim, G: PairGeom<D>>(
     geo: &G,
-    (aj, g): (&[u32], &[f64]),
+    (aj, g, lo): (&[u32], &[f64], usize),
     ks: [std::ops::Range<usize>; 4],
     inp: &DerivedIn<'_, D>,
     out: &mut DerivedChunk<'_, D>,
@@ -469,23 +515,24 @@ fn derived_lanes<D: Dim, G: PairGeom<D>>(
     let n = inp.need;
     let vel: &[f64] = bytemuck::cast_slice(inp.vel);
     let (vol, rho) = (&inp.vol[..], inp.rho);
-    // Safety: AVX2 detected (the callers ask `simd_lanes`); the rows' entries lie in aj and g
-    // (dim + 3 values each), their j index vol, rho and vel (dim values per particle), and
-    // i0 + 4 ≤ n.
+    let at = ks.clone().map(|k| k.start - lo..k.end - lo);
+    // Safety: AVX2 detected (the callers ask `simd_lanes`); the rows' entries `at` lie in aj
+    // and g (dim + 3 values each), their j index vol, rho and vel (dim values per particle),
+    // and i0 + 4 ≤ n.
     let sums: [(D::M, D::M, D::V); 4] = unsafe {
         if D::D == 3 {
             let s = if n.grad_v {
-                lanes::derived4::<true>(aj, g, ks.clone(), vol, rho, vel, i0)
+                lanes::derived4::<true>(aj, g, at.clone(), vol, rho, vel, i0)
             } else {
-                lanes::derived4::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
+                lanes::derived4::<false>(aj, g, at.clone(), vol, rho, vel, i0)
             };
             let mat = |m: glam::DMat3| D::M::from_fn(|a, b| m.col(b)[a]);
             s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr.to_array())))
         } else {
             let s = if n.grad_v {
-                lanes::derived4_2d::<true>(aj, g, ks.clone(), vol, rho, vel, i0)
+                lanes::derived4_2d::<true>(aj, g, at.clone(), vol, rho, vel, i0)
             } else {
-                lanes::derived4_2d::<false>(aj, g, ks.clone(), vol, rho, vel, i0)
+                lanes::derived4_2d::<false>(aj, g, at.clone(), vol, rho, vel, i0)
             };
             let mat = |m: [[f64; 2]; 2]| D::M::from_fn(|a, b| m[b][a]);
             s.map(|(m, gv, gr)| (mat(m), mat(gv), D::V::from_slice_(&gr)))

@@ -353,9 +353,8 @@ fn with_window<D: Dim, R>(
     call: impl FnOnce((&[f64], u64)) -> R,
 ) -> R {
     let stride = D::D + 3;
-    let nb = ix.nb;
-    let lo = rows.clone().map(|i| nb.astart[i]).min().unwrap_or(0) as usize;
-    let hi = rows.clone().map(|i| nb.aend[i]).max().unwrap_or(0) as usize;
+    let lo = rows.clone().map(|i| ix.astart[i]).min().unwrap_or(0) as usize;
+    let hi = rows.clone().map(|i| ix.aend[i]).max().unwrap_or(0) as usize;
     WINDOW.with(|w| {
         let mut w = w.borrow_mut();
         w.resize(hi.saturating_sub(lo) * stride, 0.0);

@@ -210,10 +210,21 @@ pub(crate) fn entry<D: Dim>(aj: &[u32], geom: &[f64], k: usize) -> (usize, D::V,
 /// The active list's indices and kernel values (`sph.pair_geometry = "indexed"`), each pass
 /// recomputing `x_ij` and `r` of its pairs from the positions: the pairs within the support
 /// only, as stored, at 21 bytes per pair (index, shift code, W, F) instead of `8 (dim + 3) + 4`;
-/// the same operations as [`update_geometry`], so the same bits as the stored list.
+/// the same operations as [`update_geometry`], so the same bits as the stored list. Or
+/// ([`Indexed::verlet`]) the Verlet list itself, the kernel recomputed: where the geometry is
+/// computed (no active list), so that the passes' SIMD lanes read it too; the skin's pairs
+/// get W = F = 0 from the kernel, whose terms are ±0 (the same bits as [`Live`]).
 pub struct Indexed<'a, D: Dim> {
-    /// The list (`astart`, `aend`, `aj`, `ashift`).
-    pub nb: &'a Neighbours,
+    /// First entry of each row.
+    pub astart: &'a [u32],
+    /// One past the last entry of each row.
+    pub aend: &'a [u32],
+    /// Neighbour indices.
+    pub aj: &'a [u32],
+    /// Periodic image codes.
+    pub ashift: &'a [u8],
+    /// W and F of each entry (two values); empty when `kernel` recomputes them.
+    pub wf: &'a [f64],
     /// The positions.
     pub pos: &'a [D::V],
     /// The periodic image offsets by shift code.
@@ -227,10 +238,30 @@ impl<'a, D: Dim> Indexed<'a, D> {
     pub fn new(nb: &'a Neighbours, grid: &Grid, kernel: &Kernel, pos: &'a [D::V]) -> Self {
         debug_assert!(nb.indexed);
         Indexed {
-            nb,
+            astart: &nb.astart,
+            aend: &nb.aend,
+            aj: &nb.aj,
+            ashift: &nb.ashift,
+            wf: if nb.bare { &[] } else { &nb.geom },
             pos,
             table: geometry::shift_table::<D>(grid),
             kernel: nb.bare.then_some(*kernel),
+        }
+    }
+
+    /// The view of `nb`'s Verlet list at positions `pos`, W and F recomputed (zero beyond the
+    /// support).
+    pub fn verlet(nb: &'a Neighbours, grid: &Grid, kernel: &Kernel, pos: &'a [D::V]) -> Self {
+        let n = nb.start.len().saturating_sub(1);
+        Indexed {
+            astart: &nb.start[..n],
+            aend: &nb.start[n.min(1)..],
+            aj: &nb.j,
+            ashift: &nb.shift,
+            wf: &[],
+            pos,
+            table: geometry::shift_table::<D>(grid),
+            kernel: Some(*kernel),
         }
     }
 }
@@ -244,18 +275,17 @@ impl<D: Dim> Indexed<'_, D> {
     pub fn write_rows(&self, rows: std::ops::Range<usize>, first: usize, out: &mut [f64]) {
         const L: usize = 8;
         let s = D::D + 3;
-        let nb = self.nb;
         for i in rows {
-            let (xi, end) = (self.pos[i], nb.aend[i] as usize);
-            let mut k = nb.astart[i] as usize;
+            let (xi, end) = (self.pos[i], self.aend[i] as usize);
+            let mut k = self.astart[i] as usize;
             while k < end {
                 let m = (end - k).min(L);
                 // Unused lanes at half the support: a finite W and F nobody reads.
                 let mut r = [self.kernel.map_or(0.0, |kn| 0.5 * kn.support); L];
                 for l in 0..m {
                     let e = k + l;
-                    let j = nb.aj[e] as usize;
-                    let d = xi - self.pos[j] - self.table[nb.ashift[e] as usize];
+                    let j = self.aj[e] as usize;
+                    let d = xi - self.pos[j] - self.table[self.ashift[e] as usize];
                     r[l] = d.norm2().sqrt();
                     let g = &mut out[(e - first) * s..(e - first) * s + D::D + 1];
                     for c in 0..D::D {
@@ -269,7 +299,7 @@ impl<D: Dim> Indexed<'_, D> {
                         // W and F kept in the list, two values per entry.
                         let (mut w, mut f) = ([0.0; L], [0.0; L]);
                         for l in 0..m {
-                            (w[l], f[l]) = (nb.geom[2 * (k + l)], nb.geom[2 * (k + l) + 1]);
+                            (w[l], f[l]) = (self.wf[2 * (k + l)], self.wf[2 * (k + l) + 1]);
                         }
                         (w, f)
                     }
@@ -287,21 +317,21 @@ impl<D: Dim> Indexed<'_, D> {
 impl<D: Dim> PairGeom<D> for Indexed<'_, D> {
     #[inline(always)]
     fn range(&self, i: usize) -> std::ops::Range<usize> {
-        self.nb.astart[i] as usize..self.nb.aend[i] as usize
+        self.astart[i] as usize..self.aend[i] as usize
     }
     #[inline(always)]
     fn pair(&self, i: usize, k: usize) -> (usize, D::V, f64, f64, f64) {
         // `update_geometry`'s operations: r = √r²; W and F as it stored them.
-        let j = self.nb.aj[k] as usize;
-        let d = self.pos[i] - self.pos[j] - self.table[self.nb.ashift[k] as usize];
+        let j = self.aj[k] as usize;
+        let d = self.pos[i] - self.pos[j] - self.table[self.ashift[k] as usize];
         let r = d.norm2().sqrt();
         if let Some(kernel) = &self.kernel {
-            // `update_geometry`'s W and F of this r (every listed pair here is within the
-            // support).
+            // `update_geometry`'s W and F of this r (over the Verlet list, zero beyond the
+            // support: `Live`'s zeros but for their signs, which no sum keeps).
             let (w, f) = kernel.eval(r);
             return (j, d, r, w, f);
         }
-        let wf = &self.nb.geom[2 * k..2 * k + 2];
+        let wf = &self.wf[2 * k..2 * k + 2];
         (j, d, r, wf[0], wf[1])
     }
     #[inline(always)]
@@ -354,7 +384,8 @@ impl<D: Dim> PairGeom<D> for Live<'_, D> {
 }
 
 /// Runs `$body` with `$g` bound to the pass geometry: the stored array when `$nb` holds it,
-/// an [`Indexed`] view at `$pos` when it holds the indices only, else a [`Live`] view at `$pos`
+/// an [`Indexed`] view at `$pos` when it holds the indices only, else (computed) with the SIMD
+/// lanes an [`Indexed::verlet`] view of the Verlet list, without them a [`Live`] view at `$pos`
 /// (each arm is compiled for its own type).
 #[macro_export]
 macro_rules! with_geom {
@@ -364,6 +395,11 @@ macro_rules! with_geom {
             $body
         } else if $nb.indexed {
             let ix = $crate::neighbours::Indexed::new($nb, $grid, $kernel, $pos);
+            let $g = &ix;
+            $body
+        } else if $crate::physics::simd_lanes() {
+            // Computed over the Verlet list, but in the passes' lanes (`Indexed::verlet`).
+            let ix = $crate::neighbours::Indexed::verlet($nb, $grid, $kernel, $pos);
             let $g = &ix;
             $body
         } else {

@@ -313,13 +313,13 @@ impl<'a> Indexed3<'a> {
     pub(super) fn of<D: tsph_sdk::Dim>(x: &'a crate::neighbours::Indexed<'a, D>) -> Option<Self> {
         let kq = x.kernel.and_then(|k| k.quintic_consts());
         (x.kernel.is_none() || kq.is_some()).then(|| Indexed3 {
-            astart: &x.nb.astart,
-            aend: &x.nb.aend,
-            aj: &x.nb.aj,
-            ashift: &x.nb.ashift,
+            astart: x.astart,
+            aend: x.aend,
+            aj: x.aj,
+            ashift: x.ashift,
             pos: bytemuck::cast_slice(x.pos),
             table: crate::neighbours::padded_table::<D>(&x.table),
-            wf: &x.nb.geom,
+            wf: x.wf,
             kq,
         })
     }
