@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-turns-c3bc9ef, tgv3d-215, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -428,6 +428,22 @@ step bench-turns-64ab617 python3 benchmarks/modes.py --out $R/bench/turns-64ab61
   --case "3D default 100³=cases/tgv3d.toml:resolution=100,t_end=0.03,spectrum.times=[]" \
   --case "2D default 100²=cases/tgv2d.toml:resolution=100,t_end=0.5" \
   --binary base=$WT_64/target/release/tsph --binary new=$T
+# Computed pair geometry in the SIMD lanes (the Verlet list read as an indexed list, the
+# derived lanes over a per-thread scratch) against c3bc9ef, the head before it, in turns; the
+# default 3D case at 10⁶ with `computed` (auto's choice past 4 GiB of list) and with auto's
+# indices beside it. The same bits.
+WT_C3=target/ab-worktree-c3bc9ef
+want bench-turns-c3bc9ef && worktree_build c3bc9ef
+step bench-turns-c3bc9ef python3 benchmarks/modes.py --out $R/bench/turns-c3bc9ef --rounds 3 \
+  --case "3D default 100³ computed=cases/tgv3d.toml:resolution=100,t_end=0.01,spectrum.times=[],sph.pair_geometry=computed" \
+  --case "3D default 100³=cases/tgv3d.toml:resolution=100,t_end=0.01,spectrum.times=[]" \
+  --binary base=$WT_C3/target/release/tsph --binary new=$T
+# The review's 3D case at 10⁷ particles (215³ = 9.94×10⁶), four steps: what it needs of this
+# machine's 24 GiB (peak RSS in summary.json; under auto the geometry is computed there) and
+# what a step costs. Its 1.5 GB checkpoint is removed.
+fresh tgv3d-215
+step tgv3d-215 $T run cases/tgv3d.toml --set resolution=215 --set t_end=0.002 --set output.every=0.001 --set spectrum.times=[] $NOSNAP --out $R/tgv3d-215 --force
+want tgv3d-215 && rm -f $R/tgv3d-215/checkpoint.tsph
 # The same revision built for x86-64-v3 (AVX2, FMA available but not contracted: the same bits)
 # against the portable build: bench/ab-v3/ab.md.
 step bench-ab-v3 env ROUNDS=4 SAME_BITS="cases/tgv2d.toml cases/tgv3d.toml:t_end=0.3 cases/poiseuille2d.toml:t_end=0.5" BASE_BIN=$T NEW_TARGET=target/v3 NEW_RUSTFLAGS="-C target-cpu=x86-64-v3" OUT=$R/bench/ab-v3 benchmarks/ab.sh HEAD
