@@ -737,6 +737,33 @@ def rounds(b):
             else ", each configuration's timings back to back")
 
 
+def measured_1e7(estimate):
+    """The 3D default case at 215³ (make.sh step tgv3d-215): what it needed and cost, beside
+    `estimate` (GB computed at 10⁷, scaled from the 10⁶ bench row; None if none)."""
+    d = run_summary("tgv3d-215")
+    if not d.get("phase_seconds"):
+        return ""
+    ps, n, steps = d["phase_seconds"], d["particles"], d["steps"]
+    evals = steps + 1  # the start's evaluation and one per step (kick-drift-kick)
+    per = lambda k: ps[k] / evals
+    ns = lambda k: 1e9 * per(k) / d["pairs_per_step"]
+    gib = 24 * 2**30
+    return (f"\n\nMeasured at that size (`tgv3d-215/summary.json`, make.sh step `tgv3d-215`: the "
+            f"default case at {round(n ** (1 / 3))}³ = {sci(n)} particles, {steps} steps, "
+            f"{d['threads']} threads, binary {d['machine']['git_commit']}): peak RSS "
+            f"{d['peak_rss_bytes'] / 1e9:.1f} GB, {d['peak_rss_bytes_per_particle']:.0f} B/particle"
+            + (f" ({d['peak_rss_bytes'] / 1e9 * 1e7 / n / estimate:.1f}× the estimate above, which "
+               f"scales the 10⁶ row's array lengths; the difference is not traced)"
+               if estimate else "")
+            + ", "
+            f"{(gib - d['peak_rss_bytes']) / 1e9:.1f} GB under this machine's 24 GiB, the geometry "
+            f"{d['pair_geometry']}. {d['neighbour_rebuilds']} list build: {ps['list_build']:.1f} s; "
+            f"per evaluation {per('derived_fields'):.1f} s of derived pass and {per('forces'):.1f} s "
+            f"of force loop, {ns('derived_fields'):.1f} and {ns('forces'):.1f} ns per listed pair "
+            f"(the skin included: no active list is kept). Wall {d['wall_seconds']:.0f} s, "
+            f"{sci(d['particle_steps_per_second'])} particle-steps/s over so few steps.")
+
+
 def scaling():
     p = os.path.join(HERE, "bench/scaling.json")
     if not os.path.exists(p):
@@ -763,12 +790,14 @@ def scaling():
     # one 5 B (j, image code) and the bounds, a stored one 52 B per listed pair (x_ij, r, W, F,
     # j) and the same bounds, a computed run neither.
     per_pair = {"indexed": 21, "indices": 5}
+    estimate = None
     if big and d3 and layout(big[-1]) in per_pair:
         r = big[-1]
         nb, kind = r["neighbours_per_particle"], layout(big[-1])
         pp = per_pair[kind]
         computed = r["bytes_per_particle"] - pp * nb - 8
         name = "indexed" if kind == "indexed" else "indices-only"
+        estimate = 1e7 * computed / 1e9
         text += (f"\n\nA 10⁷-particle 3D case: under `auto` the geometry is computed there (an "
                  f"{name} list would pass 4 GiB). The 10⁶ plain row's {r['bytes_per_particle']:.0f} "
                  f"B/particle less its {name} list ({nb:.1f} listed pairs × {pp} B + 8 B of row bounds) "
@@ -781,6 +810,7 @@ def scaling():
                  f"{1e7 * big[-1]['bytes_per_particle'] / 1e9:.0f} GB with the geometry {layout(big[-1])} "
                  f"and {1e7 * d3[0]['bytes_per_particle'] / 1e9:.0f} GB {layout(d3[0])} (the 32³ "
                  f"default case's {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
+    text += measured_1e7(estimate)
     text += closure
     cost = []
     for run in ("re400-64/sps/sps", "les-8x8-256/msph"):
