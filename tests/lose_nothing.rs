@@ -599,9 +599,9 @@ fn restart_from_another_particle_order_continues_the_run() {
             (name, a)
         })
         .collect();
-    let refs: Vec<(&str, checkpoint::Array)> = reversed
+    let refs: Vec<(&str, checkpoint::Section)> = reversed
         .iter()
-        .map(|(k, v)| (k.as_str(), v.clone()))
+        .map(|(k, v)| (k.as_str(), v.section()))
         .collect();
     checkpoint::write(&a, &header, &refs).unwrap();
     let o = bin_run(&[

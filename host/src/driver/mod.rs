@@ -283,25 +283,19 @@ impl<'a, D: Dim> Driver<'a, D> {
             t: sim.t,
             state: serde_json::to_value(&st).map_err(|e| e.to_string())?,
         };
+        use checkpoint::Section;
+        let rows: Vec<f64> = st.rows.iter().flatten().copied().collect();
+        let monitors: Vec<f64> = self.rows.iter().flat_map(|r| r.monitors.clone()).collect();
+        let stats = self.profiles.as_ref().map(|p| p.to_array());
+        let scalars = [st.dt0, st.closure_dt, sim.t];
         let mut arrays = sim.save_arrays();
-        arrays.push((
-            "energy_rows_15".into(),
-            checkpoint::Array::F64(st.rows.iter().flatten().copied().collect()),
-        ));
-        arrays.push((
-            "energy_monitors".into(),
-            checkpoint::Array::F64(self.rows.iter().flat_map(|r| r.monitors.clone()).collect()),
-        ));
-        if let Some(p) = &self.profiles {
-            arrays.push(("statistics".into(), checkpoint::Array::F64(p.to_array())));
+        arrays.push(("energy_rows_15".into(), Section::F64(&rows)));
+        arrays.push(("energy_monitors".into(), Section::F64(&monitors)));
+        if let Some(p) = &stats {
+            arrays.push(("statistics".into(), Section::F64(p)));
         }
-        arrays.push((
-            "scalars".into(),
-            checkpoint::Array::F64(vec![st.dt0, st.closure_dt, sim.t]),
-        ));
-        let refs: Vec<(&str, checkpoint::Array)> =
-            arrays.into_iter().map(|(n, a)| (leak(n), a)).collect();
-        checkpoint::write(self.out, &header, &refs)
+        arrays.push(("scalars".into(), Section::F64(&scalars)));
+        checkpoint::write(self.out, &header, &arrays)
     }
 
     /// A blow-up or a bad closure time-step bound after step `step` (0: the initial state).
@@ -557,11 +551,6 @@ fn restore<D: Dim>(
         }
     }
     Ok((st, rows))
-}
-
-/// Array names are few and static in practice; checkpoint::encode wants `&str`.
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
 }
 
 /// Computes and writes `spectrum_<t>.csv` of the current state; returns its summary entry.

@@ -65,55 +65,121 @@ pub fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
-/// Serialises a checkpoint.
-pub fn encode(header: &Header, arrays: &[(&str, Array)]) -> Result<Vec<u8>, String> {
-    let h = serde_json::to_vec(header).map_err(|e| e.to_string())?;
-    let mut out =
-        Vec::with_capacity(h.len() + arrays.iter().map(|a| 32 + 8 * len(&a.1)).sum::<usize>() + 64);
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&(h.len() as u64).to_le_bytes());
-    out.extend_from_slice(&h);
-    for (name, a) in arrays {
-        out.extend_from_slice(&(name.len() as u32).to_le_bytes());
-        out.extend_from_slice(name.as_bytes());
-        match a {
-            Array::F64(v) => {
-                out.push(0);
-                out.extend_from_slice(&(v.len() as u64).to_le_bytes());
-                for x in v {
-                    out.extend_from_slice(&x.to_le_bytes());
-                }
-            }
-            Array::U64(v) => {
-                out.push(1);
-                out.extend_from_slice(&(v.len() as u64).to_le_bytes());
-                for x in v {
-                    out.extend_from_slice(&x.to_le_bytes());
-                }
-            }
+/// An array section as [`write`] takes it: borrowed from the state, so that a checkpoint of a
+/// 10⁷-particle run does not first copy the state (twice, as it did: the arrays, then the
+/// encoded bytes, 3 GB at its peak).
+#[derive(Clone, Copy, Debug)]
+pub enum Section<'a> {
+    /// f64 values.
+    F64(&'a [f64]),
+    /// u64 values.
+    U64(&'a [u64]),
+    /// u8 values, written as u64 (an [`Array::U64`] when read back).
+    U8(&'a [u8]),
+}
+
+impl Array {
+    /// The section that writes this array back.
+    pub fn section(&self) -> Section<'_> {
+        match self {
+            Array::F64(v) => Section::F64(v),
+            Array::U64(v) => Section::U64(v),
         }
     }
-    out.extend_from_slice(END);
-    let digest = sha256(&out);
-    out.extend_from_slice(&digest);
-    Ok(out)
 }
 
-fn len(a: &Array) -> usize {
-    match a {
-        Array::F64(v) => v.len(),
-        Array::U64(v) => v.len(),
+/// A writer that hashes what passes through it.
+struct Hashed<W> {
+    w: W,
+    h: Sha256,
+}
+
+impl<W: Write> Write for Hashed<W> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        let n = self.w.write(b)?;
+        self.h.update(&b[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
     }
 }
 
-/// Writes `dir/checkpoint.tsph` atomically (temp file, fsync, rename, fsync of the folder).
-pub fn write(dir: &Path, header: &Header, arrays: &[(&str, Array)]) -> Result<(), String> {
-    let bytes = encode(header, arrays)?;
+/// Writes `v`'s values as little-endian 8-byte words.
+fn put<W: Write, T: bytemuck::Pod>(
+    w: &mut W,
+    v: &[T],
+    le: impl Fn(&T) -> [u8; 8],
+) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") && std::mem::size_of::<T>() == 8 {
+        return w.write_all(bytemuck::cast_slice(v));
+    }
+    v.iter().try_for_each(|x| w.write_all(&le(x)))
+}
+
+/// Writes a checkpoint to `w` (see the module's layout), its SHA-256 last.
+fn encode_to<W: Write, S: AsRef<str>>(
+    w: W,
+    header: &Header,
+    arrays: &[(S, Section<'_>)],
+) -> std::io::Result<W> {
+    let h = serde_json::to_vec(header).map_err(std::io::Error::other)?;
+    let mut out = Hashed {
+        w,
+        h: Sha256::new(),
+    };
+    out.write_all(MAGIC)?;
+    out.write_all(&(h.len() as u64).to_le_bytes())?;
+    out.write_all(&h)?;
+    for (name, a) in arrays {
+        let name = name.as_ref();
+        out.write_all(&(name.len() as u32).to_le_bytes())?;
+        out.write_all(name.as_bytes())?;
+        let (kind, count) = match a {
+            Section::F64(v) => (0u8, v.len()),
+            Section::U64(v) => (1, v.len()),
+            Section::U8(v) => (1, v.len()),
+        };
+        out.write_all(&[kind])?;
+        out.write_all(&(count as u64).to_le_bytes())?;
+        match a {
+            Section::F64(v) => put(&mut out, v, |x| x.to_le_bytes())?,
+            Section::U64(v) => put(&mut out, v, |x| x.to_le_bytes())?,
+            Section::U8(v) => put(&mut out, v, |&x| (x as u64).to_le_bytes())?,
+        }
+    }
+    out.write_all(END)?;
+    let digest: [u8; 32] = out.h.finalize().into();
+    let mut w = out.w;
+    w.write_all(&digest)?;
+    Ok(w)
+}
+
+/// Serialises a checkpoint.
+pub fn encode<S: AsRef<str>>(
+    header: &Header,
+    arrays: &[(S, Section<'_>)],
+) -> Result<Vec<u8>, String> {
+    encode_to(Vec::new(), header, arrays).map_err(|e| e.to_string())
+}
+
+/// Writes `dir/checkpoint.tsph` atomically (temp file, fsync, rename, fsync of the folder),
+/// streamed from the state's arrays.
+pub fn write<S: AsRef<str>>(
+    dir: &Path,
+    header: &Header,
+    arrays: &[(S, Section<'_>)],
+) -> Result<(), String> {
     let path = dir.join(FILE);
     let tmp = dir.join(format!("{FILE}.partial"));
     let r = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(&bytes)?;
+        let f = std::fs::File::create(&tmp)?;
+        let w = encode_to(
+            std::io::BufWriter::with_capacity(1 << 20, f),
+            header,
+            arrays,
+        )?;
+        let f = w.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         std::fs::rename(&tmp, &path)?;
         if let Ok(d) = std::fs::File::open(dir) {
@@ -221,8 +287,8 @@ mod tests {
         encode(
             &h,
             &[
-                ("pos", Array::F64(vec![1.0, 2.0, 3.0])),
-                ("id", Array::U64(vec![1, 2, 3])),
+                ("pos", Section::F64(&[1.0, 2.0, 3.0])),
+                ("id", Section::U8(&[1, 2, 3])),
             ],
         )
         .unwrap()

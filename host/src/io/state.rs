@@ -1,7 +1,7 @@
 //! The state arrays of a checkpoint: what a [`Sim`] saves and restores so that a restart
 //! continues bit for bit (ARCHITECTURE.md, "Restart is exact").
 
-use super::checkpoint::Array;
+use super::checkpoint::{Array, Section};
 use crate::neighbours;
 use crate::sim::Sim;
 use tsph_sdk::{Dim, Vector};
@@ -9,30 +9,29 @@ use tsph_sdk::{Dim, Vector};
 impl<D: Dim> Sim<D> {
     /// The state arrays a checkpoint holds (everything a step reads that the step does not
     /// recompute first).
-    pub fn save_arrays(&self) -> Vec<(String, Array)> {
-        let f = |v: &[D::V]| Array::F64(bytemuck::cast_slice(v).to_vec());
+    pub fn save_arrays(&self) -> Vec<(String, Section<'_>)> {
+        fn f<V: bytemuck::Pod>(v: &[V]) -> Section<'_> {
+            Section::F64(bytemuck::cast_slice(v))
+        }
         let mut a = vec![
-            ("id".to_string(), Array::U64(self.id.clone())),
+            ("id".to_string(), Section::U64(&self.id)),
             ("pos".to_string(), f(&self.pos)),
             ("vel".to_string(), f(&self.vel)),
-            ("rho".to_string(), Array::F64(self.rho.clone())),
-            ("mass".to_string(), Array::F64(self.mass.clone())),
+            ("rho".to_string(), Section::F64(&self.rho)),
+            ("mass".to_string(), Section::F64(&self.mass)),
             ("acc".to_string(), f(&self.acc)),
-            ("drho".to_string(), Array::F64(self.drho.clone())),
+            ("drho".to_string(), Section::F64(&self.drho)),
             ("shift".to_string(), f(&self.shift)),
-            ("nu_t".to_string(), Array::F64(self.nu_t.clone())),
+            ("nu_t".to_string(), Section::F64(&self.nu_t)),
             ("pos_ref".to_string(), f(&self.pos_ref)),
         ];
         if !self.kind.is_empty() {
-            a.push((
-                "kind".to_string(),
-                Array::U64(self.kind.iter().map(|&k| k as u64).collect()),
-            ));
+            a.push(("kind".to_string(), Section::U8(&self.kind)));
             a.push(("wall_vel".to_string(), f(&self.wall_vel)));
         }
         for k in 0..self.fields.len() {
-            a.push((format!("field{k}"), Array::F64(self.fields[k].clone())));
-            a.push((format!("rate{k}"), Array::F64(self.rates[k].clone())));
+            a.push((format!("field{k}"), Section::F64(&self.fields[k])));
+            a.push((format!("rate{k}"), Section::F64(&self.rates[k])));
         }
         a
     }
