@@ -163,8 +163,8 @@ fn validate_shape(c: &Case) -> Result<(), String> {
     let n = (res as f64).powi(c.dimension as i32);
     if n > MAX_PARTICLES as f64 {
         // Peak RSS per particle with the pair geometry computed: 3D measured at 9.94×10⁶
-        // (docs/results/tgv3d-215, 1739 B), 2D the state's arrays (`tsph bench`).
-        let bytes = n * if c.dimension == 3 { 1740.0 } else { 450.0 };
+        // (docs/results/tgv3d-215, 1515 B), 2D the state's arrays (`tsph bench`).
+        let bytes = n * if c.dimension == 3 { 1520.0 } else { 450.0 };
         return Err(format!(
             "key `resolution` = {res} gives {n:.3e} particles, which would need about {:.0} GiB; the limit is {MAX_PARTICLES} particles",
             bytes / (1u64 << 30) as f64

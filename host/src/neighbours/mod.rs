@@ -36,7 +36,7 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 /// listed pair in 3D (~155 pairs per particle with the default skin) is 7.4 kB per particle;
 /// `tsph bench` measures the state at 8.9 kB per particle stored and 1.3–1.4 kB computed
 /// (docs/results/bench), so a 10⁷-particle 3D case would need about 89 GB stored; computed it
-/// measured 17.3 GB of peak RSS (docs/results/tgv3d-215, 215³), and the indices-only list would
+/// measured 15.1 GB of peak RSS (docs/results/tgv3d-215, 215³), and the indices-only list would
 /// add 7.7 GB to that, past this machine's 24 GiB.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
 
