@@ -469,8 +469,9 @@ thread_local! {
 /// the Verlet list where the geometry is computed (`Indexed::verlet`): each group's geometry
 /// written into this thread's scratch (`Indexed::write_rows`, the stored list's bits, the
 /// skin's pairs with W = F = 0), then [`derived_lanes`] over it as over a stored list.
-/// Returns the first row left (fewer than four). Scalar, this pass took 10.4 of a 10⁶-particle
-/// 3D default run's 33 s with the geometry computed.
+/// Returns the first row left (fewer than four). With the geometry computed, the 3D default
+/// case at 100³ spent about 12 s outside its force loop, list and output phases with the scalar
+/// rows, 7.5 s with these (wall less those phases, medians: docs/results/bench/turns-c3bc9ef).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn derived_indexed<D: Dim, G: PairGeom<D>>(
