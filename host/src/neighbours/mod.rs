@@ -215,7 +215,10 @@ pub(crate) fn entry<D: Dim>(aj: &[u32], geom: &[f64], k: usize) -> (usize, D::V,
 /// the same operations as [`update_geometry`], so the same bits as the stored list. Or
 /// ([`Indexed::verlet`]) the Verlet list itself, the kernel recomputed: where the geometry is
 /// computed (no active list), so that the passes' SIMD lanes read it too; the skin's pairs
-/// get W = F = 0 from the kernel, whose terms are ±0 (the same bits as [`Live`]).
+/// get W = F = 0 from the kernel, whose terms are ±0 (the same bits as [`Live`]). One caveat:
+/// a pair whose r² rounds to the support² or above while r/h rounds just below q_max would get
+/// a W of order 10⁻⁷⁸ W(0) here, where `Live` and the active lists give 0; such a term lies
+/// below the last bit of any sum it joins unless the whole row sums to less.
 pub struct Indexed<'a, D: Dim> {
     /// First entry of each row.
     pub astart: &'a [u32],
