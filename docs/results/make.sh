@@ -7,7 +7,7 @@
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
 #                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
-#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-turns-c3bc9ef, tgv3d-215, bench-ab-v3, peer), then the README block
+#                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-turns-c3bc9ef, bench-plain-layouts, tgv3d-215, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
 set -euo pipefail
@@ -438,6 +438,14 @@ step bench-turns-c3bc9ef python3 benchmarks/modes.py --out $R/bench/turns-c3bc9e
   --case "3D default 100³ computed=cases/tgv3d.toml:resolution=100,t_end=0.01,spectrum.times=[],sph.pair_geometry=computed" \
   --case "3D default 100³=cases/tgv3d.toml:resolution=100,t_end=0.01,spectrum.times=[]" \
   --binary base=$WT_C3/target/release/tsph --binary new=$T
+# Plain WCSPH in 3D (one pair pass), the layouts in turns on one binary now that the computed
+# geometry runs in the lanes: computed (no geometry pass; the force loop over the Verlet list)
+# against auto's indices (a geometry pass, then the force loop over the active list).
+step bench-plain-layouts python3 benchmarks/modes.py --tsph $T --rounds 3 --out $R/bench/plain-layouts \
+  --case "3D plain 32³=cases/tgv3d.toml:t_end=0.3,spectrum.times=[],sph.delta_sph=0,sph.shifting=0" \
+  --case "3D plain 64³=cases/tgv3d.toml:resolution=64,t_end=0.1,spectrum.times=[],sph.delta_sph=0,sph.shifting=0" \
+  --case "3D plain 100³=cases/tgv3d.toml:resolution=100,t_end=0.01,spectrum.times=[],sph.delta_sph=0,sph.shifting=0" \
+  --mode indices=sph.pair_geometry=indices --mode computed=sph.pair_geometry=computed
 # The review's 3D case at 10⁷ particles (215³ = 9.94×10⁶), four steps: what it needs of this
 # machine's 24 GiB (peak RSS in summary.json; under auto the geometry is computed there) and
 # what a step costs. Its 1.5 GB checkpoint is removed.
