@@ -798,7 +798,11 @@ impl<D: Dim> Sim<D> {
     /// Whether the active list keeps the pairs' indices and kernel values only and each pass
     /// recomputes `x_ij` and `r` ([`neighbours::Indexed`]): under `sph.pair_geometry =
     /// "indexed"`, and under `auto` in 3D with the AVX2 lanes up to
-    /// [`neighbours::STORE_MAX_BYTES`]: there it costs a few per cent at most over the stored
+    /// [`neighbours::STORE_MAX_BYTES`], but for one pass (plain WCSPH without a closure):
+    /// there the computed geometry, in the lanes over the Verlet list since a6f9273, measured
+    /// 0.80×, 0.81× and 0.91× the indices' wall at 32³, 64³ and 100³ at two thirds of the
+    /// peak memory (docs/results/bench/plain-layouts: the geometry pass cost more than the
+    /// skin the force loop then visits). With two passes it costs a few per cent at most over the stored
     /// list at half its memory (wall ÷ stored, medians: 1.13 and 1.01 at 32³, 1.01 at 48³, 1.00
     /// at 64³, the review's resolution: docs/results/bench/indexed*/modes.md), and is faster
     /// than computed. In 2D under `auto` only for one pass (plain WCSPH) whose stored list
@@ -820,7 +824,8 @@ impl<D: Dim> Sim<D> {
         let auto = self.auto_geometry()
             && !self.closure_pairs_store()
             && match D::D {
-                3 => lanes,
+                // One pass (plain WCSPH): no geometry pass, computed over the Verlet list.
+                3 => lanes && (closure || !self.one_pass()),
                 _ => {
                     lanes
                         && (lean
