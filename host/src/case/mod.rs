@@ -343,7 +343,7 @@ pub enum PairGeometry {
     /// `stored` unless plain WCSPH's one pass reads it and it exceeds
     /// `neighbours::STORE_LIMIT_BYTES` (not in 2D with the AVX2 lanes), or it exceeds
     /// `neighbours::STORE_MAX_BYTES`; in 3D with the lanes `indices` with the quintic spline,
-    /// else `indexed`; stored whenever the walls read it, and with a closure's pair phase
+    /// else `indexed`, but `computed` for plain WCSPH's one pass (no geometry pass); stored whenever the walls read it, and with a closure's pair phase
     /// while it fits half the machine's memory (`sim::closure_store_bytes`; beyond, indexed,
     /// the pair phase getting each chunk's geometry as it runs). With a closure never
     /// `computed` (its view needs an active list): indexed past the bounds where the AVX2
