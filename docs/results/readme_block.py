@@ -707,7 +707,32 @@ def aim_64():
         text += (f" Measured: the Re 1600 default case at 64³ to t = {m['t_end']:g} "
                  f"(`tgv3d-64/none/summary.json`, {m['threads']} threads, {host(m.get('machine'))}) took {m['steps']} steps in "
                  f"{m['wall_seconds'] / 60:.0f} min of wall, {sci(w / m['wall_seconds'])} particle-steps/s.")
+        ps = m["phase_seconds"]
+        text += (f" Its force loop took {ps['forces']:.0f} s and the `neighbours` phase (list builds "
+                 f"and geometry pass) {ps['neighbours']:.0f} s, of which list builds {ps['list_build']:.0f} s "
+                 f"(binary {m['machine']['git_commit']}); 15 min needs {m['wall_seconds'] / 900:.2f}× "
+                 f"more. `dissipation_l2` {m['errors']['dissipation_l2']:.8f}.")
     return text
+
+
+def turns(d):
+    """The builds or settings of `bench/<d>/modes.json` timed in turns: per case the second
+    setting's wall over the first's, round by round (median, range), and the force loop's
+    medians; as modes.md's table."""
+    p = os.path.join(HERE, "bench", d, "modes.json")
+    if not os.path.exists(p):
+        return ""
+    parts, names = [], []
+    for c in json.load(open(p))["cases"]:
+        names = list(c["modes"])
+        base, new = c["modes"][names[0]], c["modes"][names[1]]
+        r = sorted(n["wall"] / b["wall"] for b, n in zip(base, new))
+        f0, f1 = (statistics.median(x["forces"] for x in v) for v in (base, new))
+        same = "the same bits" if c.get("same_bits") else f"E(t) within {c.get('energy_gap', 0):.0e}"
+        parts.append(f"{c['case']} {statistics.median(r):.2f}× ({r[0]:.2f}–{r[-1]:.2f}×; force "
+                     f"loop {f0:.2f} → {f1:.2f} s; {same})")
+    return (f"\n\n`bench/{d}/modes.json`, {names[1]} against {names[0]} in turns, wall round by "
+            f"round, median (range): " + "; ".join(parts) + ".")
 
 
 def ab_summary(rows):
@@ -811,6 +836,8 @@ def scaling():
                  f"and {1e7 * d3[0]['bytes_per_particle'] / 1e9:.0f} GB {layout(d3[0])} (the 32³ "
                  f"default case's {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     text += measured_1e7(estimate)
+    for d in ("turns-64ab617", "turns-c3bc9ef", "plain-layouts"):
+        text += turns(d)
     text += closure
     cost = []
     for run in ("re400-64/sps/sps", "les-8x8-256/msph"):
