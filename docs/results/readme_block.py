@@ -65,6 +65,21 @@ def run_summary(run_dir):
     return json.load(open(p)) if os.path.exists(p) else {}
 
 
+def binaries(*folders):
+    """`; binary X` (or `binaries X, Y`) naming the tsph builds whose runs a compare's folders
+    hold (each run's summary.json), so that a table's throughput is read against its build,
+    or a warning where the runs predate summary.json's `machine` block."""
+    seen = []
+    for folder in folders:
+        for r in rows(f"{folder}/compare.csv") or []:
+            c = run_summary(f"{folder}/{run_folder(r['label'])}").get("machine", {}).get("git_commit")
+            if c and c not in seen:
+                seen.append(c)
+    if not seen:
+        return "; an older build, which summary.json did not yet name: its throughput is not today's"
+    return f"; {'binary' if len(seen) == 1 else 'binaries'} {', '.join(seen)}"
+
+
 def table(header, body):
     cell = lambda c: str(c).replace("|", "\\|")  # a bare | inside a cell would split it
     out = ["| " + " | ".join(map(cell, header)) + " |", "|" + "---|" * len(header)]
@@ -81,7 +96,7 @@ def tgv2d():
              pct(num(r, "error_velocity_l2"), False), f'{num(r, "momentum_drift") or 0:.1e}']
             for r in rs]
     return ("2D Taylor–Green, Re = 100, 50², t = 2 (`tgv2d/compare.csv`; closure parameters are "
-            "the plugins' defaults):\n\n" + table(
+            f"the plugins' defaults{binaries('tgv2d')}):\n\n" + table(
                 ["closure", "verdict (10 %)", "particle-steps/s", "decay-rate error",
                  "E(2)/E_exact − 1", "velocity L2", "momentum drift"], body))
 
@@ -121,9 +136,46 @@ def tgv3d(folder="tgv3d", res="32³"):
              f'{num(r, "error_dissipation_peak_time"):+.2f}' if num(r, "error_dissipation_peak_time") is not None else "–",
              f'{num(r, "spectrum_slope"):+.2f}' if num(r, "spectrum_slope") is not None else "–"]
             for r in rs]
-    return (f"3D Taylor–Green, Re = 1600, {res}, t = 10, against the 512³ DNS (`{folder}/compare.csv`):\n\n"
+    return (f"3D Taylor–Green, Re = 1600, {res}, t = 10, against the 512³ DNS (`{folder}/compare.csv`"
+            f"{binaries(folder)}):\n\n"
             + table(["closure", "verdict (10 %)", "particle-steps/s", "ε(t) L2 error", "ε peak error",
                      "peak time error", "E(k) slope"], body))
+
+
+def tgv3d_cfl():
+    """The 3D default case at 32³ to t = 10 swept over C_cfl (`tgv3d-cfl/sweep.csv`): what the
+    time step costs in accuracy, against PHYSICS.md §1.7's C_cfl = 0.25."""
+    rs = rows("tgv3d-cfl/sweep.csv")
+    if not rs:
+        return ""
+    cfl = lambda r: float(r["label"].split("time.cfl=")[1].split()[0])
+    rs.sort(key=cfl)
+    base = next((r for r in rs if cfl(r) == 0.25), None)
+    if base is None:
+        return ""
+    l2_0, n0 = num(base, "error_dissipation_l2"), num(base, "steps")
+    body, held, ok = [], None, True
+    for r in rs:
+        l2 = num(r, "error_dissipation_l2")
+        rel = (l2 - l2_0) / l2_0 if l2 is not None and r["status"] == "complete" else None
+        # Held: this step and every smaller one within 1 % of C_cfl 0.25's error.
+        ok = ok and rel is not None and abs(rel) <= 0.01
+        held = r if ok else held
+        body.append([f"{cfl(r):g}", r["status"], f'{num(r, "steps"):.0f}', f'{num(r, "wall_s"):.0f}',
+                     sci(num(r, "particle_steps_per_s")),
+                     f"{l2:.4f}" if l2 is not None else "–", pct(rel),
+                     pct(num(r, "error_dissipation_peak")),
+                     f'{num(r, "error_dissipation_peak_time"):+.2f}' if num(r, "error_dissipation_peak_time") is not None else "–"])
+    sm = run_summary(os.path.join("tgv3d-cfl", "run000"))
+    text = ("The time step's cost in accuracy: the 3D default case at 32³ to t = 10 with C_cfl from "
+            "PHYSICS.md §1.7's 0.25 up (`tgv3d-cfl/sweep.csv`, make.sh step `tgv3d-cfl`, binary "
+            f"{sm.get('machine', {}).get('git_commit', '?')}, 2 threads):\n\n"
+            + table(["C_cfl", "status", "steps", "wall s", "particle-steps/s", "ε(t) L2 error",
+                     "L2 error ÷ C_cfl 0.25's − 1", "ε peak error", "peak time error"], body))
+    if held is not None and cfl(held) > 0.25:
+        text += (f"\n\nThe largest C_cfl up to which the ε(t) L2 error stays within 1 % of 0.25's is {cfl(held):g}, "
+                 f"in {num(held, 'steps') / n0:.2f}× the steps.")
+    return text
 
 
 def high_re_2d(fa, fb, title):
@@ -139,7 +191,7 @@ def high_re_2d(fa, fb, title):
                      pct(num(q, "error_kinetic_energy")), pct(num(q, "error_velocity_l2"), False)])
     return (f"{title} on the single-mode 2D Taylor–Green vortex at high Re, 100², t = 2 "
             f"(`{fa}/compare.csv`, `{fb}/compare.csv`; the exact E(2)/E(0) is "
-            "0.9689 and 0.9968):\n\n" + table(
+            f"0.9689 and 0.9968{binaries(fa, fb)}):\n\n" + table(
                 ["variant", "particle-steps/s (Re 10⁴)", "E(2) error, Re 10⁴", "velocity L2, Re 10⁴",
                  "E(2) error, Re 10⁵", "velocity L2, Re 10⁵"], body))
 
@@ -310,7 +362,7 @@ def re400(folder, res="32³", extra=()):
              f2(r, "error_dissipation_peak_time"), wall_cell(d, r)] for r, d in rs]
     files = ", ".join(f"`{f}/compare.csv`" for f in [folder] + [f for f, _ in extra])
     return (f"3D Taylor–Green, Re = 400, {res}, t = 10, against the N = 128 pseudo-spectral curve "
-            f"({files}):\n\n" + table(
+            f"({files}{binaries(folder, *[f for f, _ in extra])}):\n\n" + table(
                 ["variant", "status", "particle-steps/s", "ε(t) L2 error", "ε peak error", "peak time error",
                  "wall s"], body))
 
@@ -1349,6 +1401,7 @@ def block():
               "(`tgv3d-re100/sweep.csv`):", ["error_dissipation_l2", "error_dissipation_peak"]),
         tgv3d(),
         tgv3d("tgv3d-64", "64³"),
+        tgv3d_cfl(),
         les_2d(),
         les_200(),
         les_200("1e4", ("les-200/re1e4", "les-200/re1e4-others", "les-200/re1e4-rest")),
