@@ -175,6 +175,28 @@ def tgv3d_cfl():
     if held is not None and cfl(held) > 0.25:
         text += (f"\n\nThe largest C_cfl up to which the ε(t) L2 error stays within 1 % of 0.25's is {cfl(held):g}, "
                  f"in {num(held, 'steps') / n0:.2f}× the steps.")
+    return text + cfl_64()
+
+
+def cfl_64():
+    """The 64³ run at a larger C_cfl (`tgv3d-64-cfl/summary.json`) against the default one
+    (`tgv3d-64/none/summary.json`): steps, wall, phases, errors."""
+    a, b = run_summary("tgv3d-64/none"), run_summary("tgv3d-64-cfl")
+    if a.get("status") != "complete" or not b.get("status"):
+        return ""
+    ea, eb = a["errors"], b.get("errors") or {}
+    text = (f"\n\nAt 64³ (`tgv3d-64-cfl/summary.json`, binary {b['machine']['git_commit']}, "
+            f"{b['threads']} threads): status {b['status']}, {b['steps']} steps against {a['steps']} at C_cfl 0.25 "
+            f"(`tgv3d-64/none/summary.json`, binary {a['machine']['git_commit']}), "
+            f"{b['wall_seconds'] / 60:.1f} min of wall against {a['wall_seconds'] / 60:.1f} "
+            f"({b['wall_seconds'] / a['wall_seconds']:.2f}×; force loop {b['phase_seconds']['forces']:.0f} s against "
+            f"{a['phase_seconds']['forces']:.0f}, list builds {b['phase_seconds']['list_build']:.0f} s against "
+            f"{a['phase_seconds']['list_build']:.0f}: the builds follow the particles' travel, not the steps).")
+    if eb.get("dissipation_l2") is not None:
+        rel = eb["dissipation_l2"] / ea["dissipation_l2"] - 1
+        text += (f" ε(t) L2 error {eb['dissipation_l2']:.4f} against {ea['dissipation_l2']:.4f} ({pct(rel)}), "
+                 f"peak error {pct(eb['dissipation_peak'])} against {pct(ea['dissipation_peak'])}, "
+                 f"peak time error {eb['dissipation_peak_time']:+.2f} against {ea['dissipation_peak_time']:+.2f}.")
     return text
 
 
