@@ -52,6 +52,8 @@ fi
 if [ -z "${SKIP_3D:-}" ]; then
   fresh tgv3d-cfl
   step tgv3d-cfl $T sweep cases/tgv3d.toml --set time.cfl=0.25,0.3,0.35,0.4,0.5,0.6 $NOSNAP --out $R/tgv3d-cfl --force
+  # … and the closures of the 32³ table at C_cfl 0.5, against tgv3d/compare.csv's at 0.25.
+  step tgv3d-cfl $T compare cases/tgv3d.toml --set time.cfl=0.5 $ALL $NOSNAP --out $R/tgv3d-cfl/closures --force
 fi
 # The same trade at 64³, the review's resolution: C_cfl 0.5, the largest the 32³ sweep held within
 # 1 % of 0.25's ε(t) L2 error, to t = 10 against tgv3d-64's run at 0.25 (about 12 min).
