@@ -175,7 +175,31 @@ def tgv3d_cfl():
     if held is not None and cfl(held) > 0.25:
         text += (f"\n\nThe largest C_cfl up to which the ε(t) L2 error stays within 1 % of 0.25's is {cfl(held):g}, "
                  f"in {num(held, 'steps') / n0:.2f}× the steps.")
-    return text + cfl_64()
+    return text + cfl_closures() + cfl_64()
+
+
+def cfl_closures():
+    """The 32³ table's closures at C_cfl 0.5 (`tgv3d-cfl/closures/compare.csv`) against the
+    same at 0.25 (`tgv3d/compare.csv`)."""
+    a, b = rows("tgv3d/compare.csv"), rows("tgv3d-cfl/closures/compare.csv")
+    if not a or not b:
+        return ""
+    by_a = {r["label"]: r for r in a}
+    body = []
+    for r in b:
+        q = by_a.get(r["label"])
+        if q is None:
+            continue
+        l2a, l2b = num(q, "error_dissipation_l2"), num(r, "error_dissipation_l2")
+        rel = l2b / l2a - 1 if l2a and l2b is not None else None
+        body.append([r["closure"], r["status"], f'{num(q, "steps"):.0f} → {num(r, "steps"):.0f}',
+                     f'{num(q, "wall_s"):.0f} → {num(r, "wall_s"):.0f}',
+                     f"{l2a:.4f} → {l2b:.4f}" if rel is not None else "–", pct(rel),
+                     f'{pct(num(q, "error_dissipation_peak"))} → {pct(num(r, "error_dissipation_peak"))}'])
+    return ("\n\nThe 32³ table's closures at C_cfl 0.5 against 0.25 (`tgv3d-cfl/closures/compare.csv` "
+            f"against `tgv3d/compare.csv`{binaries('tgv3d-cfl/closures')}):\n\n"
+            + table(["closure", "status at 0.5", "steps", "wall s", "ε(t) L2 error", "change",
+                     "ε peak error"], body))
 
 
 def cfl_64():
