@@ -871,6 +871,7 @@ def measured_1e7(estimate):
     per = lambda k: ps[k] / evals
     ns = lambda k: 1e9 * per(k) / d["pairs_per_step"]
     gib = 24 * 2**30
+    indices = 5 * d["pairs_per_step"] + 8 * n
     return (f"\n\nMeasured at that size (`tgv3d-215/summary.json`, make.sh step `tgv3d-215`: the "
             f"default case at {round(n ** (1 / 3))}³ = {sci(n)} particles, {steps} steps, "
             f"{d['threads']} threads, binary {d['machine']['git_commit']}): peak RSS "
@@ -880,7 +881,9 @@ def measured_1e7(estimate):
                if estimate else "")
             + ", "
             f"{(gib - d['peak_rss_bytes']) / 1e9:.1f} GB under this machine's 24 GiB, the geometry "
-            f"{d['pair_geometry']}. {d['neighbour_rebuilds']} list build: {ps['list_build']:.1f} s; "
+            f"{d['pair_geometry']} (an indices-only list of its {sci(d['pairs_per_step'])} listed pairs, "
+            f"5 B each and 8 B of row bounds per particle, would add {indices / 1e9:.1f} GB: "
+            f"{(d['peak_rss_bytes'] + indices) / 1e9:.1f} GB in all). {d['neighbour_rebuilds']} list build: {ps['list_build']:.1f} s; "
             f"per evaluation {per('derived_fields'):.1f} s of derived pass and {per('forces'):.1f} s "
             f"of force loop, {ns('derived_fields'):.1f} and {ns('forces'):.1f} ns per listed pair "
             f"(the skin included: no active list is kept). Wall {d['wall_seconds']:.0f} s, "
@@ -927,6 +930,16 @@ def scaling():
                  f"leave {computed:.0f} B/particle: {1e7 * computed / 1e9:.0f} GB at 10⁷ computed, "
                  f"{1e7 * r['bytes_per_particle'] / 1e9:.0f} GB {name} and "
                  f"{1e7 * (computed + 52 * nb + 8) / 1e9:.0f} GB stored (the 32³ default case, "
+                 f"{layout(d3[0])}: {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
+    elif big and d3 and layout(big[-1]) == "computed":
+        r = big[-1]
+        nb, computed = r["neighbours_per_particle"], r["bytes_per_particle"]
+        estimate = 1e7 * computed / 1e9
+        gb = lambda pp: f"{1e7 * (computed + pp * nb + 8) / 1e9:.0f} GB"
+        text += (f"\n\nA 10⁷-particle 3D case: the 10⁶ plain row computes its geometry, "
+                 f"{computed:.0f} B/particle, {estimate:.0f} GB at 10⁷; its {nb:.1f} listed pairs per "
+                 f"particle would make it {gb(5)} with the indices-only list (5 B per listed pair and "
+                 f"8 B of row bounds), {gb(21)} indexed and {gb(52)} stored (the 32³ default case, "
                  f"{layout(d3[0])}: {d3[0]['bytes_per_particle']:.0f} B/particle, `bench/bench.json`).")
     elif big and d3:
         text += (f"\n\nAt these bytes per particle a 10⁷-particle 3D case holds "

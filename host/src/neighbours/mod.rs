@@ -34,10 +34,10 @@ pub const STORE_LIMIT_BYTES: usize = 32 << 20;
 
 /// Under `auto`, the largest stored pair-geometry array whatever the passes (bytes): 48 B per
 /// listed pair in 3D (~155 pairs per particle with the default skin) is 7.4 kB per particle;
-/// `tsph bench` measures the state at 8.9 kB per particle stored and 1.3–1.4 kB computed
+/// `tsph bench` measures the state at 8.9 kB per particle stored and 1.0–1.5 kB computed
 /// (docs/results/bench), so a 10⁷-particle 3D case would need about 89 GB stored; computed it
 /// measured 15.1 GB of peak RSS (docs/results/tgv3d-215, 215³), and the indices-only list would
-/// add 7.7 GB to that, past this machine's 24 GiB.
+/// add 7.8 GB to that (5 B per listed pair and the row bounds), too close to this machine's 24 GiB.
 pub const STORE_MAX_BYTES: usize = 4 << 30;
 
 /// Bytes per listed pair of an indexed active list ([`Indexed`]: W, F, index, shift code; sized
