@@ -6,7 +6,7 @@
 #                                          # machine: the 64³ and 256² steps take hours each)
 #   SKIP_3D=1 docs/results/make.sh         # without the 3D steps (the 2D ones still take hours)
 #   ONLY=bench docs/results/make.sh        # one step (tgv2d, tgv2d-8x8, resolution, shifting,
-#                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, tgv3d-cfl, tgv3d-64-cfl, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
+#                                          # extremes, tgv3d-re100, tgv3d, tgv3d-64, tgv3d-cfl, tgv3d-cfl-small, tgv3d-64-cfl, les, les-200, les-sigma-3d, re400-64, re3000, les-8x8-128, les-8x8-256, les-dt-8x8, les-viscosity, les-viscosity-3d, msph-start, start-glass, les-re100, msph-start-2d,
 #                                          # walls, channel, channel-rest, channel3d, wall-trials, channel-glm, lagrangian, lagrangian-3d, geometry, geometry-2d-lanes, kernels, bench, bench-closures, bench-geometry, bench-indices, bench-lanes8, bench-ab, bench-ab-fc66efc, bench-ab-f5a2028, bench-turns-b5a641e, bench-turns-194c499, bench-turns-9a0f18a, bench-pair-window, bench-scaling-delta_les, bench-scaling-delta_les-indices, bench-turns-18c3cce, bench-turns-64ab617, bench-turns-c3bc9ef, bench-plain-layouts, tgv3d-215, bench-ab-v3, peer), then the README block
 #
 # Each step prints its wall time; the machine description is in bench/bench.json.
@@ -54,6 +54,12 @@ if [ -z "${SKIP_3D:-}" ]; then
   step tgv3d-cfl $T sweep cases/tgv3d.toml --set time.cfl=0.25,0.3,0.35,0.4,0.5,0.6 $NOSNAP --out $R/tgv3d-cfl --force
   # … and the closures of the 32³ table at C_cfl 0.5, against tgv3d/compare.csv's at 0.25.
   step tgv3d-cfl $T compare cases/tgv3d.toml --set time.cfl=0.5 $ALL $NOSNAP --out $R/tgv3d-cfl/closures --force
+fi
+# Whether C_cfl 0.25 is itself converged in the step: no closure and mSPH (the one the larger step
+# moved) at half of it (about 7 min).
+if [ -z "${SKIP_3D:-}" ]; then
+  fresh tgv3d-cfl-small
+  step tgv3d-cfl-small $T compare cases/tgv3d.toml --set time.cfl=0.125 --closure none --closure msph $NOSNAP --out $R/tgv3d-cfl-small --force
 fi
 # The same trade at 64³, the review's resolution: C_cfl 0.5, the largest the 32³ sweep held within
 # 1 % of 0.25's ε(t) L2 error, to t = 10 against tgv3d-64's run at 0.25 (about 12 min).
