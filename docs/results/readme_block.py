@@ -179,27 +179,32 @@ def tgv3d_cfl():
 
 
 def cfl_closures():
-    """The 32³ table's closures at C_cfl 0.5 (`tgv3d-cfl/closures/compare.csv`) against the
-    same at 0.25 (`tgv3d/compare.csv`)."""
+    """The 32³ table's closures at C_cfl 0.5 (`tgv3d-cfl/closures/compare.csv`) and, where run,
+    0.125 (`tgv3d-cfl-small/compare.csv`) against the same at 0.25 (`tgv3d/compare.csv`)."""
     a, b = rows("tgv3d/compare.csv"), rows("tgv3d-cfl/closures/compare.csv")
     if not a or not b:
         return ""
-    by_a = {r["label"]: r for r in a}
+    small = {r["label"]: r for r in rows("tgv3d-cfl-small/compare.csv") or []}
+    by_b = {r["label"]: r for r in b}
+    l2 = lambda r: num(r, "error_dissipation_l2") if r and r["status"] == "complete" else None
+    f4 = lambda x: f"{x:.4f}" if x is not None else "–"
+    rel = lambda x, y: pct(x / y - 1) if x is not None and y else "–"
+    peak = lambda r: pct(num(r, "error_dissipation_peak")) if r else "–"
     body = []
-    for r in b:
-        q = by_a.get(r["label"])
-        if q is None:
+    for q in a:
+        lo, hi = small.get(q["label"]), by_b.get(q["label"])
+        if hi is None:
             continue
-        l2a, l2b = num(q, "error_dissipation_l2"), num(r, "error_dissipation_l2")
-        rel = l2b / l2a - 1 if l2a and l2b is not None else None
-        body.append([r["closure"], r["status"], f'{num(q, "steps"):.0f} → {num(r, "steps"):.0f}',
-                     f'{num(q, "wall_s"):.0f} → {num(r, "wall_s"):.0f}',
-                     f"{l2a:.4f} → {l2b:.4f}" if rel is not None else "–", pct(rel),
-                     f'{pct(num(q, "error_dissipation_peak"))} → {pct(num(r, "error_dissipation_peak"))}'])
-    return ("\n\nThe 32³ table's closures at C_cfl 0.5 against 0.25 (`tgv3d-cfl/closures/compare.csv` "
-            f"against `tgv3d/compare.csv`{binaries('tgv3d-cfl/closures')}):\n\n"
-            + table(["closure", "status at 0.5", "steps", "wall s", "ε(t) L2 error", "change",
-                     "ε peak error"], body))
+        body.append([q["closure"], f4(l2(lo)), f4(l2(q)), f4(l2(hi)), rel(l2(lo), l2(q)), rel(l2(hi), l2(q)),
+                     f"{peak(lo)} / {peak(q)} / {peak(hi)}",
+                     f'{num(q, "steps"):.0f} → {num(hi, "steps"):.0f}'])
+    files = "`tgv3d-cfl-small/compare.csv`, " if small else ""
+    return ("\n\nThe 32³ table's closures at C_cfl 0.125, 0.25 and 0.5 (" + files
+            + "`tgv3d/compare.csv`, `tgv3d-cfl/closures/compare.csv`"
+            f"{binaries('tgv3d-cfl/closures', *(['tgv3d-cfl-small'] if small else []))}; "
+            "– where not run):\n\n"
+            + table(["closure", "ε(t) L2 error, 0.125", "0.25", "0.5", "0.125 against 0.25",
+                     "0.5 against 0.25", "ε peak error, 0.125 / 0.25 / 0.5", "steps, 0.25 → 0.5"], body))
 
 
 def cfl_64():
