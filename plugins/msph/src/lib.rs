@@ -14,6 +14,10 @@
 //! pressure and viscous terms are switched off; it keeps summation density, the EOS and
 //! integration. The background-pressure force vanishes on a uniform particle distribution and
 //! pushes a disordered one towards uniformity; it does not enter the physical momentum.
+//! The shift ũ − u is proportional to δt, so the drift it adds per unit of time grows with the
+//! step and mSPH's results depend on `time.cfl` by construction: on the 3D Taylor–Green vortex at
+//! 32³ its ε(t) error moves by several percent between C_cfl 0.125, 0.25 and 0.5, where the
+//! scheme without a closure moves by about 1 % (docs/results/tgv3d-cfl-small, tgv3d-cfl/closures).
 //!
 //! Reference: S. Adami, X.Y. Hu, N.A. Adams (2012), "Simulating three-dimensional turbulence with
 //! SPH", CTR Proceedings of the Summer Program 2012, 177–185; S. Adami, X.Y. Hu, N.A. Adams
