@@ -169,7 +169,7 @@ def tgv3d_cfl():
     sm = run_summary(os.path.join("tgv3d-cfl", "run000"))
     text = ("The time step's cost in accuracy: the 3D default case at 32³ to t = 10 with C_cfl from "
             "PHYSICS.md §1.7's 0.25 up (`tgv3d-cfl/sweep.csv`, make.sh step `tgv3d-cfl`, binary "
-            f"{sm.get('machine', {}).get('git_commit', '?')}, 2 threads):\n\n"
+            f"{sm.get('machine', {}).get('git_commit', '?')}, {sm.get('threads', '?')} threads):\n\n"
             + table(["C_cfl", "status", "steps", "wall s", "particle-steps/s", "ε(t) L2 error",
                      "L2 error ÷ C_cfl 0.25's − 1", "ε peak error", "peak time error"], body))
     if held is not None and cfl(held) > 0.25:
