@@ -55,11 +55,11 @@ if [ -z "${SKIP_3D:-}" ]; then
   # … and the closures of the 32³ table at C_cfl 0.5, against tgv3d/compare.csv's at 0.25.
   step tgv3d-cfl $T compare cases/tgv3d.toml --set time.cfl=0.5 $ALL $NOSNAP --out $R/tgv3d-cfl/closures --force
 fi
-# Whether C_cfl 0.25 is itself converged in the step: no closure and mSPH (the one the larger step
-# moved) at half of it (about 7 min).
+# Whether C_cfl 0.25 is itself converged in the step: the 32³ table's closures at half of it
+# (about 20 min).
 if [ -z "${SKIP_3D:-}" ]; then
   fresh tgv3d-cfl-small
-  step tgv3d-cfl-small $T compare cases/tgv3d.toml --set time.cfl=0.125 --closure none --closure msph $NOSNAP --out $R/tgv3d-cfl-small --force
+  step tgv3d-cfl-small $T compare cases/tgv3d.toml --set time.cfl=0.125 $ALL $NOSNAP --out $R/tgv3d-cfl-small --force
 fi
 # The same trade at 64³, the review's resolution: C_cfl 0.5, the largest the 32³ sweep held within
 # 1 % of 0.25's ε(t) L2 error, to t = 10 against tgv3d-64's run at 0.25 (about 12 min).
