@@ -175,6 +175,11 @@ def tgv3d_cfl():
     if held is not None and cfl(held) > 0.25:
         text += (f"\n\nThe largest C_cfl up to which the ε(t) L2 error stays within 1 % of 0.25's is {cfl(held):g}, "
                  f"in {num(held, 'steps') / n0:.2f}× the steps.")
+    times = [num(r, "error_dissipation_peak_time") for r in rs if r["status"] == "complete"]
+    times = [t for t in times if t is not None]
+    if times:
+        text += (f" The peak-time error spans {min(times):+.2f} to {max(times):+.2f} over the sweep, "
+                 f"{max(times) - min(times):.2f} time units.")
     return text + cfl_closures() + cfl_64()
 
 
@@ -980,6 +985,45 @@ def label_keys(r):
     return dict(x.split("=", 1) for x in r["label"].split() if "=" in x)
 
 
+def aims():
+    """Issue 13's throughput, scaling and boundary aims against the bench files as they stand
+    (`bench/bench.json`, `bench/scaling.json`, `bench/scaling-delta_les.json`,
+    `bench/boundary.json`), so that the prose need not copy their figures."""
+    p = os.path.join(HERE, "bench/bench.json")
+    if not os.path.exists(p):
+        return ""
+    b = json.load(open(p))
+    row = {r["case"]: r for r in b["rows"] if r["threads"] == 2}
+    met = lambda ok: "met" if ok else "not met"
+    parts = []
+    for case, aim in (("tgv2d 50^2 default case", 3.0e6), ("tgv3d 32^3 default case", 1.0e6)):
+        r = row.get(case)
+        if r:
+            rates = r.get("round_rates") or [r["particle_steps_per_second"]]
+            parts.append(f"{case} {sci(r['particle_steps_per_second'])} by the median against {sci(aim)}: "
+                         f"{met(r['particle_steps_per_second'] >= aim)} (rounds {sci(min(rates))}–{sci(max(rates))})")
+    text = (f"Issue 13's aims in the bench of {b['machine']['git_commit']} (2 threads): " + "; ".join(parts) + ".")
+    for name, what in (("scaling.json", "plain WCSPH"), ("scaling-delta_les.json", "with δ-LES-SPH")):
+        q = os.path.join(HERE, "bench", name)
+        if not os.path.exists(q):
+            continue
+        first, worst = {}, {}
+        for r in json.load(open(q))["rows"]:
+            dim, ns = r["case"][:5], 1 / r["particle_steps_per_second"]
+            first.setdefault(dim, ns)
+            worst[dim] = max(worst.get(dim, 0.0), abs(ns / first[dim] - 1))
+        text += (f" Cost per particle-step {what} from 10⁴ to 10⁶ particles (`bench/{name}`): at most "
+                 + " and ".join(f"{100 * w:.0f} % ({d})" for d, w in worst.items())
+                 + f" from the 10⁴ point's, the 15 % aim {met(max(worst.values()) <= 0.15)}.")
+    q = os.path.join(HERE, "bench/boundary.json")
+    if os.path.exists(q):
+        c = json.load(open(q))
+        ratio = c["closure_phase_seconds"]["ratio"]
+        text += (f" The plugin boundary (`bench/boundary.json`): the closure's phases {ratio:.2f}× the same "
+                 f"closure linked in-process, the 1.05× aim {met(ratio <= 1.05)} in this run.")
+    return text
+
+
 def geometry():
     """Stored against computed pair geometry (same bits): what sets the `auto` rule."""
     body = []
@@ -1496,6 +1540,7 @@ def block():
         ab(),
         aim_64(),
         scaling(),
+        aims(),
         geometry(),
         geometry_2d_lanes(),
         layouts(),
